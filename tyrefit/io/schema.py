@@ -1,0 +1,113 @@
+"""The canonical telemetry schema: one registry of every channel tyrefit knows.
+
+Every loader converts whatever it reads into these channel names and units.
+Each channel knows its canonical unit, whether it exists once per corner, whether
+a fit needs it, and how it is put onto the common time grid:
+
+``linear``
+    a continuous input (speed, forces, slips): interpolated linearly onto the grid.
+``sampled``
+    a measurement (tread temperature): never interpolated.  Each real reading is
+    kept at the grid row nearest its timestamp and a boolean mask records which
+    rows hold a real reading.
+``step``
+    integer-like channels (lap number): previous value carried forward.
+
+Canonical names of per-corner channels are ``<base>_<corner>``, e.g. ``fx_FL``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+CORNERS: tuple[str, ...] = ("FL", "FR", "RL", "RR")
+FRONT = ("FL", "FR")
+REAR = ("RL", "RR")
+
+Interpolation = Literal["linear", "sampled", "step"]
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One canonical channel (for per-corner channels: the base name)."""
+
+    name: str
+    unit: str  #: canonical unit, a pint-parsable string ("" for dimensionless)
+    per_corner: bool
+    required: bool
+    interpolation: Interpolation
+    description: str
+    #: MCAP default layout: topic (``{corner}`` is replaced) and field name
+    topic: str = ""
+    field: str = ""
+
+
+_CHANNELS = [
+    Channel("time", "s", False, True, "linear", "sample time, monotonic"),
+    Channel("lap", "", False, False, "step", "lap number, counted from 1", "/vehicle", "lap"),
+    Channel("distance", "m", False, False, "linear", "distance into the lap", "/vehicle", "distance"),
+    Channel("speed", "m/s", False, True, "linear", "car longitudinal velocity u", "/vehicle", "speed"),
+    Channel("ambient_temp", "degC", False, False, "linear", "air temperature", "/vehicle", "ambient_temp"),
+    Channel("track_temp", "degC", False, False, "linear", "track surface temperature", "/vehicle", "track_temp"),
+    Channel("wheel_vx", "m/s", True, True, "linear",
+            "longitudinal velocity of the wheel centre in the wheel frame (u_n)", "/tyre/{corner}", "wheel_vx"),
+    Channel("fx", "N", True, True, "linear", "longitudinal tyre force", "/tyre/{corner}", "fx"),
+    Channel("fy", "N", True, True, "linear", "lateral tyre force", "/tyre/{corner}", "fy"),
+    Channel("fz", "N", True, True, "linear", "normal tyre force", "/tyre/{corner}", "fz"),
+    Channel("slip_angle", "rad", True, True, "linear", "lateral slip angle alpha", "/tyre/{corner}", "slip_angle"),
+    Channel("slip_ratio", "", True, True, "linear", "longitudinal slip ratio kappa", "/tyre/{corner}", "slip_ratio"),
+    Channel("tread_temp", "degC", True, True, "sampled", "measured tread (surface) temperature",
+            "/tyre/{corner}/temperature", "tread"),
+    Channel("carcass_temp", "degC", True, False, "sampled", "carcass or TPMS gas temperature",
+            "/tyre/{corner}/carcass", "carcass"),
+    Channel("brake_temp", "degC", True, False, "linear", "brake disc temperature"),
+    Channel("pressure", "kPa", True, False, "linear", "tyre inflation pressure"),
+]
+
+CHANNELS: dict[str, Channel] = {c.name: c for c in _CHANNELS}
+
+#: inputs the baseline thermal model needs per corner (besides speed and the temperatures)
+MODEL_INPUTS: tuple[str, ...] = ("wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio")
+
+
+def column(base: str, corner: str | None = None) -> str:
+    """Canonical column name: ``column('fx', 'FL') == 'fx_FL'``."""
+    ch = CHANNELS[base]
+    if ch.per_corner:
+        if corner not in CORNERS:
+            raise ValueError(f"channel {base!r} needs a corner out of {CORNERS}, got {corner!r}")
+        return f"{base}_{corner}"
+    return base
+
+
+def split_column(name: str) -> tuple[str, str | None]:
+    """Inverse of :func:`column`: ``'fx_FL' -> ('fx', 'FL')``, ``'speed' -> ('speed', None)``."""
+    base, _, corner = name.rpartition("_")
+    if corner in CORNERS and base in CHANNELS and CHANNELS[base].per_corner:
+        return base, corner
+    if name in CHANNELS and not CHANNELS[name].per_corner:
+        return name, None
+    raise KeyError(name)
+
+
+def canonical_columns(include_optional: bool = True) -> list[str]:
+    """All canonical column names in their documented order."""
+    out: list[str] = []
+    for ch in _CHANNELS:
+        if not include_optional and not ch.required:
+            continue
+        if ch.per_corner:
+            out.extend(f"{ch.name}_{c}" for c in CORNERS)
+        else:
+            out.append(ch.name)
+    return out
+
+
+def unit_of(name: str) -> str:
+    """Canonical unit of a canonical column name."""
+    return CHANNELS[split_column(name)[0]].unit
+
+
+def interpolation_of(name: str) -> Interpolation:
+    return CHANNELS[split_column(name)[0]].interpolation

@@ -1,0 +1,173 @@
+"""The telemetry object every loader returns and every later stage consumes.
+
+A :class:`Telemetry` holds
+
+``data``
+    a pandas DataFrame indexed by ``time`` [s] on a uniform grid (rows may be
+    missing where a long gap was cut out: see ``meta.segments``), with canonical
+    column names and units (see :mod:`tyrefit.io.schema`).
+``measured``
+    a boolean DataFrame, same index, one column per *sampled* channel present
+    (``tread_temp_FL``, ``carcass_temp_RR``, ...): True where the row holds a real
+    reading.  Values of sampled channels on rows where ``measured`` is False are NaN.
+``flags``
+    a boolean DataFrame, same index, with quality flags per row (``fz_nonpositive_FL``:
+    the wheel is unloaded: kerb or airborne).
+``meta``
+    a :class:`TelemetryMeta` with provenance, original rates, units, laps,
+    segments and the warnings raised while loading.
+
+It is a plain container (no DataFrame subclassing); helpers below select laps,
+corners and segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Iterable
+
+import numpy as np
+import pandas as pd
+
+from .schema import CORNERS, column
+
+
+@dataclass
+class ChannelInfo:
+    """What the loader found for one canonical channel."""
+
+    name: str
+    source: str  #: column name or ``topic.field`` in the file
+    source_unit: str  #: unit as declared by the file or channel map
+    rate_hz: float  #: median sample rate in the file
+    n_samples: int
+    missing_share: float  #: share of grid rows without a value (sampled channels: without a reading)
+
+
+@dataclass
+class LapInfo:
+    lap: int
+    t_start: float
+    t_end: float
+    complete: bool  #: the lap starts and ends inside the recording
+
+    @property
+    def duration(self) -> float:
+        return self.t_end - self.t_start
+
+
+@dataclass
+class TelemetryMeta:
+    source: str = ""
+    sha256: str = ""
+    format: str = ""  #: e.g. "csv", "motec-csv", "mcap/json", "mcap/ros2msg", "mcap/protobuf"
+    channel_map: str = "default"
+    grid_rate_hz: float = float("nan")
+    channels: dict[str, ChannelInfo] = field(default_factory=dict)
+    #: all topics/columns seen in the file (also those not mapped), name -> description
+    source_channels: dict[str, str] = field(default_factory=dict)
+    laps: list[LapInfo] = field(default_factory=list)
+    #: contiguous row ranges [start, stop) of ``data``; a new segment starts after a gap
+    segments: list[tuple[int, int]] = field(default_factory=list)
+    #: corners left out and why (e.g. tread sensor dead)
+    unusable_corners: dict[str, str] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    #: constants used for channels the file lacks (ambient_temp, track_temp)
+    constants: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Telemetry:
+    data: pd.DataFrame
+    measured: pd.DataFrame
+    flags: pd.DataFrame
+    meta: TelemetryMeta
+
+    # ------------------------------------------------------------------ access
+    @property
+    def time(self) -> np.ndarray:
+        return self.data.index.to_numpy(dtype=float)
+
+    @property
+    def corners(self) -> list[str]:
+        """Corners with a usable tread-temperature channel, in FL, FR, RL, RR order."""
+        return [c for c in CORNERS if column("tread_temp", c) in self.data.columns
+                and c not in self.meta.unusable_corners]
+
+    def has(self, base: str, corner: str | None = None) -> bool:
+        return column(base, corner) in self.data.columns
+
+    def channel(self, base: str, corner: str | None = None) -> np.ndarray:
+        """Values of one canonical channel as a float array (NaN where not measured)."""
+        return self.data[column(base, corner)].to_numpy(dtype=float)
+
+    def mask(self, base: str, corner: str | None = None) -> np.ndarray:
+        """Rows that hold a real reading of a sampled channel."""
+        name = column(base, corner)
+        if name in self.measured.columns:
+            return self.measured[name].to_numpy(dtype=bool)
+        return np.isfinite(self.data[name].to_numpy(dtype=float))
+
+    @property
+    def lap_numbers(self) -> list[int]:
+        return [lap.lap for lap in self.meta.laps]
+
+    def lap_index(self) -> np.ndarray:
+        """Lap number per row (from the ``lap`` channel, or from meta.laps), 0 where unknown."""
+        if "lap" in self.data.columns:
+            lap = self.data["lap"].to_numpy(dtype=float)
+            return np.where(np.isfinite(lap), lap, 0).astype(int)
+        out = np.zeros(len(self.data), dtype=int)
+        t = self.time
+        for lap in self.meta.laps:
+            out[(t >= lap.t_start) & (t < lap.t_end)] = lap.lap
+        return out
+
+    # --------------------------------------------------------------- selection
+    def select_rows(self, rows: np.ndarray) -> "Telemetry":
+        """A new Telemetry with only the rows where ``rows`` (boolean) is True.
+
+        Segments are recomputed: a run of kept rows is one segment, so removing
+        rows from the middle splits a segment.
+        """
+        rows = np.asarray(rows, dtype=bool)
+        old_seg = np.zeros(len(self.data), dtype=int)
+        for i, (a, b) in enumerate(self.meta.segments or [(0, len(self.data))]):
+            old_seg[a:b] = i
+        idx = np.flatnonzero(rows)
+        segments: list[tuple[int, int]] = []
+        if idx.size:
+            breaks = np.flatnonzero((np.diff(idx) != 1) | (np.diff(old_seg[idx]) != 0)) + 1
+            starts = np.r_[0, breaks]
+            stops = np.r_[breaks, idx.size]
+            segments = [(int(a), int(b)) for a, b in zip(starts, stops)]
+        t = self.time[idx] if idx.size else np.array([])
+        laps = [lap for lap in self.meta.laps
+                if idx.size and lap.t_end > t[0] and lap.t_start <= t[-1]]
+        meta = replace(self.meta, segments=segments, laps=laps)
+        return Telemetry(self.data.iloc[idx], self.measured.iloc[idx], self.flags.iloc[idx], meta)
+
+    def select_laps(self, laps: Iterable[int]) -> "Telemetry":
+        """Keep only the given lap numbers (as in the ``lap`` channel, counted from 1)."""
+        wanted = set(int(v) for v in laps)
+        known = set(self.lap_numbers)
+        missing = sorted(wanted - known)
+        if missing:
+            from ..exceptions import TelemetryError
+
+            raise TelemetryError(
+                f"lap(s) {missing} not in {self.meta.source or 'the telemetry'}; "
+                f"laps present: {sorted(known) or 'none (no lap or distance channel)'}"
+            )
+        return self.select_rows(np.isin(self.lap_index(), sorted(wanted)))
+
+    def segment_slices(self) -> list[slice]:
+        segs = self.meta.segments or [(0, len(self.data))]
+        return [slice(a, b) for a, b in segs]
+
+    def __repr__(self) -> str:  # pragma: no cover - cosmetic
+        t = self.time
+        span = f"{t[0]:.2f}-{t[-1]:.2f} s" if t.size else "empty"
+        return (f"<Telemetry {self.meta.source or '?'}: {len(self.data)} rows, {span}, "
+                f"{self.meta.grid_rate_hz:g} Hz, corners {','.join(self.corners)}, "
+                f"{len(self.meta.laps)} laps, {len(self.meta.warnings)} warnings>")
