@@ -1,0 +1,1 @@
+"""Data files shipped with tyrefit (air properties, tracks)."""

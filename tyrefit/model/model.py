@@ -1,0 +1,347 @@
+"""Assemble heat-flow terms and a sensor into a CasADi model, then build it once.
+
+Declare a :class:`ThermalModel` (terms + sensor), call :meth:`ThermalModel.build`
+to freeze it into a :class:`BuiltModel` holding CasADi functions generated once:
+
+``rhs(x, u, p, c) -> xdot``
+    the state derivative; embed it in an optimal-control problem.
+``output(x, u, p, c) -> y``
+    what the tread sensor reports.
+``flows(x, u, p, c) -> Q``
+    every term's heat flow [W], in ``term_names`` order.
+``step(x, u0, u1, p, c, dt) -> x1``
+    one classical Runge-Kutta step with inputs linear between two samples.
+``step_sens(x, S, u0, u1, p, c, dt) -> (x1, S1)``
+    the same step and its forward sensitivity ``S = dx/d(p, x0)``, exact.
+
+Vectors: ``x`` states (``tread``, ``carcass``, then sensor states, degC);
+``u`` inputs (``input_names``, canonical channel base names in SI units);
+``p`` parameters (``param_names``); ``c`` the fixed
+:class:`~tyrefit.model.constants.TyreConstants` of the corner's axle.  One
+built model serves all four corners (front and rear differ only in ``c``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Iterable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import ModelError
+from ..io.schema import CHANNELS
+from .constants import TABLE1, TyreConstants, constants_for
+from .parameters import Parameter, Parameters
+from .sensor import IdentitySensor, Sensor, SensorChain
+from .terms import BALANCES, Context, Term, baseline_terms
+
+MODEL_NAME = "tread-carcass"
+MODEL_VERSION = "1"
+
+#: inputs every model takes, in this order; terms may use more (appended in first-use order)
+BASE_INPUTS = ("speed", "wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio", "ambient_temp", "track_temp")
+#: inputs that are not telemetry channels but are still available to terms
+EXTRA_INPUTS = ("time",)
+
+
+class ThermalModel:
+    """A declared (not yet built) tread/carcass model: heat-flow terms and a sensor.
+
+    >>> model = ThermalModel()                  # the reference paper's model
+    >>> model = ThermalModel().add(MyTerm())    # plus a term of your own
+    >>> built = model.build()
+    """
+
+    def __init__(self, terms: Iterable[Term] | None = None, sensor: Sensor | None = None) -> None:
+        self.terms: list[Term] = list(baseline_terms() if terms is None else terms)
+        names = [t.name for t in self.terms]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ModelError(f"term(s) {sorted(dup)} appear twice in the model")
+        self.sensor: Sensor = sensor if sensor is not None else IdentitySensor()
+
+    # ---------------------------------------------------------- declaration
+    def add(self, *terms: Term | Sensor) -> "ThermalModel":
+        """A new model with extra terms (heat flows) and/or sensors appended."""
+        new_terms = list(self.terms)
+        sensor = self.sensor
+        for t in terms:
+            if isinstance(t, Sensor):
+                sensor = SensorChain([sensor, t])
+            elif isinstance(t, Term):
+                new_terms.append(t)
+            else:
+                raise TypeError(f"expected a Term or Sensor, got {type(t).__name__}")
+        return ThermalModel(new_terms, sensor)
+
+    @property
+    def term_names(self) -> list[str]:
+        return [t.name for t in self.terms]
+
+    @property
+    def sensors(self) -> list[Sensor]:
+        return [s for s in self.sensor.components() if not isinstance(s, IdentitySensor)]
+
+    def default_parameters(self, corner: str | None = None) -> Parameters:
+        """Parameters with default values; p1-p3 from the paper's Table 1 for ``corner``."""
+        declared = [p for t in self.terms for p in t.parameters] + [p for s in self.sensors for p in s.parameters]
+        # the paper's p1, p2, p3 first, in that order, then the extension terms' parameters
+        order = {"p1": 0, "p2": 1, "p3": 2}
+        declared.sort(key=lambda p: order.get(p.name, 3))
+        params = Parameters(declared)
+        if corner is not None:
+            for name, value in TABLE1[corner].items():
+                if name in params:
+                    params.set(name, value=value)
+        return params
+
+    def signature(self) -> str:
+        """A key that identifies the model's structure (terms, sensor, their parameters)."""
+        parts = [MODEL_NAME, MODEL_VERSION]
+        for t in self.terms:
+            parts.append(f"T:{type(t).__module__}.{type(t).__qualname__}:{t.name}:{sorted(t.into.items())}:"
+                         + ",".join(p.name for p in t.parameters) + ":" + _source_hash(type(t)))
+        for s in self.sensors:
+            parts.append(f"S:{type(s).__module__}.{type(s).__qualname__}:{s.name}:" + _source_hash(type(s)))
+        return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+
+    def build(self, *, compile: bool | None = None) -> "BuiltModel":
+        """Freeze the model into CasADi functions (cached per structure in this process).
+
+        ``compile``: generate C code for the simulation step and compile it with
+        the system C compiler (cached on disk); ``None`` compiles when a compiler
+        is found.
+        """
+        key = (self.signature(), compile)
+        if key not in _BUILD_CACHE:
+            _BUILD_CACHE[key] = BuiltModel(self, compile=compile)
+        return _BUILD_CACHE[key]
+
+    def __repr__(self) -> str:
+        return f"<ThermalModel terms={self.term_names} sensor={self.sensor!r}>"
+
+
+_BUILD_CACHE: dict[tuple, "BuiltModel"] = {}
+
+
+def _source_hash(cls: type) -> str:
+    import inspect
+
+    try:
+        src = inspect.getsource(cls)
+    except (OSError, TypeError):
+        src = cls.__qualname__
+    return hashlib.sha256(src.encode()).hexdigest()[:8]
+
+
+class BuiltModel:
+    """A frozen model: CasADi functions generated once.  Create with :meth:`ThermalModel.build`."""
+
+    def __init__(self, model: ThermalModel, *, compile: bool | None = None) -> None:
+        self.model = model
+        self.terms = list(model.terms)
+        self.term_names = [t.name for t in self.terms]
+        self.sensors = model.sensors
+        self.constant_names = TyreConstants.names()
+        self.param_names: list[str] = list(model.default_parameters().keys())
+        self.state_names = ["tread", "carcass"] + [f"{s.name}.{st}" for s in self.sensors for st in s.states]
+        self._compile_request = compile
+        self._build_symbolic()
+
+    # ------------------------------------------------------------ symbolic
+    def _build_symbolic(self) -> None:
+        nx = len(self.state_names)
+        x = ca.SX.sym("x", nx)
+        p = ca.SX.sym("p", len(self.param_names))
+        c = ca.SX.sym("c", len(self.constant_names))
+        input_syms: dict[str, ca.SX] = {n: ca.SX.sym(n) for n in BASE_INPUTS}
+        pidx = {n: i for i, n in enumerate(self.param_names)}
+        cidx = {n: i for i, n in enumerate(self.constant_names)}
+
+        def inp(name: str) -> ca.SX:
+            if name not in input_syms:
+                if name not in CHANNELS and name not in EXTRA_INPUTS:
+                    raise ModelError(
+                        f"input {name!r} is not a telemetry channel; use one of "
+                        f"{', '.join(sorted(set(CHANNELS) | set(EXTRA_INPUTS)))}")
+                input_syms[name] = ca.SX.sym(name)
+            return input_syms[name]
+
+        def par(name: str) -> ca.SX:
+            if name not in pidx:
+                raise ModelError(f"parameter {name!r} is used but not declared by any term; "
+                                 f"declared: {', '.join(self.param_names)}")
+            return p[pidx[name]]
+
+        def con(name: str) -> ca.SX:
+            if name not in cidx:
+                raise ModelError(f"unknown constant {name!r}; known: {', '.join(self.constant_names)}")
+            return c[cidx[name]]
+
+        states = {n: x[i] for i, n in enumerate(self.state_names)}
+        ctx = Context(states, inp, par, con)
+        heats: dict[str, ca.SX] = {}
+        building: set[str] = set()
+        by_name = {t.name: t for t in self.terms}
+
+        def flow(name: str) -> ca.SX:
+            if name not in by_name:
+                raise ModelError(f"term {name!r} is not in the model; terms: {', '.join(by_name)}")
+            if name not in heats:
+                if name in building:
+                    raise ModelError(f"term {name!r} depends on itself through ctx.flow()")
+                building.add(name)
+                heats[name] = by_name[name].heat(ctx)
+            return heats[name]
+
+        ctx._flow_fn = flow
+        for t in self.terms:
+            flow(t.name)
+
+        balance = {b: ca.SX(0) for b in BALANCES}
+        for t in self.terms:
+            for b, sign in t.into.items():
+                balance[b] = balance[b] + sign * heats[t.name]
+        xdot = [balance["tread"] / (con("m_t") * con("c_t")),
+                balance["carcass"] / (con("m_c") * con("c_c"))]
+        signal = x[0]
+        k = 2
+        for s in self.sensors:
+            sub = {st: x[k + i] for i, st in enumerate(s.states)}
+            sctx = Context({**states, **sub}, inp, par, con)
+            xdot.extend(s.derivatives(sctx, signal))
+            signal = s.output(sctx, signal)
+            k += len(s.states)
+        y = signal
+
+        self.input_names = list(input_syms)
+        u = ca.vertcat(*[input_syms[n] for n in self.input_names])
+        self._sym = dict(x=x, u=u, p=p, c=c)
+        xdot = ca.vertcat(*xdot)
+        Q = ca.vertcat(*[heats[t.name] for t in self.terms])
+        self.rhs = ca.Function("rhs", [x, u, p, c], [xdot], ["x", "u", "p", "c"], ["xdot"])
+        self.output = ca.Function("output", [x, u, p, c], [y], ["x", "u", "p", "c"], ["y"])
+        self.flows = ca.Function("flows", [x, u, p, c], [Q], ["x", "u", "p", "c"], ["Q"])
+        # quantities for tables/diagnostics
+        qnames = ["h_forc", "A_conv", "A_cp", "c_l", "G_conv", "G_track", "sliding_power", "brake_power"]
+        self.quantity_names = qnames
+        self.quantities = ca.Function("quantities", [x, u, p, c], [ca.vertcat(*[ctx.q(n) for n in qnames])])
+
+        # one RK4 step, inputs linear between the two samples
+        u0 = ca.SX.sym("u0", u.shape[0])
+        u1 = ca.SX.sym("u1", u.shape[0])
+        dt = ca.SX.sym("dt")
+        um = 0.5 * (u0 + u1)
+        f = self.rhs
+        k1 = f(x, u0, p, c)
+        k2 = f(x + 0.5 * dt * k1, um, p, c)
+        k3 = f(x + 0.5 * dt * k2, um, p, c)
+        k4 = f(x + dt * k3, u1, p, c)
+        x1 = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.step = ca.Function("step", [x, u0, u1, p, c, dt], [x1],
+                                ["x", "u0", "u1", "p", "c", "dt"], ["x1"])
+        # forward sensitivity wrt theta = (p, x0)
+        ntheta = len(self.param_names) + nx
+        S = ca.SX.sym("S", nx, ntheta)
+        Jx = ca.jacobian(x1, x)
+        Jp = ca.jacobian(x1, p)
+        S1 = ca.mtimes(Jx, S) + ca.horzcat(Jp, ca.SX.zeros(nx, nx))
+        self.step_sens = ca.Function("step_sens", [x, ca.vec(S), u0, u1, p, c, dt], [x1, ca.vec(S1)],
+                                     ["x", "S", "u0", "u1", "p", "c", "dt"], ["x1", "S1"])
+        yx = ca.jacobian(y, x)
+        yp = ca.jacobian(y, p)
+        dy = ca.mtimes(yx, S) + ca.horzcat(yp, ca.SX.zeros(1, nx))
+        self.output_sens = ca.Function("output_sens", [x, ca.vec(S), u, p, c], [y, dy],
+                                       ["x", "S", "u", "p", "c"], ["y", "dy"])
+        self.ntheta = ntheta
+
+    # ------------------------------------------------------------ helpers
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def nu(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def np(self) -> int:
+        return len(self.param_names)
+
+    def constants(self, corner: str) -> np.ndarray:
+        return constants_for(corner).vector()
+
+    def default_parameters(self, corner: str | None = None) -> Parameters:
+        return self.model.default_parameters(corner)
+
+    def param_vector(self, params: Parameters | dict | Sequence[float] | np.ndarray) -> np.ndarray:
+        """Parameter values in ``param_names`` order (from Parameters, a dict, or a vector)."""
+        if isinstance(params, (Parameters, dict)):
+            values = params.valuesdict() if isinstance(params, Parameters) else dict(params)
+            missing = [n for n in self.param_names if n not in values]
+            if missing:
+                raise ModelError(f"missing value(s) for parameter(s) {missing}")
+            return np.array([float(values[n]) for n in self.param_names])
+        vec = np.asarray(params, dtype=float).ravel()
+        if vec.size != self.np:
+            raise ModelError(f"expected {self.np} parameter values ({self.param_names}), got {vec.size}")
+        return vec
+
+    def initial_state(self, tread: float, carcass: float) -> np.ndarray:
+        """Initial state vector; sensor states start at the tread temperature."""
+        return np.array([tread, carcass] + [tread] * (self.nx - 2), dtype=float)
+
+    @cached_property
+    def _kernels(self):
+        from .compile import compiled_kernels
+
+        return compiled_kernels(self, self._compile_request)
+
+    @property
+    def compiled(self) -> bool:
+        return self._kernels.compiled
+
+    def __repr__(self) -> str:
+        return (f"<BuiltModel {MODEL_NAME} v{MODEL_VERSION}: terms={self.term_names}, "
+                f"sensors={[s.name for s in self.sensors]}, params={self.param_names}, "
+                f"inputs={self.input_names}>")
+
+    def time_constants(self, corner: str, inputs: dict[str, float], params=None,
+                       state: Sequence[float] | None = None) -> np.ndarray:
+        """Time constants [s] of the linearised model at an operating point, slowest first.
+
+        ``inputs`` maps input names to values (missing ones: ambient/track
+        temperature 25/35 degC, everything else 0).  The carcass mode through the
+        tread to air and track is minutes, the tread mode seconds.
+        """
+        defaults = {"ambient_temp": 25.0, "track_temp": 35.0}
+        unknown = set(inputs) - set(self.input_names)
+        if unknown:
+            raise ModelError(f"unknown input(s) {sorted(unknown)}; inputs: {self.input_names}")
+        u = np.array([float(inputs.get(n, defaults.get(n, 0.0))) for n in self.input_names])
+        p = self.param_vector(params if params is not None else self.default_parameters(corner))
+        x = np.asarray(state if state is not None else self.initial_state(80.0, 80.0), dtype=float)
+        J = ca.Function("J", [self._sym["x"], self._sym["u"], self._sym["p"], self._sym["c"]],
+                        [ca.jacobian(self.rhs(self._sym["x"], self._sym["u"], self._sym["p"], self._sym["c"]),
+                                     self._sym["x"])])
+        eig = np.linalg.eigvals(np.asarray(J(x, u, p, self.constants(corner))))
+        return np.sort(-1.0 / eig.real)[::-1]
+
+    def equations(self) -> str:
+        """The balances in words, with each term's name and symbol."""
+        lines = []
+        for b in BALANCES:
+            parts = [("+ " if t.into[b] > 0 else "- ") + (t.symbol or t.name) for t in self.terms if b in t.into]
+            lhs = "m_t c_t dT_tread/dt" if b == "tread" else "m_c c_c dT_carc/dt"
+            lines.append(f"{lhs} = " + " ".join(parts).lstrip("+ "))
+        for s in self.sensors:
+            lines.append(f"sensor: {s.name} ({(type(s).__doc__ or '').strip().splitlines()[0] if type(s).__doc__ else ''})")
+        return "\n".join(lines)
+
+
+def default_model() -> BuiltModel:
+    """The reference paper's model, built."""
+    return ThermalModel().build()

@@ -1,0 +1,99 @@
+"""Model parameters: value, bounds, unit, whether it varies in a fit."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Iterator, Mapping
+
+import numpy as np
+
+from ..exceptions import ModelError
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One named model parameter.
+
+    ``bounds`` are inclusive physical limits used by the fitter; ``vary=False``
+    holds the parameter at ``value``.
+    """
+
+    name: str
+    value: float
+    bounds: tuple[float, float] = (-math.inf, math.inf)
+    unit: str = "1"
+    description: str = ""
+    vary: bool = True
+
+    def __post_init__(self) -> None:
+        lo, hi = self.bounds
+        if not lo <= hi:
+            raise ModelError(f"parameter {self.name!r}: lower bound {lo} is above upper bound {hi}")
+        if not math.isfinite(self.value):
+            raise ModelError(f"parameter {self.name!r}: value {self.value} is not finite")
+
+    def with_(self, **changes) -> "Parameter":
+        return replace(self, **changes)
+
+
+class Parameters(Mapping[str, Parameter]):
+    """An ordered collection of :class:`Parameter` objects, addressed by name.
+
+    ``Parameters`` is a mapping; :meth:`set` changes one entry in place (the
+    entries themselves are immutable).
+    """
+
+    def __init__(self, params: Iterable[Parameter] = ()) -> None:
+        self._p: dict[str, Parameter] = {}
+        for p in params:
+            self.add(p)
+
+    # mapping protocol
+    def __getitem__(self, name: str) -> Parameter:
+        try:
+            return self._p[name]
+        except KeyError:
+            raise KeyError(f"no parameter {name!r}; known: {', '.join(self._p) or 'none'}") from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._p)
+
+    def __len__(self) -> int:
+        return len(self._p)
+
+    def __repr__(self) -> str:
+        inner = ", ".join(f"{p.name}={p.value:g}{'' if p.vary else ' (fixed)'}" for p in self._p.values())
+        return f"Parameters({inner})"
+
+    def add(self, p: Parameter) -> None:
+        if p.name in self._p:
+            raise ModelError(f"parameter {p.name!r} is defined twice (two terms use the same name?)")
+        self._p[p.name] = p
+
+    def set(self, name: str, **changes) -> None:
+        """Change fields of one parameter, e.g. ``params.set('p2', value=0, vary=False)``."""
+        self._p[name] = self[name].with_(**changes)
+
+    def copy(self) -> "Parameters":
+        return Parameters(self._p.values())
+
+    def values(self) -> list[float]:  # type: ignore[override]
+        return [p.value for p in self._p.values()]
+
+    def valuesdict(self) -> dict[str, float]:
+        return {n: p.value for n, p in self._p.items()}
+
+    def vector(self) -> np.ndarray:
+        return np.array(self.values(), dtype=float)
+
+    def updated(self, values: Mapping[str, float]) -> "Parameters":
+        """A copy with new values (names must exist)."""
+        out = self.copy()
+        for k, v in values.items():
+            out.set(k, value=float(v))
+        return out
+
+    @property
+    def free(self) -> list[str]:
+        return [n for n, p in self._p.items() if p.vary]
