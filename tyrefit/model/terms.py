@@ -35,16 +35,17 @@ parameters, constants and the shared intermediate quantities)::
 
 Robustness where real telemetry is awkward (the places the paper leaves open)
 -------------------------------------------------------------------------------
-* absolute values are ``sqrt(v^2 + eps^2) - eps`` (exact at 0, smooth, within
-  ``eps`` of the true value): eps = 1 N for forces*slip, 1e-3 m/s for speeds,
-  1e-4 rad for the slip angle;
+* absolute values are ``v^2 / sqrt(v^2 + eps^2)`` (0 at 0, smooth, and
+  ``|v| - eps^2/(2|v|)`` away from 0): eps = 1 N for forces*slip, 1e-3 m/s for
+  speeds, 1e-4 rad for the slip angle;
 * ``Fz`` enters the contact-patch length through a smooth positive part
   ``(Fz + sqrt(Fz^2 + 10^2))/2`` [N], so an unloaded wheel (kerb, airborne) has a
   vanishing contact patch instead of a complex power; eq. 12 divides by
   ``sqrt(Fz^2 + 50^2)`` [N] (0.014 % from |Fz| at 3 kN), which keeps the
   deflection heat finite at Fz = 0;
-* ``tan alpha`` uses the slip angle softly saturated at 1.2 rad, so that a
-  standstill slip angle near 90 degrees does not give infinite sliding power;
+* ``tan alpha`` uses the slip angle saturated at 1.2 rad,
+  ``alpha / (1 + (alpha/1.2)^8)^(1/8)`` (1e-9 relative change at 0.1 rad), so that
+  a standstill slip angle near 90 degrees does not give infinite sliding power;
 * ``c_s(alpha)`` (eq. 10) uses ``|alpha|``; the paper gives it on 0..alpha_c.
   Beyond alpha_c a linear continuation would exceed 1 (more non-sliding area
   than contact patch), so it is softly saturated at c_s2;
@@ -129,8 +130,8 @@ class Context:
     # smooth helpers, also for user terms
     @staticmethod
     def smooth_abs(v: ca.SX, eps: float = 1e-6) -> ca.SX:
-        """|v| as sqrt(v^2+eps^2)-eps: exact at 0, smooth, within eps of |v|."""
-        return ca.sqrt(v * v + eps * eps) - eps
+        """|v| as v^2/sqrt(v^2+eps^2): 0 at 0, smooth, |v| - eps^2/(2|v|) for |v| >> eps."""
+        return v * v / ca.sqrt(v * v + eps * eps)
 
     @staticmethod
     def smooth_pos(v: ca.SX, eps: float = 1e-6) -> ca.SX:
@@ -186,7 +187,7 @@ def _alpha_abs(x: Context) -> ca.SX:
 
 
 def _c_s(x: Context) -> ca.SX:  # eq. 10 with |alpha|, saturated at c_s2 beyond alpha_c
-    ratio = x.smooth_min(x.q("alpha_abs") / x.c("alpha_c"), 1.0, 0.05)
+    ratio = x.smooth_min(x.q("alpha_abs") / x.c("alpha_c"), 1.0, 0.01)
     return x.c("c_s1") + (x.c("c_s2") - x.c("c_s1")) * ratio
 
 
@@ -208,7 +209,7 @@ def _g_track(x: Context) -> ca.SX:
 
 def _sliding_power(x: Context) -> ca.SX:
     alpha = x.u("slip_angle")
-    alpha_sat = 1.2 * ca.tanh(alpha / 1.2)
+    alpha_sat = alpha / (1.0 + (alpha * alpha / 1.44) ** 4) ** 0.125
     return x.q("un_abs") * (x.smooth_abs(x.u("fx") * x.u("slip_ratio"), 1.0)
                             + x.smooth_abs(x.u("fy") * ca.tan(alpha_sat), 1.0))
 

@@ -1,0 +1,539 @@
+"""Least-squares estimation of the thermal parameters, per corner.
+
+For each corner the free parameters (p1, p2, p3 and those of any extra term or
+sensor) and the unmeasured initial carcass temperature of each run are chosen
+to minimise the squared error between the modelled and the measured tread
+temperature on the rows that hold a real reading.  A measured carcass (or TPMS
+gas) temperature joins the residual with its own noise weight.
+
+The Jacobian is exact: the model integrates its forward sensitivities
+alongside the states (see :mod:`tyrefit.model.compile`).  The solver is
+scipy's bounded trust-region reflective least squares with Gauss-Newton
+steps, optionally with a robust loss.  Corners are independent problems and
+are solved in parallel threads.
+
+Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` over the free
+parameters that did not end on a bound, with ``s^2`` the residual variance.
+A parameter on its bound gets no standard error, and the result says so.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from .exceptions import FitError, FitWarning, TelemetryError
+from .model.model import BuiltModel, ThermalModel
+from .model.parameters import Parameters
+from .model.simulate import model_inputs
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .io.telemetry import Telemetry
+
+#: names of the fitted initial states
+CARCASS0 = "carcass0"
+TREAD0 = "tread0"
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    """How to fit.  All fields have sensible defaults."""
+
+    #: parameters held fixed, name -> value
+    fix: Mapping[str, float] = field(default_factory=dict)
+    #: starting values, name -> value (default: the model's defaults, Table 1 for p1-p3)
+    start: Mapping[str, float] = field(default_factory=dict)
+    #: estimate the initial tread temperature too (default: first reading of each run)
+    estimate_tread0: bool = False
+    #: scipy loss: "linear" (least squares), "soft_l1", "huber", "cauchy", "arctan"
+    loss: str = "linear"
+    #: residual scale [degC] where the robust loss turns (for loss != linear)
+    f_scale: float = 1.0
+    #: noise of a carcass / TPMS measurement relative to the tread sensor, degC / degC
+    carcass_sigma_ratio: float = 2.0
+    max_nfev: int = 200
+    #: solver tolerances (scipy ftol, xtol, gtol)
+    tol: float = 1e-10
+    threads: int | None = None
+
+
+@dataclass(frozen=True)
+class ParamEstimate:
+    name: str
+    value: float
+    stderr: float | None
+    unit: str
+    bounds: tuple[float, float]
+    vary: bool
+    at_bound: bool
+    #: why there is no standard error ("fixed", "at lower bound", "not estimable: ...")
+    note: str = ""
+    init: float = math.nan
+
+
+@dataclass(frozen=True)
+class CornerFit:
+    """The frozen result of one corner's fit."""
+
+    corner: str
+    model: BuiltModel
+    params: dict[str, ParamEstimate]
+    #: per run: {"tread_temp_C": ..., "carcass_temp_C": ...}
+    initial_states: list[dict[str, float]]
+    correlation_names: list[str]
+    correlation: np.ndarray
+    condition_number: float
+    rmse: float
+    bias: float
+    max_error: float
+    per_lap_rmse: dict[int, float]
+    n_samples: int
+    converged: bool
+    message: str
+    nfev: int
+    cost: float
+    #: residual series: run, time, lap, distance, measured, modelled, residual, carcass
+    residuals: pd.DataFrame
+    #: covariance over ``correlation_names`` (NaN where not estimable)
+    covariance: np.ndarray
+    #: Jacobian of the weighted tread residuals at the solution, columns ``jacobian_names``
+    jacobian: np.ndarray
+    jacobian_names: list[str]
+
+    def parameters(self) -> Parameters:
+        """Fitted values as :class:`Parameters` (ready to simulate)."""
+        p = self.model.default_parameters(self.corner)
+        for name, est in self.params.items():
+            p.set(name, value=est.value)
+        return p
+
+    def value(self, name: str) -> float:
+        if name in self.params:
+            return self.params[name].value
+        if name == CARCASS0:
+            return self.initial_states[0]["carcass_temp_C"]
+        if name == TREAD0:
+            return self.initial_states[0]["tread_temp_C"]
+        raise KeyError(name)
+
+    def summary(self) -> dict:
+        return {
+            "corner": self.corner,
+            "parameters": {n: {"value": e.value, "stderr": e.stderr, "unit": e.unit, "bounds": list(e.bounds),
+                               "at_bound": e.at_bound, "vary": e.vary, "note": e.note}
+                           for n, e in self.params.items()},
+            "initial_states": self.initial_states,
+            "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
+                            "condition_number": self.condition_number},
+            "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
+                    "per_lap_rmse_C": dict(self.per_lap_rmse), "n_samples": self.n_samples,
+                    "converged": self.converged, "message": self.message, "nfev": self.nfev},
+        }
+
+    def fit_report(self, min_correl: float = 0.3) -> str:
+        lines = [f"[[Corner {self.corner}]]",
+                 f"    converged:  {self.converged} ({self.message})",
+                 f"    samples:    {self.n_samples}",
+                 f"    RMSE:       {self.rmse:.3f} degC   bias {self.bias:+.3f} degC   max |error| {self.max_error:.3f} degC",
+                 f"    evaluations: {self.nfev}"]
+        if self.per_lap_rmse:
+            lines.append("    per lap RMSE: " + ", ".join(f"{k}: {v:.3f}" for k, v in self.per_lap_rmse.items()))
+        lines.append("[[Variables]]")
+        for e in self.params.values():
+            if e.stderr is not None and math.isfinite(e.stderr):
+                rel = f" ({100 * e.stderr / abs(e.value):.2f}%)" if e.value else ""
+                unc = f" +/- {e.stderr:.4g}{rel}"
+            else:
+                unc = f" ({e.note})" if e.note else ""
+            lines.append(f"    {e.name:<12s} {e.value:12.6g}{unc}  [{e.unit}]")
+        for i, st in enumerate(self.initial_states):
+            lines.append(f"    run {i + 1} initial: tread {st['tread_temp_C']:.2f} degC, carcass {st['carcass_temp_C']:.2f} degC")
+        pairs = []
+        n = len(self.correlation_names)
+        for i in range(n):
+            for j in range(i + 1, n):
+                r = self.correlation[i, j]
+                if math.isfinite(r) and abs(r) >= min_correl:
+                    pairs.append((abs(r), self.correlation_names[i], self.correlation_names[j], r))
+        lines.append(f"[[Correlations]] (unreported correlations are < {min_correl:.3f}; "
+                     f"condition number {self.condition_number:.3g})")
+        for _, a, b, r in sorted(pairs, reverse=True):
+            lines.append(f"    C({a}, {b}) = {r:+.4f}")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fits of all corners plus what was skipped and where the data came from."""
+
+    corners: dict[str, CornerFit]
+    skipped: dict[str, str]
+    model: BuiltModel
+    options: FitOptions
+    sources: list[dict]
+    laps: list[int]
+
+    @property
+    def converged(self) -> bool:
+        return all(c.converged for c in self.corners.values())
+
+    def __getitem__(self, corner: str) -> CornerFit:
+        return self.corners[corner]
+
+    def fit_report(self) -> str:
+        parts = [c.fit_report() for c in self.corners.values()]
+        for c, why in self.skipped.items():
+            parts.append(f"[[Corner {c}]] skipped: {why}")
+        return "\n\n".join(parts)
+
+    def summary(self) -> dict:
+        return {"corners": {c: f.summary() for c, f in self.corners.items()}, "skipped": dict(self.skipped),
+                "laps": list(self.laps), "sources": list(self.sources)}
+
+
+# ----------------------------------------------------------------- internals
+@dataclass
+class _Run:
+    U: np.ndarray
+    time: np.ndarray
+    dt_segments: list[tuple[int, int, np.ndarray]]
+    meas_rows: np.ndarray
+    meas: np.ndarray
+    carc_rows: np.ndarray
+    carc: np.ndarray
+    tread0: float
+    carcass0_guess: float
+    lap: np.ndarray
+    distance: np.ndarray
+
+
+def _prepare_run(model: BuiltModel, tel: "Telemetry", corner: str) -> _Run:
+    U = model_inputs(model, tel, corner)
+    t = tel.time
+    mask = tel.mask("tread_temp", corner)
+    rows = np.flatnonzero(mask)
+    if rows.size == 0:
+        raise TelemetryError(f"corner {corner} has no tread reading in {tel.meta.source or 'the data'}")
+    meas = tel.channel("tread_temp", corner)[rows]
+    if tel.has("carcass_temp", corner):
+        cm = tel.mask("carcass_temp", corner)
+        crows = np.flatnonzero(cm)
+        carc = tel.channel("carcass_temp", corner)[crows]
+    else:
+        crows = np.zeros(0, dtype=int)
+        carc = np.zeros(0)
+    segs = [(s.start, s.stop, np.ascontiguousarray(np.diff(t[s]))) for s in tel.segment_slices()]
+    first = meas[: max(1, min(len(meas), 5))]
+    tread0 = float(meas[0]) if rows[0] == 0 else float(np.median(first))
+    # the carcass starts near the tread's early mean: a neutral guess; the fit refines it
+    window = meas[t[rows] < t[rows[0]] + 30.0]
+    guess = float(carc[0]) if carc.size else float(np.mean(window))
+    dist = tel.channel("distance") if tel.has("distance") else np.full(len(t), np.nan)
+    return _Run(U, t, segs, rows, meas, crows, carc, tread0, guess, tel.lap_index(), dist)
+
+
+class _CornerProblem:
+    """Residuals and exact Jacobian for one corner over one or more runs."""
+
+    def __init__(self, model: BuiltModel, corner: str, runs: list[_Run], params: Parameters,
+                 options: FitOptions) -> None:
+        self.m = model
+        self.corner = corner
+        self.runs = runs
+        self.params = params
+        self.opt = options
+        self.c = np.ascontiguousarray(model.constants(corner))
+        self.free = [n for n in model.param_names if params[n].vary]
+        self.free_idx = [model.param_names.index(n) for n in self.free]
+        self.p_base = model.param_vector(params)
+        # theta = free params, carcass0 per run, (tread0 per run)
+        names = list(self.free)
+        for i in range(len(runs)):
+            names.append(CARCASS0 if len(runs) == 1 else f"{CARCASS0}[{i + 1}]")
+        if options.estimate_tread0:
+            for i in range(len(runs)):
+                names.append(TREAD0 if len(runs) == 1 else f"{TREAD0}[{i + 1}]")
+        self.names = names
+        self.sigma_c = options.carcass_sigma_ratio
+        self.n_tread = sum(r.meas_rows.size for r in runs)
+        self.n_carc = sum(r.carc_rows.size for r in runs)
+        self._cache_key: bytes | None = None
+        self._cache = None
+
+    def unpack(self, theta: np.ndarray):
+        p = self.p_base.copy()
+        k = len(self.free)
+        p[self.free_idx] = theta[:k]
+        nr = len(self.runs)
+        carc0 = theta[k:k + nr]
+        if self.opt.estimate_tread0:
+            tread0 = theta[k + nr:k + 2 * nr]
+        else:
+            tread0 = np.array([r.tread0 for r in self.runs])
+        return p, carc0, tread0
+
+    def evaluate(self, theta: np.ndarray, with_jac: bool = True):
+        key = theta.tobytes()
+        if self._cache_key == key and (self._cache[1] is not None or not with_jac):
+            return self._cache
+        m = self.m
+        p, carc0, tread0 = self.unpack(theta)
+        p = np.ascontiguousarray(p)
+        nth = len(self.names)
+        res_parts = []
+        jac_parts = []
+        sims = []
+        k = len(self.free)
+        nr = len(self.runs)
+        for i, run in enumerate(self.runs):
+            x = m.initial_state(tread0[i], carc0[i])
+            # d x0 / d theta
+            S = np.zeros((m.nx, m.ntheta))
+            S[:, m.np:] = np.eye(m.nx)
+            N = len(run.time)
+            X = np.empty((N, m.nx))
+            Y = np.empty(N)
+            SX = np.empty((N, m.nx, m.ntheta)) if with_jac else None
+            DY = np.empty((N, m.ntheta)) if with_jac else None
+            for a, b, dt in run.dt_segments:
+                Ua = np.ascontiguousarray(run.U[a:b])
+                if with_jac:
+                    Xs, Ss, Ys, DYs = m._kernels.simulate_sens(Ua, dt, p, self.c, x, S)
+                    SX[a:b] = Ss
+                    DY[a:b] = DYs
+                    S = Ss[-1]
+                else:
+                    Xs, Ys = m._kernels.simulate(Ua, dt, p, self.c, x)
+                X[a:b] = Xs
+                Y[a:b] = Ys
+                x = Xs[-1]
+            sims.append((X, Y))
+            r_t = Y[run.meas_rows] - run.meas
+            r_c = (X[run.carc_rows, 1] - run.carc) / self.sigma_c
+            res_parts += [r_t, r_c]
+            if with_jac:
+                # chain rule: columns of the free parameters, then this run's initial states
+                M = np.zeros((m.ntheta, nth))
+                for j, pi in enumerate(self.free_idx):
+                    M[pi, j] = 1.0
+                M[m.np + 1, k + i] = 1.0  # carcass0
+                if self.opt.estimate_tread0:
+                    M[m.np + 0, k + nr + i] = 1.0
+                    for s in range(2, m.nx):  # sensor states start at tread0
+                        M[m.np + s, k + nr + i] = 1.0
+                jac_parts.append(DY[run.meas_rows] @ M)
+                jac_parts.append(SX[run.carc_rows, 1, :] @ M / self.sigma_c)
+        r = np.concatenate(res_parts)
+        J = np.vstack(jac_parts) if with_jac else None
+        self._cache_key = key
+        self._cache = (r, J, sims)
+        return self._cache
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        lo = [self.params[n].bounds[0] for n in self.free]
+        hi = [self.params[n].bounds[1] for n in self.free]
+        nr = len(self.runs)
+        n0 = nr * (2 if self.opt.estimate_tread0 else 1)
+        return np.array(lo + [-50.0] * n0), np.array(hi + [250.0] * n0)
+
+    def start(self) -> np.ndarray:
+        vals = [self.params[n].value for n in self.free]
+        vals += [float(self.opt.start.get(CARCASS0, r.carcass0_guess)) for r in self.runs]
+        if self.opt.estimate_tread0:
+            vals += [r.tread0 for r in self.runs]
+        lo, hi = self.bounds()
+        return np.clip(np.array(vals, dtype=float), lo, hi)
+
+
+def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions,
+                progress: Callable[[str], None] | None = None) -> CornerFit:
+    params = model.default_parameters(corner)
+    for name, value in options.start.items():
+        if name in params:
+            params.set(name, value=float(value))
+    for name, value in options.fix.items():
+        params.set(name, value=float(value), vary=False)
+    runs = [_prepare_run(model, tel, corner) for tel in tels]
+    prob = _CornerProblem(model, corner, runs, params, options)
+    lo, hi = prob.bounds()
+    theta0 = prob.start()
+    if prob.n_tread < len(prob.names) + 1:
+        raise FitError(f"corner {corner}: {prob.n_tread} tread readings are too few for "
+                       f"{len(prob.names)} unknowns ({', '.join(prob.names)})")
+
+    def fun(th):
+        return prob.evaluate(th)[0]
+
+    def jac(th):
+        return prob.evaluate(th)[1]
+
+    with np.errstate(all="ignore"):
+        sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
+                            f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
+                            gtol=options.tol, max_nfev=options.max_nfev)
+    theta = sol.x
+    r, J, sims = prob.evaluate(theta)
+    finite = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    converged = bool(sol.status > 0 and finite)
+    message = sol.message if finite else "the model produced non-finite values"
+    if sol.status == 0:
+        message = f"no convergence within {options.max_nfev} evaluations"
+
+    # covariance over the free unknowns not on a bound
+    nt = prob.n_tread
+    dof = max(1, r.size - len(theta))
+    s2 = float(r @ r) / dof
+    span = np.maximum(1.0, np.abs(hi - lo))
+    tol_b = 1e-6 * np.where(np.isfinite(span), span, 1.0)
+    at_lo = (theta - lo) <= tol_b
+    at_hi = (hi - theta) <= tol_b
+    active = (sol.active_mask != 0) | at_lo | at_hi
+    names = prob.names
+    cov = np.full((len(names), len(names)), np.nan)
+    notes = {}
+    inside = np.flatnonzero(~active)
+    JtJ = J[:, inside].T @ J[:, inside] if inside.size else np.zeros((0, 0))
+    if inside.size:
+        d = np.sqrt(np.diag(JtJ))
+        zero = d == 0
+        for i in inside[zero]:
+            notes[names[i]] = "not estimable: the data carry no information on it"
+        ok = inside[~zero]
+        if ok.size:
+            Js = J[:, ok] / d[~zero]
+            u, sv, vt = np.linalg.svd(Js, full_matrices=False)
+            if sv[-1] <= sv[0] * 1e-12:
+                for i in ok:
+                    notes.setdefault(names[i], "not estimable: confounded with other parameters")
+            else:
+                inv = (vt.T / sv**2) @ vt
+                c_ok = s2 * inv / np.outer(d[~zero], d[~zero])
+                cov[np.ix_(ok, ok)] = c_ok
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    np.fill_diagonal(corr, [1.0 if math.isfinite(s) else math.nan for s in std])
+    good = np.isfinite(std)
+    if good.sum() >= 1:
+        cg = corr[np.ix_(good, good)]
+        ev = np.linalg.eigvalsh(cg)
+        cond = float(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
+    else:
+        cond = math.nan
+
+    estimates: dict[str, ParamEstimate] = {}
+    for n in model.param_names:
+        pdef = params[n]
+        if n in names:
+            i = names.index(n)
+            note = ""
+            if at_lo[i] or (sol.active_mask[i] < 0):
+                note = "at lower bound"
+            elif at_hi[i] or (sol.active_mask[i] > 0):
+                note = "at upper bound"
+            note = notes.get(n, note)
+            se = float(std[i]) if math.isfinite(std[i]) else None
+            value = float(lo[i] if note == "at lower bound" else hi[i] if note == "at upper bound" else theta[i])
+            estimates[n] = ParamEstimate(n, value, se, pdef.unit, pdef.bounds, True,
+                                         bool(active[i]), note, float(theta0[i]))
+        else:
+            estimates[n] = ParamEstimate(n, pdef.value, None, pdef.unit, pdef.bounds, False, False, "fixed",
+                                         pdef.value)
+    _, carc0, tread0 = prob.unpack(theta)
+    initial = [{"tread_temp_C": float(tread0[i]), "carcass_temp_C": float(carc0[i])} for i in range(len(runs))]
+
+    # residual series (tread rows), per-lap statistics
+    frames = []
+    for i, (run, (X, Y)) in enumerate(zip(runs, sims)):
+        rows = run.meas_rows
+        frames.append(pd.DataFrame({
+            "run": i + 1, "time": run.time[rows], "lap": run.lap[rows], "distance": run.distance[rows],
+            "measured": run.meas, "modelled": Y[rows], "residual": Y[rows] - run.meas, "carcass": X[rows, 1],
+        }))
+    res = pd.concat(frames, ignore_index=True)
+    e = res["residual"].to_numpy()
+    per_lap = {int(k): float(np.sqrt(np.mean(g.to_numpy() ** 2)))
+               for k, g in res.groupby("lap")["residual"] if int(k) > 0}
+    return CornerFit(
+        corner=corner, model=model, params=estimates, initial_states=initial,
+        correlation_names=list(names), correlation=corr, condition_number=cond,
+        rmse=float(np.sqrt(np.mean(e**2))), bias=float(np.mean(e)), max_error=float(np.max(np.abs(e))),
+        per_lap_rmse=per_lap, n_samples=int(e.size), converged=converged, message=str(message),
+        nfev=int(sol.nfev), cost=float(sol.cost), residuals=res, covariance=cov,
+        jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
+    )
+
+
+def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | BuiltModel | None = None,
+        corners: Iterable[str] | None = None, laps: Iterable[int] | None = None,
+        options: FitOptions | None = None, progress: Callable[[str], None] | None = None, **kwargs) -> FitResult:
+    """Fit the model per corner.
+
+    ``telemetry``: one recording, or several runs (files) that share parameters,
+    each with its own initial carcass temperature.  ``laps`` selects lap numbers
+    (as in the ``lap`` channel) in every run; the thermal state is carried over
+    within a run.  Keyword arguments not given as ``options`` build
+    :class:`FitOptions` (``fix={"p2": 0}``, ``loss="soft_l1"``, ...).
+    """
+    if options is None:
+        options = FitOptions(**kwargs)
+    elif kwargs:
+        raise TypeError("give either options=FitOptions(...) or keyword options, not both")
+    tels = [telemetry] if not isinstance(telemetry, (list, tuple)) else list(telemetry)
+    if not tels:
+        raise FitError("no telemetry given")
+    lap_list: list[int] = []
+    if laps is not None:
+        lap_list = sorted(set(int(v) for v in laps))
+        tels = [t.select_laps(lap_list) for t in tels]
+    else:
+        lap_list = sorted({lap for t in tels for lap in t.lap_numbers})
+    built = model.build() if isinstance(model, ThermalModel) else (model or ThermalModel().build())
+    for name in list(options.fix) + list(options.start):
+        if name not in built.param_names and name not in (CARCASS0, TREAD0):
+            raise FitError(f"unknown parameter {name!r}; the model has {', '.join(built.param_names)}")
+
+    skipped: dict[str, str] = {}
+    usable = set.intersection(*[set(t.corners) for t in tels])
+    for t in tels:
+        skipped.update(t.meta.unusable_corners)
+    wanted = list(corners) if corners is not None else ["FL", "FR", "RL", "RR"]
+    todo = []
+    for c in wanted:
+        if c not in ("FL", "FR", "RL", "RR"):
+            raise FitError(f"unknown corner {c!r}; use FL, FR, RL, RR")
+        if c in usable:
+            todo.append(c)
+        elif c not in skipped:
+            skipped[c] = "no tread-temperature channel"
+    if not todo:
+        raise FitError("no corner can be fitted: " + "; ".join(f"{c}: {w}" for c, w in skipped.items()))
+    _ = built._kernels  # compile once, before threads start
+    threads = options.threads or min(len(todo), os.cpu_count() or 1)
+    results: dict[str, CornerFit] = {}
+
+    def one(c):
+        out = _fit_corner(built, c, tels, options)
+        if progress:
+            progress(c)
+        return out
+
+    if threads > 1 and len(todo) > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            fits = list(pool.map(one, todo))
+    else:
+        fits = [one(c) for c in todo]
+    for c, f in zip(todo, fits):
+        results[c] = f
+        if not f.converged:
+            warnings.warn(f"corner {c}: the fit did not converge ({f.message})", FitWarning, stacklevel=2)
+    sources = [{"path": t.meta.source, "sha256": t.meta.sha256, "channel_map": t.meta.channel_map} for t in tels]
+    return FitResult(results, skipped, built, options, sources, lap_list)
