@@ -39,7 +39,7 @@ Robustness where real telemetry is awkward (the places the paper leaves open)
   ``|v| - eps^2/(2|v|)`` away from 0): eps = 1 N for forces*slip, 1e-3 m/s for
   speeds, 1e-4 rad for the slip angle;
 * ``Fz`` enters the contact-patch length through a smooth positive part
-  ``(Fz + sqrt(Fz^2 + 10^2))/2`` [N], so an unloaded wheel (kerb, airborne) has a
+  ``(Fz + sqrt(Fz^2 + 1))/2`` [N], so an unloaded wheel (kerb, airborne) has a
   vanishing contact patch instead of a complex power; eq. 12 divides by
   ``sqrt(Fz^2 + 50^2)`` [N] (0.014 % from |Fz| at 3 kN), which keeps the
   deflection heat finite at Fz = 0;
@@ -145,7 +145,7 @@ class Context:
 
 # ---------------------------------------------------------------- quantities
 def _fz_pos(x: Context) -> ca.SX:
-    return x.smooth_pos(x.u("fz"), 10.0)
+    return x.smooth_pos(x.u("fz"), 1.0)
 
 
 def _c_l(x: Context) -> ca.SX:  # eq. 5, Fz in kN, a_cp in m/kN^0.7
