@@ -103,9 +103,11 @@ class ThermalModel:
         parts = [MODEL_NAME, MODEL_VERSION]
         for t in self.terms:
             parts.append(f"T:{type(t).__module__}.{type(t).__qualname__}:{t.name}:{sorted(t.into.items())}:"
-                         + ",".join(p.name for p in t.parameters) + ":" + _source_hash(type(t)))
+                         + ",".join(p.name for p in t.parameters) + ":" + _source_hash(type(t))
+                         + ":" + repr(sorted(t.config().items())))
         for s in self.sensors:
-            parts.append(f"S:{type(s).__module__}.{type(s).__qualname__}:{s.name}:" + _source_hash(type(s)))
+            parts.append(f"S:{type(s).__module__}.{type(s).__qualname__}:{s.name}:" + _source_hash(type(s))
+                         + ":" + repr(sorted(s.config().items())))
         return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
 
     def build(self, *, compile: bool | None = None) -> "BuiltModel":
@@ -241,6 +243,7 @@ class BuiltModel:
         k3 = f(x + 0.5 * dt * k2, um, p, c)
         k4 = f(x + dt * k3, u1, p, c)
         x1 = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x1 = self._sensor_updates(x, x1, u, u0, u1, p, c, dt, inp, par, con)
         self.step = ca.Function("step", [x, u0, u1, p, c, dt], [x1],
                                 ["x", "u0", "u1", "p", "c", "dt"], ["x1"])
         # forward sensitivity wrt theta = (p, x0)
@@ -257,6 +260,34 @@ class BuiltModel:
         self.output_sens = ca.Function("output_sens", [x, ca.vec(S), u, p, c], [y, dy],
                                        ["x", "S", "u", "p", "c"], ["y", "dy"])
         self.ntheta = ntheta
+
+    def _sensor_updates(self, x, x1, u, u0, u1, p, c, dt, inp, par, con):
+        """Replace the RK4 update of sensor states that have an exact discrete update.
+
+        A first-order sensor lag is stiff when its time constant is far below the
+        sample interval; its exact update for a signal linear over the step is
+        stable for any time constant (see ``Sensor.discrete_update``).
+        """
+        if not self.sensors:
+            return x1
+        out = [x1[i] for i in range(x1.shape[0])]
+        sig0, sig1 = x[0], x1[0]
+        k = 2
+        base0 = {n: x[i] for i, n in enumerate(["tread", "carcass"])}
+        for s in self.sensors:
+            n = len(s.states)
+            ctx0 = Context({**base0, **{st: x[k + i] for i, st in enumerate(s.states)}}, inp, par, con)
+            upd = s.discrete_update(ctx0, sig0, sig1, dt) if n else None
+            if upd is not None:
+                for i, e in enumerate(upd):
+                    out[k + i] = ca.substitute(ca.substitute(e, u, u0), x1, x1)
+            x1_now = ca.vertcat(*out)
+            ctx1 = Context({"tread": x1_now[0], "carcass": x1_now[1],
+                            **{st: x1_now[k + i] for i, st in enumerate(s.states)}}, inp, par, con)
+            sig0 = ca.substitute(s.output(ctx0, sig0), u, u0)
+            sig1 = ca.substitute(s.output(ctx1, sig1), u, u1)
+            k += n
+        return ca.vertcat(*out)
 
     # ------------------------------------------------------------ helpers
     @property

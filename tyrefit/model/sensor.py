@@ -34,6 +34,17 @@ class Sensor(ABC):
         """Time derivatives of this sensor's states (same order as ``states``)."""
         return []
 
+    def discrete_update(self, x: Context, signal0: ca.SX, signal1: ca.SX, dt: ca.SX) -> list[ca.SX] | None:
+        """Exact update of this sensor's states over a step of length ``dt``, or None to use RK4.
+
+        ``x`` holds the states at the start of the step; the incoming signal goes
+        linearly from ``signal0`` to ``signal1``.  Override for stiff sensor states.
+        """
+        return None
+
+    def config(self) -> dict:
+        return {}
+
     def __add__(self, other: "Sensor") -> "SensorChain":
         return SensorChain([self, other])
 

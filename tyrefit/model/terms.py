@@ -265,6 +265,10 @@ class Term(ABC):
     def heat(self, x: Context) -> ca.SX:
         """Heat flow Q [W]; balance b receives ``into[b] * Q``."""
 
+    def config(self) -> dict:
+        """Constructor options that change the expression (part of the model's identity)."""
+        return {}
+
     def describe(self) -> str:
         doc = (type(self).__doc__ or "").strip().splitlines()
         return doc[0] if doc else self.name
