@@ -57,6 +57,17 @@ class LapInfo:
 
 
 @dataclass
+class GapInfo:
+    """A stretch where an input channel had no value (NaN rows or missing messages)."""
+
+    channel: str
+    t_start: float  #: time of the last value before the gap [s]
+    t_end: float  #: time of the first value after the gap [s]
+    duration: float  #: time without a value [s] (``t_end - t_start`` minus one sample period)
+    action: str  #: "interpolated", "cut" (rows removed, new segment) or "left NaN" (optional channel)
+
+
+@dataclass
 class TelemetryMeta:
     source: str = ""
     sha256: str = ""
@@ -74,6 +85,12 @@ class TelemetryMeta:
     warnings: list[str] = field(default_factory=list)
     #: constants used for channels the file lacks (ambient_temp, track_temp)
     constants: dict[str, float] = field(default_factory=dict)
+    #: gaps found in the input channels (short ones interpolated, long ones cut)
+    gaps: list[GapInfo] = field(default_factory=list)
+    #: plain information about the load (constants used, readings dropped, ...): not warnings
+    info: list[str] = field(default_factory=list)
+    #: key/value provenance found in the file (MCAP metadata "provenance", CSV ``# key: value`` lines)
+    provenance: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -100,6 +117,14 @@ class Telemetry:
     def channel(self, base: str, corner: str | None = None) -> np.ndarray:
         """Values of one canonical channel as a float array (NaN where not measured)."""
         return self.data[column(base, corner)].to_numpy(dtype=float)
+
+    def values(self, base: str, corner: str | None = None) -> np.ndarray:
+        """Like :meth:`channel`, but a channel the file lacks that was replaced by a constant
+        (``meta.constants``, e.g. ``ambient_temp``) comes back as a constant array."""
+        name = column(base, corner)
+        if name not in self.data.columns and name in self.meta.constants:
+            return np.full(len(self.data), float(self.meta.constants[name]))
+        return self.channel(base, corner)
 
     def mask(self, base: str, corner: str | None = None) -> np.ndarray:
         """Rows that hold a real reading of a sampled channel."""

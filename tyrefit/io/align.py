@@ -1,0 +1,441 @@
+"""From raw channels to a :class:`~tyrefit.io.telemetry.Telemetry`: units, checks, one time grid.
+
+Steps (each documented where it happens):
+
+1. **Units**: every channel is converted from its declared unit to the
+   canonical one (:mod:`tyrefit.io.units`); a unit of the wrong dimension is a
+   :class:`UnitError`.  Temperatures whose median is above 200 °C look like
+   Kelvin and are refused (declare ``unit: K``); a median below -60 °C after a
+   declared conversion means the declaration is wrong.
+2. **Required channels**: all of ``speed`` and, per corner, ``wheel_vx fx fy
+   fz slip_angle slip_ratio tread_temp`` must be present
+   (:class:`ChannelMissingError` names the missing ones, the closest names in
+   the file and a channel-map entry to add).  A corner whose tread channel
+   holds no reading at all is left out (``meta.unusable_corners`` + warning);
+   if no corner is left a :class:`TelemetryError` is raised.
+3. **Grid**: uniform, at the rate of the fastest required linear channel of
+   the usable corners (or ``grid_rate``), from the latest start to the earliest
+   end of those channels.
+4. **Gaps** in linear input channels (NaN values or missing messages, i.e.
+   consecutive values more than 1.5 sample periods apart): a gap of up to
+   :data:`MAX_INTERP_GAP` = 0.2 s is interpolated linearly (warning naming the
+   channel, time and length); a longer gap in a model input (speed, ambient and
+   track temperature, the per-corner inputs of usable corners) is **cut out**
+   of the grid: the rows inside it are removed and the data splits into
+   segments (``meta.segments``, row ranges ``[start, stop)``; ``meta.gaps``
+   holds every gap with its length).  What happens to the thermal state across
+   a cut is the fitter's decision: it carries the state across a cut and
+   restarts it only after a long one (see the fitter's documentation).  Long
+   gaps in other optional channels (distance, brake temperature, pressure)
+   are left NaN with a warning.
+5. **Interpolation** per :mod:`tyrefit.io.schema`: ``linear`` channels are
+   interpolated onto the grid; ``step`` channels (lap) carry the previous
+   value forward; ``sampled`` channels (tread/carcass temperature) are never
+   interpolated: each real reading is put at the grid row nearest its time
+   stamp and ``measured`` marks those rows.  A channel slower than the grid is
+   not a gap.  If two readings fall on one row (channel faster than the grid)
+   the nearest is kept (said in ``meta.info``).
+6. **Flags**: ``flags['fz_nonpositive_FL']`` marks rows with Fz <= 0 (kerb,
+   airborne) with one summary warning per corner; ``flags['gap_interpolated']``
+   marks rows filled across a short gap.
+7. **Laps** from the ``lap`` channel, or from ``distance`` wrapping back to 0.
+8. **Constants**: ambient/track temperature the file lacks come from the
+   arguments or default to 25 °C / 35 °C (``meta.constants``, noted in
+   ``meta.info``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ..exceptions import ChannelMissingError, TelemetryError, UnitError
+from .channel_map import ChannelMap
+from .csv import suggest
+from .raw import Diagnostics, RawChannel, RawRecording, median_rate
+from .schema import CHANNELS, CORNERS, MODEL_INPUTS, canonical_columns, interpolation_of, split_column, unit_of
+from .telemetry import ChannelInfo, GapInfo, LapInfo, Telemetry, TelemetryMeta
+from .units import convert
+
+#: longest gap [s] in an input channel that is interpolated; longer gaps are cut out
+MAX_INTERP_GAP = 0.2
+#: ambient and track temperature [°C] used when the file has none and none was given
+DEFAULT_AMBIENT_TEMP = 25.0
+DEFAULT_TRACK_TEMP = 35.0
+#: medians above this [°C] look like Kelvin
+KELVIN_MEDIAN = 200.0
+_TEMPERATURE_CHECKED = ("tread_temp", "carcass_temp", "ambient_temp", "track_temp")
+_EPS = 1e-9
+
+
+# ----------------------------------------------------------------------------- units
+def convert_units(rec: RawRecording) -> None:
+    """Convert every raw channel to its canonical unit, in place; check temperatures."""
+    for ch in rec.channels.values():
+        where = f"{rec.source} ({ch.source}" + (f", unit from the {ch.unit_origin}" if ch.unit_origin else "") + ")"
+        ch.v = convert(ch.v, ch.name, ch.unit, unit_of(ch.name), where=where)
+        base = split_column(ch.name)[0]
+        if base in _TEMPERATURE_CHECKED:
+            _check_temperature(ch, rec.source)
+
+
+def _check_temperature(ch: RawChannel, source: str) -> None:
+    ok = ch.v[np.isfinite(ch.v)]
+    if not ok.size:
+        return
+    med = float(np.median(ok))
+    entry = f"{ch.name}: {{column: \"{ch.source}\", unit: K}}" if "." not in ch.source else \
+        f"{ch.name}: {{topic: {ch.source.rsplit('.', 1)[0]}, field: {ch.source.rsplit('.', 1)[1]}, unit: K}}"
+    if med > KELVIN_MEDIAN:
+        if ch.unit is None:
+            raise UnitError(
+                f"{source}: {ch.name} ({ch.source}) has median {med:.1f}, which looks like Kelvin, not °C; "
+                f"declare unit K in the channel map, e.g. `{entry}`"
+            )
+        raise UnitError(
+            f"{source}: {ch.name} ({ch.source}) has median {med:.1f} °C after converting from the declared "
+            f"unit {ch.unit!r}, which is implausible; check the unit in the channel map or units row"
+        )
+    if med < -60.0 and ch.unit is not None:
+        raise UnitError(
+            f"{source}: {ch.name} ({ch.source}) has median {med:.1f} °C after converting from the declared "
+            f"unit {ch.unit!r}; the data looks like it is not in {ch.unit!r}: fix the declared unit"
+        )
+
+
+# ----------------------------------------------------------------------------- required channels
+def required_columns() -> list[str]:
+    return [c for c in canonical_columns(include_optional=False) if c != "time"]
+
+
+def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
+    """Raise :class:`ChannelMissingError` naming every required channel the file lacks."""
+    missing = [c for c in required_columns() if c not in rec.channels]
+    if not missing:
+        return
+    mcap = rec.format.startswith("mcap")
+    available = [e.name for e in rec.entries if (e.kind == "field") == mcap or e.kind == "column"]
+    parts = []
+    for name in missing[:4]:
+        src = cmap.entries.get(name)
+        if src is None:
+            looked = "ignored by the channel map"
+        elif mcap:
+            looked = f"looked for {src.mcap_key}" if src.topic else "no topic/field in the channel map"
+        else:
+            looked = f"looked for column {src.column!r}" if src.column else "no column in the channel map"
+        key = src.mcap_key if (mcap and src and src.topic) else (src.column if src and src.column else name)
+        close = suggest(key or name, available) or suggest(name, available)
+        hint = f", closest: {', '.join(repr(c) for c in close)}" if close else ""
+        parts.append(f"{name} ({looked}{hint})")
+    more = f" and {len(missing) - 4} more" if len(missing) > 4 else ""
+    first = missing[0]
+    src = cmap.entries.get(first)
+    close = suggest((src.column or src.mcap_key) if src else first, available) if src else []
+    example = (f"`{first}: {{topic: /TOPIC, field: FIELD}}`" if mcap
+               else f"`{first}: {{column: \"{close[0] if close else 'NAME'}\"}}`")
+    listing = ", ".join(available[:25]) + (f", ... ({len(available)} in all)" if len(available) > 25 else "")
+    raise ChannelMissingError(
+        f"{rec.source}: required channel(s) missing: {'; '.join(parts)}{more}. "
+        f"The file has: {listing or 'nothing usable'}. "
+        f"Add a channel-map entry such as {example} and pass it with --map (presets: canonical, motec_example)"
+    )
+
+
+# ----------------------------------------------------------------------------- gaps
+def find_gaps(t: np.ndarray, v: np.ndarray) -> tuple[list[tuple[float, float, float]], float]:
+    """Gaps of one channel: list of (t_before, t_after, duration) and the nominal period.
+
+    A gap is a pair of consecutive valid values more than 1.5 nominal periods
+    apart (nominal period: median spacing of all the channel's time stamps);
+    its duration is the time without a value, ``t_after - t_before - period``.
+    """
+    if t.size < 2:
+        return [], float("nan")
+    period = float(np.median(np.diff(t)))
+    ok = np.isfinite(v)
+    tv = t[ok]
+    if tv.size < 2:
+        return [], period
+    d = np.diff(tv)
+    idx = np.flatnonzero(d > 1.5 * period)
+    return [(float(tv[i]), float(tv[i + 1]), float(d[i] - period)) for i in idx], period
+
+
+def _fmt_gaps(gaps: list[tuple[float, float, float]], limit: int = 3) -> str:
+    shown = ", ".join(f"{dur:.3g} s at t = {a:.3f} s" for a, _b, dur in gaps[:limit])
+    return shown + (f" and {len(gaps) - limit} more" if len(gaps) > limit else "")
+
+
+# ----------------------------------------------------------------------------- laps
+def laps_from_lap_channel(t: np.ndarray, lap: np.ndarray, distance: np.ndarray | None,
+                          period: float) -> list[LapInfo]:
+    """Laps as runs of equal ``lap`` values on the grid.
+
+    Laps between two lap changes are complete; the first lap is complete when
+    ``distance`` starts near 0 (within 1 % of the longest distance), the last
+    one when it ends within 1 % of it.
+    """
+    ok = np.isfinite(lap)
+    if not ok.any():
+        return []
+    idx = np.flatnonzero(ok)
+    vals = lap[idx]
+    change = np.flatnonzero(np.diff(vals) != 0) + 1
+    starts = np.r_[0, change]
+    stops = np.r_[change, idx.size]
+    out = []
+    dmax = float(np.nanmax(distance)) if distance is not None and np.isfinite(distance).any() else float("nan")
+    for k, (a, b) in enumerate(zip(starts, stops)):
+        i0, i1 = idx[a], idx[b - 1]
+        t_end = float(t[idx[b]]) if b < idx.size else float(t[i1] + period)
+        complete = 0 < k < len(starts) - 1
+        if not complete and np.isfinite(dmax) and dmax > 0:
+            first_ok = k > 0 or (np.isfinite(distance[i0]) and distance[i0] <= 0.01 * dmax)
+            last_ok = k < len(starts) - 1 or (np.isfinite(distance[i1]) and distance[i1] >= 0.99 * dmax)
+            complete = bool(first_ok and last_ok)
+        out.append(LapInfo(int(vals[a]), float(t[i0]), t_end, bool(complete)))
+    return out
+
+
+def laps_from_distance(t: np.ndarray, distance: np.ndarray, period: float) -> list[LapInfo]:
+    """Laps from ``distance`` wrapping: a drop by more than half the longest distance starts a lap."""
+    ok = np.isfinite(distance)
+    if ok.sum() < 2:
+        return []
+    d = distance.copy()
+    dmax = float(np.nanmax(d))
+    lapno = np.full(d.shape, np.nan)
+    idx = np.flatnonzero(ok)
+    wraps = np.flatnonzero(np.diff(d[idx]) < -0.5 * dmax) + 1
+    counter = np.zeros(idx.size)
+    counter[wraps] = 1
+    lapno[idx] = np.cumsum(counter) + 1
+    return laps_from_lap_channel(t, lapno, distance, period)
+
+
+# ----------------------------------------------------------------------------- build
+def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
+                    grid_rate: float | None = None, ambient_temp: float | None = None,
+                    track_temp: float | None = None) -> Telemetry:
+    """Validate a (unit-converted) :class:`RawRecording` and align it onto one grid."""
+    check_required(rec, cmap)
+    chans = rec.channels
+
+    # -- corners with a usable tread channel
+    unusable: dict[str, str] = {}
+    for c in CORNERS:
+        tread = chans[f"tread_temp_{c}"]
+        if not np.isfinite(tread.v).any():
+            unusable[c] = f"tread temperature channel {tread.source} holds no reading"
+    if len(unusable) == len(CORNERS):
+        raise TelemetryError(
+            f"{rec.source}: no corner is usable: no tread-temperature channel holds a reading "
+            f"({', '.join(chans[f'tread_temp_{c}'].source for c in CORNERS)} are empty); check the "
+            "channel map or the logger"
+        )
+    for c, why in unusable.items():
+        diag.warn(f"corner {c} left out: {why}")
+    usable = [c for c in CORNERS if c not in unusable]
+
+    # -- the channels that define the grid and whose long gaps are cut
+    cut_set = ["speed"] + [f"{b}_{c}" for c in usable for b in MODEL_INPUTS]
+    cut_set += [n for n in ("ambient_temp", "track_temp") if n in chans]
+    linear = [n for n in chans if interpolation_of(n) == "linear"]
+
+    rate = float(grid_rate) if grid_rate else max(median_rate(chans[n].t[np.isfinite(chans[n].v)])
+                                                   for n in cut_set if n in chans)
+    if not np.isfinite(rate) or rate <= 0:
+        raise TelemetryError(f"{rec.source}: cannot find a sample rate: the input channels hold fewer "
+                             "than two values each")
+    period = 1.0 / rate
+
+    starts, ends = [], []
+    for n in cut_set:
+        ch = chans[n]
+        ok = np.isfinite(ch.v)
+        if not ok.any():
+            raise TelemetryError(f"{rec.source}: input channel {n} ({ch.source}) holds no value at all")
+        starts.append((float(ch.t[ok][0]), n))
+        ends.append((float(ch.t[ok][-1]), n))
+    t0, n_start = max(starts)
+    t1, n_end = min(ends)
+    if t1 <= t0:
+        raise TelemetryError(f"{rec.source}: the input channels do not overlap in time "
+                             f"({n_start} starts at {t0:.3f} s after {n_end} ends at {t1:.3f} s)")
+    first_any = min(s for s, _ in starts)
+    last_any = max(e for e, _ in ends)
+    if t0 - first_any > MAX_INTERP_GAP:
+        diag.warn(f"{n_start} starts at t = {t0:.3f} s: the first {t0 - first_any:.2f} s of the recording "
+                  "are dropped because it has no value there")
+    if last_any - t1 > MAX_INTERP_GAP:
+        diag.warn(f"{n_end} ends at t = {t1:.3f} s: the last {last_any - t1:.2f} s of the recording "
+                  "are dropped because it has no value there")
+    n_rows = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
+    grid = t0 + np.arange(n_rows) / rate
+
+    # -- gaps
+    gaps: list[GapInfo] = []
+    cuts: list[tuple[float, float]] = []
+    interp_rows = np.zeros(n_rows, dtype=bool)
+    nan_spans: dict[str, list[tuple[float, float]]] = {}
+    for n in linear:
+        ch = chans[n]
+        found, _per = find_gaps(ch.t, ch.v)
+        short = [g for g in found if g[2] <= MAX_INTERP_GAP + _EPS]
+        long_ = [g for g in found if g[2] > MAX_INTERP_GAP + _EPS]
+        for a, b, dur in short:
+            gaps.append(GapInfo(n, a, b, dur, "interpolated"))
+            if n in cut_set:
+                interp_rows |= (grid > a + _EPS) & (grid < b - _EPS)
+        if short:
+            diag.warn(f"{n} ({ch.source}): {len(short)} gap(s) of up to {MAX_INTERP_GAP} s interpolated "
+                      f"linearly: {_fmt_gaps(short)}")
+        if long_:
+            action = "cut" if n in cut_set else "left NaN"
+            for a, b, dur in long_:
+                gaps.append(GapInfo(n, a, b, dur, action))
+                if action == "cut":
+                    cuts.append((a, b))
+                else:
+                    nan_spans.setdefault(n, []).append((a, b))
+            if action == "cut":
+                diag.warn(f"{n} ({ch.source}): {len(long_)} gap(s) longer than {MAX_INTERP_GAP} s cut out of "
+                          f"the grid (the data is split into segments there): {_fmt_gaps(long_)}")
+            else:
+                diag.warn(f"{n} ({ch.source}): {len(long_)} gap(s) longer than {MAX_INTERP_GAP} s left as "
+                          f"NaN: {_fmt_gaps(long_)}")
+    keep = np.ones(n_rows, dtype=bool)
+    for a, b in cuts:
+        keep &= ~((grid > a + _EPS) & (grid < b - _EPS))
+    rows = np.flatnonzero(keep)
+    grid_kept = grid[rows]
+    new_pos = np.full(n_rows, -1, dtype=np.int64)
+    new_pos[rows] = np.arange(rows.size)
+    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    seg_starts = np.r_[0, breaks]
+    seg_stops = np.r_[breaks, rows.size]
+    segments = [(int(a), int(b)) for a, b in zip(seg_starts, seg_stops)]
+
+    # -- interpolation
+    data: dict[str, np.ndarray] = {}
+    measured: dict[str, np.ndarray] = {}
+    infos: dict[str, ChannelInfo] = {}
+    dropped_notes = []
+    for n in canonical_columns():
+        if n == "time" or n not in chans:
+            continue
+        ch = chans[n]
+        ok = np.isfinite(ch.v)
+        tv, vv = ch.t[ok], ch.v[ok]
+        kind = interpolation_of(n)
+        if kind == "linear":
+            col = np.interp(grid_kept, tv, vv, left=np.nan, right=np.nan) if tv.size else \
+                np.full(rows.size, np.nan)
+            for a, b in nan_spans.get(n, []):
+                col[(grid_kept > a + _EPS) & (grid_kept < b - _EPS)] = np.nan
+            rate_src = median_rate(ch.t)
+        elif kind == "step":
+            i = np.searchsorted(tv, grid_kept + _EPS, side="right") - 1
+            col = np.where(i >= 0, vv[np.clip(i, 0, None)] if vv.size else np.nan, np.nan)
+            rate_src = median_rate(ch.t)
+        else:  # sampled: real readings at their nearest row, never invented
+            col = np.full(rows.size, np.nan)
+            mask = np.zeros(rows.size, dtype=bool)
+            k = np.rint((tv - t0) * rate).astype(np.int64)
+            inside = (k >= 0) & (k < n_rows)
+            k_in = k[inside]
+            on_row = np.zeros(k.shape, dtype=bool)
+            on_row[inside] = keep[k_in]
+            pos = np.full(k.shape, -1, dtype=np.int64)
+            pos[on_row] = new_pos[k[on_row]]
+            sel = np.flatnonzero(on_row)
+            # nearest reading wins when two fall on one row
+            dist = np.abs(tv[sel] - grid[k[sel]])
+            order = np.lexsort((dist, pos[sel]))
+            sel_sorted = sel[order]
+            first = np.r_[True, np.diff(pos[sel_sorted]) != 0] if sel_sorted.size else np.zeros(0, bool)
+            winners = sel_sorted[first]
+            col[pos[winners]] = vv[winners]
+            mask[pos[winners]] = True
+            measured[n] = mask
+            n_out = int(tv.size - on_row.sum())
+            n_dup = int(sel.size - winners.size)
+            if n_out:
+                dropped_notes.append(f"{n}: {n_out} reading(s) outside the grid or inside a cut gap not used")
+            if n_dup:
+                dropped_notes.append(f"{n}: sampled faster than the {rate:g} Hz grid; {n_dup} reading(s) "
+                                     "sharing a row with a nearer one not used")
+            rate_src = median_rate(tv)
+        data[n] = col
+        missing = float(1.0 - (measured[n].mean() if n in measured else np.isfinite(col).mean())) \
+            if rows.size else 1.0
+        infos[n] = ChannelInfo(n, ch.source, ch.unit if ch.unit is not None else unit_of(n), rate_src,
+                               int(ok.sum()), missing)
+    for note in dropped_notes:
+        diag.note(note)
+
+    index = pd.Index(grid_kept, name="time")
+    df = pd.DataFrame(data, index=index)
+    meas = pd.DataFrame(measured, index=index)
+
+    # -- flags
+    flags = {}
+    for c in CORNERS:
+        n = f"fz_{c}"
+        if n not in df.columns:
+            continue
+        fz = df[n].to_numpy()
+        bad = fz <= 0
+        flags[f"fz_nonpositive_{c}"] = bad
+        if bad.any():
+            first = float(grid_kept[np.flatnonzero(bad)[0]])
+            diag.warn(f"{n}: Fz <= 0 on {int(bad.sum())} row(s) ({100 * bad.mean():.2g} % of the data, first at "
+                      f"t = {first:.3f} s): kerb or airborne; flagged in flags['fz_nonpositive_{c}']")
+    flags["gap_interpolated"] = interp_rows[rows]
+    flags_df = pd.DataFrame(flags, index=index)
+
+    # -- laps
+    dist = df["distance"].to_numpy() if "distance" in df.columns else None
+    if "lap" in df.columns:
+        laps = laps_from_lap_channel(grid_kept, df["lap"].to_numpy(), dist, period)
+    elif dist is not None:
+        laps = laps_from_distance(grid_kept, dist, period)
+        if laps:
+            diag.note(f"laps found from the distance channel wrapping back to 0 ({len(laps)} laps)")
+    else:
+        laps = []
+
+    # -- constants
+    constants: dict[str, float] = {}
+    for name, given, default in (("ambient_temp", ambient_temp, DEFAULT_AMBIENT_TEMP),
+                                 ("track_temp", track_temp, DEFAULT_TRACK_TEMP)):
+        if name in df.columns:
+            if given is not None:
+                diag.note(f"{name} = {given} °C given, but the file has a {name} channel; the channel is used")
+            continue
+        value = float(default if given is None else given)
+        constants[name] = value
+        origin = "given" if given is not None else "default of the reference paper"
+        diag.note(f"no {name} channel in the file: constant {value:g} °C used ({origin})")
+
+    meta = TelemetryMeta(
+        source=rec.source, sha256=rec.sha256, format=rec.format, channel_map=rec.channel_map,
+        grid_rate_hz=rate, channels=infos,
+        source_channels={e.name: _describe(e) for e in rec.entries},
+        laps=laps, segments=segments, unusable_corners=unusable, warnings=diag.warnings,
+        constants=constants, gaps=gaps, info=diag.info, provenance=dict(rec.provenance),
+    )
+    return Telemetry(df, meas, flags_df, meta)
+
+
+def _describe(e) -> str:  # noqa: ANN001 - SourceEntry
+    rate = f"{e.rate_hz:.4g} Hz" if np.isfinite(e.rate_hz) else "? Hz"
+    unit = f" [{e.unit}]" if e.unit else ""
+    extra = f" {e.detail}" if e.detail else ""
+    mapped = f" -> {e.canonical}" if e.canonical else ""
+    return f"{e.kind}{extra}{unit}, {e.n_samples} samples, {rate}{mapped}"
+
+
+__all__ = ["build_telemetry", "convert_units", "check_required", "find_gaps", "MAX_INTERP_GAP",
+           "DEFAULT_AMBIENT_TEMP", "DEFAULT_TRACK_TEMP", "CHANNELS"]

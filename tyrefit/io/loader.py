@@ -1,0 +1,115 @@
+"""``tyrefit.io.load``: one entry point for every telemetry file.
+
+The format is recognised from the content, not the file name: MCAP files start
+with the magic bytes ``\\x89MCAP0\\r\\n``; anything else must be CSV text
+(canonical, or a MoTeC i2 export recognised by its ``Format,MoTeC CSV File``
+first line).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..exceptions import FileFormatError
+from .align import build_telemetry, convert_units
+from .channel_map import ChannelMap, preset, resolve_channel_map
+from .csv import is_motec, read_csv, sniff_text
+from .mcap import MAGIC, read_mcap
+from .raw import Diagnostics, RawRecording
+from .telemetry import Telemetry
+
+ChannelMapSpec = ChannelMap | str | Path | Mapping[str, Any] | None
+_SNIFF_BYTES = 64 * 1024
+
+
+def sha256_of(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _open_check(path: Path) -> bytes:
+    """The first bytes of ``path``; FileFormatError for a missing, unreadable or empty file."""
+    if not path.exists():
+        raise FileFormatError(f"{path}: no such file")
+    if path.is_dir():
+        raise FileFormatError(f"{path}: is a directory, not a telemetry file")
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(_SNIFF_BYTES)
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if not head:
+        raise FileFormatError(f"{path}: the file is empty")
+    return head
+
+
+def detect_format(path: str | Path) -> str:
+    """``"mcap"``, ``"motec-csv"`` or ``"csv"`` from the file's content."""
+    path = Path(path)
+    head = _open_check(path)
+    if head.startswith(MAGIC):
+        return "mcap"
+    if MAGIC.startswith(head):
+        raise FileFormatError(f"{path}: MCAP file cut off inside its magic bytes")
+    sniff_text(path, head)
+    first = next((ln for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()), "")
+    return "motec-csv" if is_motec(first) else "csv"
+
+
+def read_raw(path: str | Path, channel_map: ChannelMapSpec = None,
+             diag: Diagnostics | None = None) -> tuple[RawRecording, ChannelMap]:
+    """Read a file into raw channels (own time stamps, declared units), with the resolved map.
+
+    A MoTeC CSV loaded without a channel map uses the ``motec_example`` preset.
+    """
+    path = Path(path)
+    diag = diag or Diagnostics()
+    fmt = detect_format(path)
+    if fmt == "motec-csv" and channel_map is None:
+        cmap = preset("motec_example").with_defaults()
+    else:
+        cmap = resolve_channel_map(channel_map)
+    if fmt == "mcap":
+        rec = read_mcap(path, cmap, diag)
+    else:
+        rec = read_csv(path, cmap)
+    rec.sha256 = sha256_of(path)
+    return rec, cmap
+
+
+def load(path: str | Path, channel_map: ChannelMapSpec = None, *, grid_rate: float | None = None,
+         ambient_temp: float | None = None, track_temp: float | None = None) -> Telemetry:
+    """Load a telemetry file (MCAP or CSV) into a :class:`~tyrefit.io.telemetry.Telemetry`.
+
+    Parameters
+    ----------
+    path
+        MCAP (JSON, ROS 2 or protobuf messages; any chunk compression; indexed
+        or not; truncated files are salvaged) or CSV (canonical or MoTeC i2).
+    channel_map
+        None (canonical names / default MCAP layout), a preset name
+        (``"canonical"``, ``"motec_example"``), a YAML path, a dict or a
+        :class:`~tyrefit.io.channel_map.ChannelMap`.
+    grid_rate
+        rate [Hz] of the uniform time grid; default: the rate of the fastest
+        required input channel (the force rate).
+    ambient_temp, track_temp
+        constants [°C] used when the file has no such channel (defaults
+        25 °C and 35 °C, recorded in ``meta.constants``).
+
+    Data-quality problems that were handled are issued as
+    :class:`~tyrefit.exceptions.TelemetryWarning` and listed in
+    ``meta.warnings``; problems the user must fix raise a
+    :class:`~tyrefit.exceptions.TelemetryError` subclass.  See
+    :mod:`tyrefit.io.align` for the alignment rules.
+    """
+    diag = Diagnostics()
+    rec, cmap = read_raw(path, channel_map, diag)
+    convert_units(rec)
+    return build_telemetry(rec, cmap, diag, grid_rate=grid_rate, ambient_temp=ambient_temp,
+                           track_temp=track_temp)

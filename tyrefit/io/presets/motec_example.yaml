@@ -1,0 +1,25 @@
+# Example map for a MoTeC i2 CSV export ("File > Export > CSV").
+# Channel names depend on how the logger was configured: copy this file and
+# rename the columns to match yours (`tyrefit inspect FILE` lists them).
+# Units are read from the export's units row (km/h, kN, deg, C, F, K, kPa,
+# bar, psi, % ...); add `unit:` to an entry only when the units row is wrong
+# or empty.
+name: motec_example
+description: MoTeC-style channel names (Ground Speed, Tyre Temp FL Centre, ...)
+time: {column: Time}
+channels:
+  lap:          {column: Lap Number}
+  distance:     {column: Lap Distance}
+  speed:        {column: Ground Speed}
+  ambient_temp: {column: Air Temp}
+  track_temp:   {column: Track Temp}
+  wheel_vx_{corner}:     {column: "Wheel Vel Long {corner}"}
+  fx_{corner}:           {column: "Tyre Force Long {corner}"}
+  fy_{corner}:           {column: "Tyre Force Lat {corner}"}
+  fz_{corner}:           {column: "Tyre Load {corner}"}
+  slip_angle_{corner}:   {column: "Tyre Slip Angle {corner}"}
+  slip_ratio_{corner}:   {column: "Tyre Slip Ratio {corner}"}
+  tread_temp_{corner}:   {column: "Tyre Temp {corner} Centre"}
+  carcass_temp_{corner}: {column: "Tyre Carcass Temp {corner}"}
+  brake_temp_{corner}:   {column: "Brake Temp {corner}"}
+  pressure_{corner}:     {column: "Tyre Pres {corner}"}
