@@ -172,9 +172,12 @@ def laps_from_lap_channel(t: np.ndarray, lap: np.ndarray, distance: np.ndarray |
                           period: float) -> list[LapInfo]:
     """Laps as runs of equal ``lap`` values on the grid.
 
-    Laps between two lap changes are complete; the first lap is complete when
-    ``distance`` starts near 0 (within 1 % of the longest distance), the last
-    one when it ends within 1 % of it.
+    A lap is complete when its start and its end are both seen: a lap change
+    before/after it, or, for the first and last lap, ``distance`` starting
+    within 1 % of the lap length from 0 / ending within 1 % of the lap length.
+    The lap length is the longest distance reached in a lap that ends with a lap
+    change; with a single lap in the recording it is unknown and the lap is
+    reported incomplete.
     """
     ok = np.isfinite(lap)
     if not ok.any():
@@ -184,17 +187,22 @@ def laps_from_lap_channel(t: np.ndarray, lap: np.ndarray, distance: np.ndarray |
     change = np.flatnonzero(np.diff(vals) != 0) + 1
     starts = np.r_[0, change]
     stops = np.r_[change, idx.size]
+    n_laps = len(starts)
+    length = float("nan")
+    if distance is not None and n_laps > 1:
+        d_ok = [np.nanmax(distance[idx[a:b]]) for a, b in zip(starts[:-1], stops[:-1])
+                if np.isfinite(distance[idx[a:b]]).any()]
+        length = float(max(d_ok)) if d_ok else float("nan")
     out = []
-    dmax = float(np.nanmax(distance)) if distance is not None and np.isfinite(distance).any() else float("nan")
     for k, (a, b) in enumerate(zip(starts, stops)):
         i0, i1 = idx[a], idx[b - 1]
         t_end = float(t[idx[b]]) if b < idx.size else float(t[i1] + period)
-        complete = 0 < k < len(starts) - 1
-        if not complete and np.isfinite(dmax) and dmax > 0:
-            first_ok = k > 0 or (np.isfinite(distance[i0]) and distance[i0] <= 0.01 * dmax)
-            last_ok = k < len(starts) - 1 or (np.isfinite(distance[i1]) and distance[i1] >= 0.99 * dmax)
-            complete = bool(first_ok and last_ok)
-        out.append(LapInfo(int(vals[a]), float(t[i0]), t_end, bool(complete)))
+        start_seen = k > 0
+        end_seen = k < n_laps - 1
+        if np.isfinite(length) and length > 0:
+            start_seen = start_seen or bool(np.isfinite(distance[i0]) and distance[i0] <= 0.01 * length)
+            end_seen = end_seen or bool(np.isfinite(distance[i1]) and distance[i1] >= 0.99 * length)
+        out.append(LapInfo(int(vals[a]), float(t[i0]), t_end, bool(start_seen and end_seen)))
     return out
 
 

@@ -31,6 +31,7 @@ import pandas as pd
 from ..exceptions import ChannelMissingError, FileFormatError, TimestampError, UnitError
 from .channel_map import ChannelMap
 from .raw import RawChannel, RawRecording, entry_for
+from .schema import unit_of
 from .units import convert, same_unit
 
 #: how many lines are searched for the channel-name row of a MoTeC export
@@ -261,8 +262,10 @@ def read_csv(path: str | Path, cmap: ChannelMap) -> RawRecording:
             c = df[ci]
             v = pd.to_numeric(c, errors="coerce").to_numpy(dtype=float) if c.dtype.kind not in "fiu" \
                 else c.to_numpy(dtype=float)
-        rec.entries.append(entry_for(col, "column", t, v, (units[ci] if ci < len(units) else None) or "",
-                                     used.get(ci, "")))
+        declared = (units[ci] if ci < len(units) else None) or ""
+        if ci in used:
+            declared = rec.channels[used[ci]].unit or unit_of(used[ci])
+        rec.entries.append(entry_for(col, "column", t, v, declared, used.get(ci, "")))
     return rec
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from ..exceptions import FileFormatError, TimestampError
 from .channel_map import ChannelMap
 from .raw import Diagnostics, RawChannel, RawRecording, entry_for
+from .schema import unit_of
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -527,7 +528,7 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
             v = topic.values[f][0]
             name = by_key.get((tname, f), "")
             src = cmap.entries.get(name) if name else None
-            unit = (src.unit if src else None) or ""
+            unit = (src.unit if src else None) or (unit_of(name) if name else "")
             rec.entries.append(entry_for(f"{tname}.{f}", "field", t, v, unit, name))
             if name:
                 rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, t, v,
