@@ -228,7 +228,12 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
                     track_temp: float | None = None) -> Telemetry:
     """Validate a (unit-converted) :class:`RawRecording` and align it onto one grid."""
     check_required(rec, cmap)
-    chans = rec.channels
+    chans = dict(rec.channels)
+    required = set(required_columns())
+    for n in list(chans):
+        if n not in required and not np.isfinite(chans[n].v).any():
+            diag.note(f"optional channel {n} ({chans[n].source}) holds no value: ignored")
+            del chans[n]
 
     # -- corners with a usable tread channel
     unusable: dict[str, str] = {}

@@ -34,6 +34,8 @@ from .raw import RawChannel, RawRecording, entry_for
 from .schema import unit_of
 from .units import convert, same_unit
 
+#: pandas < 3 needs float_precision="round_trip" to parse repr floats exactly; pandas 3 does by default
+_PRECISION = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: how many lines are searched for the channel-name row of a MoTeC export
 _HEADER_SEARCH_LINES = 200
 
@@ -156,7 +158,7 @@ def _read_table(path: Path, lay: _Layout) -> pd.DataFrame:
     try:
         df = pd.read_csv(
             path, header=None, names=list(range(len(names))), skiprows=lay.data_start,
-            skip_blank_lines=True, float_precision="round_trip", comment=None,
+            skip_blank_lines=True, comment=None, **_PRECISION,
             na_values=[""], keep_default_na=True, low_memory=False, index_col=False,
         )
     except pd.errors.EmptyDataError:
@@ -194,7 +196,7 @@ def _check_time(t: np.ndarray, path: Path, name: str, first_line: int) -> None:
         what = "duplicated" if d[r - 1] == 0 else "goes backwards"
         raise TimestampError(
             f"{path}: time {what} at data row {r + 1} (about line {first_line + r + 1}): "
-            f"t = {t[r]!r} s after t = {t[r - 1]!r} s; timestamps must increase strictly"
+            f"t = {float(t[r])!r} s after t = {float(t[r - 1])!r} s; timestamps must increase strictly"
         )
 
 

@@ -150,6 +150,18 @@ def _numeric_fields(obj: Any) -> list[str]:
     return []
 
 
+def _present(objs: list[Any], path: str) -> bool:
+    """True when field ``path`` exists in at least one decoded message (JSON: key present)."""
+    head, _, rest = path.partition(".")
+    if isinstance(objs[0], dict):
+        subs = [o[head] for o in objs if isinstance(o, dict) and head in o]
+    else:
+        subs = [getattr(o, head) for o in objs[:1] if hasattr(o, head)]
+    if not subs:
+        return False
+    return _present(subs, rest) if rest else True
+
+
 @dataclass
 class _Topic:
     """Everything gathered for one channel (topic)."""
@@ -162,6 +174,7 @@ class _Topic:
     values: dict[str, list[np.ndarray]] = field(default_factory=dict)
     n: int = 0
     listed: list[str] = field(default_factory=list)  #: fields shown by inspect
+    seen: set[str] = field(default_factory=set)  #: fields present in at least one message
 
     @property
     def encoding_label(self) -> str:
@@ -249,6 +262,9 @@ def _extract(objs: list[Any], topic: _Topic) -> dict[str, np.ndarray]:
     if not topic.listed and objs:
         topic.listed = sorted(set(_numeric_fields(objs[0])) | set(topic.wanted))
     names = topic.listed
+    for f in names:
+        if f not in topic.seen and objs and _present(objs, f):
+            topic.seen.add(f)
     out: dict[str, np.ndarray] = {}
     simple = [f for f in names if "." not in f]
     if objs and isinstance(objs[0], dict) and len(simple) > 1:
@@ -529,8 +545,8 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
             name = by_key.get((tname, f), "")
             src = cmap.entries.get(name) if name else None
             unit = (src.unit if src else None) or (unit_of(name) if name else "")
-            rec.entries.append(entry_for(f"{tname}.{f}", "field", t, v, unit, name))
-            if name:
+            rec.entries.append(entry_for(f"{tname}.{f}", "field", t, v, unit, name if f in topic.seen else ""))
+            if name and f in topic.seen:
                 rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, t, v,
                                                 "channel map" if src and src.unit else "")
     if content.truncated:

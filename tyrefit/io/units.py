@@ -65,15 +65,11 @@ ALIASES: dict[str, str] = {
     "rad": "radian",
 }
 
-#: what a dimension is called in error messages
-_DIMENSION_NAMES = {
-    "[temperature]": "a temperature",
-    "[length] / [time]": "a velocity",
-    "[length]": "a length",
-    "[time]": "a time",
-    "[length] * [mass] / [time] ** 2": "a force",
-    "[mass] / [length] / [time] ** 2": "a pressure",
-    "dimensionless": "a dimensionless number or angle",
+#: what a dimension is called in error messages: reference unit -> name
+_DIMENSION_NAMES_BY_UNIT = {
+    "degC": "a temperature", "m/s": "a velocity", "m": "a length", "s": "a time", "N": "a force",
+    "Pa": "a pressure", "dimensionless": "a dimensionless number or angle", "kg": "a mass",
+    "m/s**2": "an acceleration", "W": "a power", "J": "an energy",
 }
 
 
@@ -108,14 +104,22 @@ def _parse(unit: str) -> Any:
 
 
 def _dimension(unit: str) -> str:
-    dim = str(_parse(unit).dimensionality)
-    return dim
+    return str(_parse(unit or "dimensionless").dimensionality)
+
+
+@lru_cache(maxsize=1)
+def _dimension_names() -> dict[str, str]:
+    return {_dimension(u): name for u, name in _DIMENSION_NAMES_BY_UNIT.items()}
+
+
+def _dim_name(dim: str) -> str:
+    return _dimension_names().get(dim, dim)
 
 
 def describe_dimension(unit: str) -> str:
     """Human name of a unit's dimension ("a temperature", "a velocity", ...)."""
     dim = _dimension(normalise(unit))
-    return _DIMENSION_NAMES.get(dim, dim)
+    return _dim_name(dim)
 
 
 def same_unit(a: str | None, b: str | None) -> bool:
@@ -151,8 +155,8 @@ def check_unit(channel: str, declared: str, canonical: str, where: str = "") -> 
     angle_mismatch = (src_dim == dst_dim == "dimensionless"
                       and _is_angle(src) != _is_angle(dst) and not _is_ratio_like(src, dst))
     if src_dim != dst_dim or angle_mismatch:
-        want = _DIMENSION_NAMES.get(dst_dim, dst_dim)
-        got = _DIMENSION_NAMES.get(src_dim, src_dim)
+        want = _dim_name(dst_dim)
+        got = _dim_name(src_dim)
         if angle_mismatch:
             got = "an angle" if _is_angle(src) else "a number, not an angle"
             want = "an angle" if _is_angle(dst) else "a number (not an angle)"
