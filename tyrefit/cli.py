@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 from typing import Optional
 
 import typer
@@ -160,3 +161,284 @@ def inspect(
         _print_inspect(report)
     if report["error"]:
         raise TelemetryError(report["error"])
+
+
+# --- shared option parsing ------------------------------------------------------
+def parse_laps(text: Optional[str]) -> Optional[list[int]]:
+    """'2-6' -> [2..6] (both ends), '1,3,5-7' -> [1, 3, 5, 6, 7]."""
+    from .exceptions import TyrefitError
+
+    if not text:
+        return None
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            if "-" in part:
+                a, b = (int(v) for v in part.split("-", 1))
+                if b < a:
+                    raise ValueError
+                out.extend(range(a, b + 1))
+            else:
+                out.append(int(part))
+        except ValueError:
+            raise TyrefitError(f"--laps {text!r}: use lap numbers from 1 and ranges like 2-6 or 1,3,5-7") from None
+    if min(out) < 1:
+        raise TyrefitError(f"--laps {text!r}: laps are numbered from 1")
+    return sorted(set(out))
+
+
+def parse_assignments(items: Optional[list[str]], option: str) -> dict[str, float]:
+    from .exceptions import TyrefitError
+
+    out: dict[str, float] = {}
+    for item in items or []:
+        for part in item.split(","):
+            name, sep, value = part.partition("=")
+            try:
+                if not sep:
+                    raise ValueError
+                out[name.strip()] = float(value)
+            except ValueError:
+                raise TyrefitError(f"{option} {part!r}: use NAME=VALUE, e.g. {option} p2=0") from None
+    return out
+
+
+def parse_corners(text: Optional[str]) -> Optional[list[str]]:
+    from .exceptions import TyrefitError
+
+    if not text:
+        return None
+    corners = [c.strip().upper() for c in text.split(",") if c.strip()]
+    bad = [c for c in corners if c not in ("FL", "FR", "RL", "RR")]
+    if bad:
+        raise TyrefitError(f"--corners: unknown corner(s) {', '.join(bad)}; use FL, FR, RL, RR")
+    return corners
+
+
+def build_model(add: Optional[list[str]], tel=None):
+    """The baseline model plus --add effects (library names or path.py:Name)."""
+    from .model import ThermalModel
+    from .model import effects as fx
+
+    extra = []
+    for spec in add or []:
+        cfg = {}
+        if spec == "track_temp_profile" and tel is not None:
+            cfg["lap_length"] = lap_length_of(tel)
+        extra.append(fx.get(spec, **cfg))
+    return ThermalModel().add(*extra) if extra else ThermalModel()
+
+
+def lap_length_of(tel) -> float:
+    import numpy as np
+
+    if tel.has("distance"):
+        d = tel.channel("distance")
+        return float(np.nanmax(d))
+    return 4600.0
+
+
+def _load_all(files: list[str], map_: Optional[str]):
+    from .io import load
+
+    tels = []
+    for f in files:
+        tel = load(f, map_)
+        print_warnings([f"{f}: {w}" for w in tel.meta.warnings])
+        tels.append(tel)
+    return tels
+
+
+def _progress(total: int, description: str):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn("[progress.description]{task.description}"), BarColumn(),
+                    TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                    console=err_console, transient=True)
+
+
+def print_fit_tables(result) -> None:
+    from rich.table import Table
+
+    for c, f in result.corners.items():
+        t = Table(title=f"{c}: RMSE {f.rmse:.3f} °C, bias {f.bias:+.3f} °C, max {f.max_error:.2f} °C, "
+                        f"{f.n_samples} samples, converged {'yes' if f.converged else '[red]NO[/red]'}",
+                  title_justify="left")
+        t.add_column("parameter")
+        t.add_column("value", justify="right")
+        t.add_column("± stderr", justify="right")
+        t.add_column("unit")
+        t.add_column("note")
+        for e in f.params.values():
+            se = f"{e.stderr:.3g}" if e.stderr is not None else "-"
+            t.add_row(e.name, f"{e.value:.6g}", se, e.unit, e.note)
+        for i, st in enumerate(f.initial_states):
+            key = "carcass0" if len(f.initial_states) == 1 else f"carcass0[{i + 1}]"
+            j = f.correlation_names.index(key) if key in f.correlation_names else None
+            se = "-"
+            if j is not None and f.covariance[j, j] == f.covariance[j, j]:
+                se = f"{f.covariance[j, j] ** 0.5:.3g}"
+            t.add_row(key, f"{st['carcass_temp_C']:.2f}", se, "°C", "initial carcass")
+        console.print(t)
+        strong = [(abs(f.correlation[i, j]), f.correlation_names[i], f.correlation_names[j], f.correlation[i, j])
+                  for i in range(len(f.correlation_names)) for j in range(i + 1, len(f.correlation_names))
+                  if f.correlation[i, j] == f.correlation[i, j] and abs(f.correlation[i, j]) >= 0.9]
+        if strong:
+            console.print("  strongly correlated: " + ", ".join(f"{a}/{b} {r:+.2f}" for _, a, b, r in sorted(strong, reverse=True))
+                          + f" (condition number {f.condition_number:.3g})", highlight=False)
+    for c, why in result.skipped.items():
+        console.print(f"[yellow]{c} skipped:[/yellow] {why}", highlight=False)
+
+
+# --- fit ------------------------------------------------------------------------
+@app.command()
+def fit(
+    files: list[str] = typer.Argument(..., help="Telemetry file(s); several files are runs sharing parameters."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
+    corners: Optional[str] = typer.Option(None, "--corners", help="Corners to fit, e.g. FL,RR (default all)."),
+    laps: Optional[str] = typer.Option(None, "--laps", help="Laps to fit, e.g. 2-6 (both ends included)."),
+    fix: Optional[list[str]] = typer.Option(None, "--fix", help="Hold a parameter, e.g. --fix p2=0 (repeatable)."),
+    start: Optional[list[str]] = typer.Option(None, "--start", help="Starting value, e.g. --start p3=300."),
+    add: Optional[list[str]] = typer.Option(None, "--add", help="Extra effect: library name or file.py:Name."),
+    loss: str = typer.Option("linear", "--loss", help="linear, soft_l1, huber, cauchy (robust to spikes)."),
+    estimate_tread0: bool = typer.Option(False, "--estimate-tread0", help="Estimate the initial tread too."),
+    output: Optional[str] = typer.Option(None, "-o", "--output", help="Parameter YAML (default <file>.params.yaml)."),
+    plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
+    force: bool = typer.Option(False, "--force", help="Write the parameter file even if a fit did not converge."),
+    report_: Optional[str] = typer.Option(None, "--report", help="Also write an HTML report here."),
+) -> None:
+    """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
+    import time
+    from pathlib import Path
+
+    from . import params as P
+    from .exceptions import FitError
+    from .fit import FitOptions
+    from .fit import fit as run_fit
+
+    t0 = time.perf_counter()
+    tels = _load_all(files, map_)
+    model = build_model(add, tels[0])
+    options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
+                         loss=loss, estimate_tread0=estimate_tread0)
+    wanted = parse_corners(corners)
+    n = len(wanted or [c for c in ("FL", "FR", "RL", "RR") if c in tels[0].corners])
+    with _progress(n, "fitting") as prog:
+        task = prog.add_task("fitting corners", total=n)
+        result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
+                         progress=lambda c: prog.advance(task))
+    print_fit_tables(result)
+    out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
+    bad = [c for c, f in result.corners.items() if not f.converged]
+    if plot:
+        from .report.plots import fit_figure, save
+
+        for c, f in result.corners.items():
+            save(fit_figure(f), Path(plot) / f"fit_{c}.png")
+        console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
+    if bad and not force:
+        reasons = "; ".join(f"{c}: {result.corners[c].message}" for c in bad)
+        raise FitError(f"the fit did not converge for {', '.join(bad)} ({reasons}); no parameter file written "
+                       "(use --force to write it marked converged: false)")
+    P.write(result, out)
+    console.print(f"parameters written to {out} ({time.perf_counter() - t0:.1f} s)", highlight=False)
+    if report_:
+        from .report.html import fit_report_html
+
+        fit_report_html(result, tels, report_)
+        console.print(f"report written to {report_}", highlight=False)
+
+
+# --- simulate -------------------------------------------------------------------
+@app.command()
+def simulate(
+    file: str = typer.Argument(..., help="Telemetry file to replay the parameters over."),
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
+    laps: Optional[str] = typer.Option(None, "--laps", help="Laps to compare, e.g. 2-6."),
+    carcass0: Optional[float] = typer.Option(None, "--carcass0", help="Initial carcass [°C] (default from the file)."),
+    plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
+    as_json: bool = typer.Option(False, "--json", help="Print the RMSE table as JSON."),
+) -> None:
+    """Replay fitted parameters over another recording (validation) and print the RMSE per corner."""
+    import json as _json
+
+    from rich.table import Table
+
+    from . import params as P
+    from .validate import replay
+
+    pf = P.load(params_)
+    tel = _load_all([file], map_)[0]
+    rows = replay(pf, tel, laps=parse_laps(laps), carcass0=carcass0)
+    if as_json:
+        typer.echo(_json.dumps({c: r.summary() for c, r in rows.items()}, indent=2))
+        return
+    t = Table(title=f"{file} replayed with {params_}", title_justify="left")
+    for col in ("corner", "RMSE °C", "bias °C", "max °C", "fitted RMSE °C", "samples", "initial carcass °C"):
+        t.add_column(col, justify="right")
+    for c, r in rows.items():
+        t.add_row(c, f"{r.rmse:.3f}", f"{r.bias:+.3f}", f"{r.max_error:.2f}",
+                  f"{r.fitted_rmse:.3f}" if r.fitted_rmse is not None else "-", str(r.n_samples), f"{r.carcass0:.1f}")
+    console.print(t)
+    if plot:
+        from .report.plots import fit_figure, save
+
+        for c, r in rows.items():
+            save(fit_figure(r.fit, title=f"{c} replayed: RMSE {r.rmse:.2f} °C (fitted {r.fitted_rmse or float('nan'):.2f} °C)"),
+                 Path(plot) / f"simulate_{c}.png")
+
+
+# --- synth ----------------------------------------------------------------------
+@app.command()
+def synth(
+    output: Optional[str] = typer.Option(None, "-o", "--output", help="Output .mcap or .csv file."),
+    laps: int = typer.Option(1, "--laps", help="Number of laps (a continuous stint)."),
+    effect: Optional[list[str]] = typer.Option(None, "--effect", help="Hidden effect NAME[=magnitude] (repeatable)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (laps, noise, dropouts)."),
+    noise: float = typer.Option(0.5, "--noise", help="Tread sensor noise [°C]."),
+    temp_rate: float = typer.Option(50.0, "--temp-rate", help="Tread sensor rate [Hz]."),
+    rate: float = typer.Option(100.0, "--rate", help="Force/grid rate [Hz]."),
+    carcass: bool = typer.Option(False, "--carcass", help="Also log a carcass (TPMS) temperature."),
+    dropouts: float = typer.Option(0.0, "--dropouts", help="Share of tread readings lost in bursts."),
+    list_effects: bool = typer.Option(False, "--list-effects", help="List the effects and exit."),
+    no_truth: bool = typer.Option(False, "--no-truth", help="Do not write the .truth.yaml file beside it."),
+) -> None:
+    """Generate synthetic telemetry with known thermal truth and optional hidden effects."""
+    from rich.table import Table
+
+    from .exceptions import TyrefitError
+    from .model import effects as fx
+    from .synth.generator import SensorSpec, generate
+
+    if list_effects:
+        t = Table(title="Effects (tyrefit synth --effect NAME[=magnitude], tyrefit fit --add NAME)",
+                  title_justify="left")
+        for col in ("name", "kind", "parameter", "default", "unit", "from tread alone", "what it is"):
+            t.add_column(col)
+        for name in fx.names():
+            i = fx.info(name)
+            t.add_row(name, i.kind, i.primary, f"{i.default_magnitude:g}", i.unit,
+                      "yes" if i.tread_identifiable else "hardly", i.summary)
+        console.print(t)
+        return
+    if not output:
+        raise TyrefitError("tyrefit synth needs -o FILE (.mcap or .csv)")
+    spec = SensorSpec(noise_C=noise, rate_hz=temp_rate, carcass=carcass, dropout_share=dropouts)
+    with err_console.status(f"simulating {laps} lap(s)…"):
+        syn = generate(laps, seed=seed, effects=effect, sensor=spec, rate_hz=rate)
+        paths = syn.write(output, truth_file=not no_truth)
+    f = syn.figures()
+    console.print(f"wrote {', '.join(str(p) for p in paths)}", highlight=False)
+    console.print(f"lap times (s): {', '.join(f'{x:.3f}' for x in f['lap_times_s'])}; peak lateral "
+                  f"{f['peak_lateral_g']:.2f} g; peak braking {f['peak_braking_g']:.2f} g; top speed "
+                  f"{f['top_speed_kmh']:.0f} km/h", highlight=False)
+    t = Table(title="per wheel", title_justify="left")
+    for col in ("corner", "Fz min N", "Fz max N", "tread lap mean °C", "tread peak °C", "carcass end °C"):
+        t.add_column(col, justify="right")
+    for c in ("FL", "FR", "RL", "RR"):
+        lo, hi = f["fz_range_N"][c]
+        t.add_row(c, f"{lo:.0f}", f"{hi:.0f}", ", ".join(f"{v:.1f}" for v in f["tread_lap_mean_C"][c]),
+                  f"{f['tread_peak_C'][c]:.1f}", f"{f['carcass_end_C'][c]:.1f}")
+    console.print(t)

@@ -256,8 +256,10 @@ class _CornerProblem:
         self.p_base = model.param_vector(params)
         # theta = free params, carcass0 per run, (tread0 per run)
         names = list(self.free)
-        for i in range(len(runs)):
-            names.append(CARCASS0 if len(runs) == 1 else f"{CARCASS0}[{i + 1}]")
+        self.carcass_fixed = options.fix.get(CARCASS0)
+        if self.carcass_fixed is None:
+            for i in range(len(runs)):
+                names.append(CARCASS0 if len(runs) == 1 else f"{CARCASS0}[{i + 1}]")
         if options.estimate_tread0:
             for i in range(len(runs)):
                 names.append(TREAD0 if len(runs) == 1 else f"{TREAD0}[{i + 1}]")
@@ -273,9 +275,13 @@ class _CornerProblem:
         k = len(self.free)
         p[self.free_idx] = theta[:k]
         nr = len(self.runs)
-        carc0 = theta[k:k + nr]
+        if self.carcass_fixed is None:
+            carc0 = theta[k:k + nr]
+            k += nr
+        else:
+            carc0 = np.full(nr, float(self.carcass_fixed))
         if self.opt.estimate_tread0:
-            tread0 = theta[k + nr:k + 2 * nr]
+            tread0 = theta[k:k + nr]
         else:
             tread0 = np.array([r.tread0 for r in self.runs])
         return p, carc0, tread0
@@ -324,11 +330,14 @@ class _CornerProblem:
                 M = np.zeros((m.ntheta, nth))
                 for j, pi in enumerate(self.free_idx):
                     M[pi, j] = 1.0
-                M[m.np + 1, k + i] = 1.0  # carcass0
+                kk = k
+                if self.carcass_fixed is None:
+                    M[m.np + 1, kk + i] = 1.0  # carcass0
+                    kk += nr
                 if self.opt.estimate_tread0:
-                    M[m.np + 0, k + nr + i] = 1.0
+                    M[m.np + 0, kk + i] = 1.0
                     for s in range(2, m.nx):  # sensor states start at tread0
-                        M[m.np + s, k + nr + i] = 1.0
+                        M[m.np + s, kk + i] = 1.0
                 jac_parts.append(DY[run.meas_rows] @ M)
                 jac_parts.append(SX[run.carc_rows, 1, :] @ M / self.sigma_c)
         r = np.concatenate(res_parts)
@@ -341,16 +350,25 @@ class _CornerProblem:
         lo = [self.params[n].bounds[0] for n in self.free]
         hi = [self.params[n].bounds[1] for n in self.free]
         nr = len(self.runs)
-        n0 = nr * (2 if self.opt.estimate_tread0 else 1)
-        return np.array(lo + [-50.0] * n0), np.array(hi + [250.0] * n0)
+        n0 = nr * ((self.carcass_fixed is None) + bool(self.opt.estimate_tread0))
+        return np.array(lo + [-50.0] * n0, dtype=float), np.array(hi + [250.0] * n0, dtype=float)
 
     def start(self) -> np.ndarray:
         vals = [self.params[n].value for n in self.free]
-        vals += [float(self.opt.start.get(CARCASS0, r.carcass0_guess)) for r in self.runs]
+        if self.carcass_fixed is None:
+            vals += [float(self.opt.start.get(CARCASS0, r.carcass0_guess)) for r in self.runs]
         if self.opt.estimate_tread0:
             vals += [r.tread0 for r in self.runs]
         lo, hi = self.bounds()
         return np.clip(np.array(vals, dtype=float), lo, hi)
+
+
+class _NoSolve:
+    status, message, nfev, cost = 1, "nothing to estimate (all held)", 1, 0.0
+
+    def __init__(self, x):
+        self.x = x
+        self.active_mask = np.zeros(0, dtype=int)
 
 
 def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions,
@@ -360,7 +378,8 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         if name in params:
             params.set(name, value=float(value))
     for name, value in options.fix.items():
-        params.set(name, value=float(value), vary=False)
+        if name in params:
+            params.set(name, value=float(value), vary=False)
     runs = [_prepare_run(model, tel, corner) for tel in tels]
     prob = _CornerProblem(model, corner, runs, params, options)
     lo, hi = prob.bounds()
@@ -375,10 +394,13 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     def jac(th):
         return prob.evaluate(th)[1]
 
-    with np.errstate(all="ignore"):
-        sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
-                            f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
-                            gtol=options.tol, max_nfev=options.max_nfev)
+    if len(theta0):
+        with np.errstate(all="ignore"):
+            sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
+                                f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
+                                gtol=options.tol, max_nfev=options.max_nfev)
+    else:  # nothing to estimate: evaluate the model as it is
+        sol = _NoSolve(theta0)
     theta = sol.x
     r, J, sims = prob.evaluate(theta)
     finite = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
