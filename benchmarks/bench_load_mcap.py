@@ -7,8 +7,8 @@ at 100 Hz, temperatures at 50 Hz, about 1.7 million messages) loads in under
 The file is generated once from seeded smooth demo signals
 (:func:`tyrefit.io.demo.demo_frame`, 30 laps of 80 s) into a temporary
 directory (``--dir``, default the system temp dir; reused when present), then
-loaded in a fresh child process so that the peak RSS measured
-(``resource.getrusage(RUSAGE_SELF).ru_maxrss``) is that of the load alone.
+loaded in a fresh child process so that the peak RSS measured (``VmHWM`` of
+/proc/self/status, else ``ru_maxrss``) is that of the load alone.
 The child also times the stages (raw read + decode, units, alignment).
 
 Run:  python benchmarks/bench_load_mcap.py [--laps 30] [--repeat 3]
@@ -38,6 +38,22 @@ def make_file(path: Path, laps: int, lap_time: float, seed: int) -> dict:
     return {"rows": len(df), "seconds": time.perf_counter() - t}
 
 
+def peak_rss_kib() -> float:
+    """Peak resident memory of this process [KiB].
+
+    Linux: ``VmHWM`` from /proc/self/status (``ru_maxrss`` would also count the
+    parent's memory at fork time, since it survives exec); elsewhere ``ru_maxrss``.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return float(line.split()[1])
+    except OSError:
+        pass
+    return float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+
+
 def child(path: str) -> None:
     """Load ``path`` once and print timings and peak RSS as JSON (runs in a fresh process)."""
     import warnings
@@ -57,7 +73,7 @@ def child(path: str) -> None:
     tel = build_telemetry(rec, cmap, diag)
     t3 = time.perf_counter()
     n_msgs = sum(e.n_samples for e in rec.entries if e.kind == "topic")
-    rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    rss_kib = peak_rss_kib()
     print(json.dumps({"read_decode_s": t1 - t0, "units_s": t2 - t1, "align_s": t3 - t2, "total_s": t3 - t0,
                       "messages": n_msgs, "rows": len(tel.data), "laps": len(tel.meta.laps),
                       "peak_rss_mb": rss_kib / 1024, "warnings": len(tel.meta.warnings)}))

@@ -341,7 +341,7 @@ def test_truncated_mcap_is_salvaged_with_a_warning(tmp_path: Path) -> None:
     data = path.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.6)])
-    with pytest.warns(TelemetryWarning, match=r"is truncated \(the file ends inside a (chunk|record)\): salvaged \d+ "
+    with pytest.warns(TelemetryWarning, match=r"is truncated \(the file ends inside a (chunk|record|message index)\): salvaged \d+ "
                                               r"messages, \d\.\d\d s of data recovered"):
         tel = load(cut)
     assert 1.0 < tel.time[-1] < 3.0

@@ -25,6 +25,7 @@ error (:class:`~tyrefit.exceptions.TimestampError`).
 from __future__ import annotations
 
 import json
+import os
 import struct
 from dataclasses import dataclass, field
 from operator import itemgetter
@@ -41,7 +42,7 @@ from .schema import unit_of
 MAGIC = b"\x89MCAP0\r\n"
 
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_METADATA, OP_DATA_END = 0x0C, 0x0F
+OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 0x07, 0x0C, 0x0F
 
 _REC = struct.Struct("<BQ")
 _MSG = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
@@ -224,9 +225,8 @@ def _decode_json(payloads: list[Any], topic: _Topic, times: list[int], path: Pat
         objs = json.loads(b"[" + b",".join(payloads) + b"]")
     except (ValueError, UnicodeDecodeError):
         objs = None
-    if objs is not None and len(objs) == len(payloads) and all(type(o) is dict for o in objs[:1]):
-        if all(type(o) is dict for o in objs):
-            return objs
+    if objs is not None and len(objs) == len(payloads) and set(map(type, objs)) == {dict}:
+        return objs
     for i, p in enumerate(payloads):  # find the culprit for the message
         try:
             obj = json.loads(bytes(p))
@@ -386,10 +386,13 @@ class _Scanner:
     def run(self) -> McapContent:
         truncated = ""
         with open(self.path, "rb") as fh:
+            file_size = os.fstat(fh.fileno()).st_size
             head = fh.read(8)
             if head != MAGIC:
                 raise FileFormatError(f"{self.path}: not an MCAP file (bad magic bytes)")
             loose: dict[int, tuple[list[int], list[Any]]] = {}
+            chunk: bytes | None = None  # a chunk waits for the MessageIndex records that follow it
+            index: dict[int, bytes] = {}
             done = False
             while not done:
                 rec_head = fh.read(9)
@@ -398,6 +401,18 @@ class _Scanner:
                         else "the file ends inside a record header"
                     break
                 op, ln = _REC.unpack(rec_head)
+                if op == OP_MESSAGE_INDEX and chunk is not None:
+                    body = fh.read(ln)
+                    if len(body) < ln:
+                        truncated = "the file ends inside a message index"
+                        break
+                    (cid,) = _U16.unpack_from(body, 0)
+                    (nbytes,) = _U32.unpack_from(body, 2)
+                    index[cid] = body[6:6 + nbytes]
+                    continue
+                if chunk is not None:
+                    self._chunk(chunk, index)
+                    chunk, index = None, {}
                 if op == OP_MESSAGE and ln >= 22:
                     body = fh.read(ln)
                     if len(body) < ln:
@@ -410,11 +425,11 @@ class _Scanner:
                 if loose:
                     self._flush(loose)
                 if op == OP_CHUNK:
-                    body = fh.read(ln)
-                    if len(body) < ln:
+                    chunk = fh.read(ln)
+                    if len(chunk) < ln:
+                        chunk = None
                         truncated = "the file ends inside a chunk"
                         break
-                    self._chunk(body)
                 elif op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_HEADER):
                     body = fh.read(ln)
                     if len(body) < ln:
@@ -434,16 +449,17 @@ class _Scanner:
                     done = True
                 else:  # indexes, attachments, unknown records: skip
                     here = fh.tell()
-                    fh.seek(0, 2)
-                    if fh.tell() < here + ln:
+                    if file_size < here + ln:
                         truncated = "the file ends inside a record"
                         break
                     fh.seek(here + ln)
+            if chunk is not None:
+                self._chunk(chunk, index)
             if loose:
                 self._flush(loose)
         return McapContent({}, self.metadata, self.profile, truncated, self.lost_chunks)
 
-    def _chunk(self, body: bytes) -> None:
+    def _chunk(self, body: bytes, index: dict[int, bytes]) -> None:
         start, end, size, _crc = _CHUNK_HEAD.unpack_from(body, 0)
         compression, pos = _string(body, _CHUNK_HEAD.size)
         (n,) = _U64.unpack_from(body, pos)
@@ -456,9 +472,49 @@ class _Scanner:
         except Exception:  # noqa: BLE001 - zstd/lz4 raise their own error types
             self.lost_chunks += 1
             return
-        groups: dict[int, tuple[list[int], list[Any]]] = {}
-        self._records(raw, groups)
+        groups = self._indexed_groups(raw, index) if index else None
+        if groups is None:
+            groups = {}
+            self._records(raw, groups)
         self._flush(groups)
+
+    def _indexed_groups(self, raw: bytes, index: dict[int, bytes]) -> dict[int, tuple[Any, list[Any]]] | None:
+        """Group a chunk's messages using its MessageIndex records (no Python loop over records).
+
+        Returns None (caller scans the records) when the index does not match
+        the chunk: unknown channel, an offset that is not a Message record of
+        that channel, or a record running past the chunk's end.
+        """
+        buf = np.frombuffer(raw, dtype=np.uint8)
+        size = buf.size
+        mv = memoryview(raw)
+        out: dict[int, tuple[Any, list[Any]]] = {}
+        for cid, entries in index.items():
+            if cid not in self.channels:
+                return None
+            pairs = np.frombuffer(entries, dtype="<u8").reshape(-1, 2)
+            offsets = np.sort(pairs[:, 1].astype(np.int64))
+            if offsets.size == 0:
+                continue
+            if offsets[-1] + 31 > size or offsets[0] < 0:
+                return None
+            if (buf[offsets] != OP_MESSAGE).any():
+                return None
+            length = _gather(buf, offsets + 1, 8, "<u8").astype(np.int64)
+            chan = _gather(buf, offsets + 9, 2, "<u2")
+            log_time = _gather(buf, offsets + 15, 8, "<u8").astype(np.int64)
+            stops = offsets + 9 + length
+            if (chan != cid).any() or (length < 22).any() or stops[-1] > size or (stops > size).any():
+                return None
+            starts = (offsets + 31).tolist()
+            out[cid] = (log_time, [mv[a:b] for a, b in zip(starts, stops.tolist())])
+        return out
+
+
+def _gather(buf: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarray:
+    """Little-endian integers of ``width`` bytes read at byte positions ``at`` of ``buf``."""
+    idx = at[:, None] + np.arange(width)
+    return np.ascontiguousarray(buf[idx]).view(dtype).reshape(-1)
 
 
 def scan(path: str | Path, wanted: dict[str, list[str]]) -> McapContent:
