@@ -227,6 +227,8 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
                     grid_rate: float | None = None, ambient_temp: float | None = None,
                     track_temp: float | None = None) -> Telemetry:
     """Validate a (unit-converted) :class:`RawRecording` and align it onto one grid."""
+    if grid_rate is not None and not (np.isfinite(grid_rate) and grid_rate > 0):
+        raise ValueError(f"grid_rate must be a positive number of Hz, got {grid_rate!r}")
     check_required(rec, cmap)
     chans = dict(rec.channels)
     required = set(required_columns())
