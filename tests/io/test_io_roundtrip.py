@@ -107,3 +107,24 @@ def test_writers_are_atomic_and_leave_no_temp_files(frame: pd.DataFrame, tmp_pat
 def test_writer_rejects_unknown_columns(frame: pd.DataFrame, tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="not canonical"):
         write_csv(frame.assign(bogus=1.0), tmp_path / "a.csv")
+
+
+def test_indexed_fast_path_matches_record_scan(frame: pd.DataFrame, tmp_path: Path,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Chunks grouped from their MessageIndex records give the same data as scanning the records."""
+    from tyrefit.io import mcap as mcap_reader
+
+    used = []
+    original = mcap_reader._Scanner._indexed_groups
+
+    def spy(self, raw, index):  # noqa: ANN001, ANN202
+        out = original(self, raw, index)
+        used.append(out is not None)
+        return out
+
+    monkeypatch.setattr(mcap_reader._Scanner, "_indexed_groups", spy)
+    fast = load(write_mcap(frame, tmp_path / "i.mcap", chunk_size=8192))
+    assert sum(used) >= 3  # every chunk after the first (which holds the Channel records)
+    slow = load(write_mcap(frame, tmp_path / "u.mcap", chunk_size=8192, indexed=False))
+    pd.testing.assert_frame_equal(fast.data, slow.data)
+    pd.testing.assert_frame_equal(fast.measured, slow.measured)
