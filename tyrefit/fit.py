@@ -231,8 +231,13 @@ def _prepare_run(model: BuiltModel, tel: "Telemetry", corner: str) -> _Run:
         crows = np.zeros(0, dtype=int)
         carc = np.zeros(0)
     segs = [(s.start, s.stop, np.ascontiguousarray(np.diff(t[s]))) for s in tel.segment_slices()]
-    first = meas[: max(1, min(len(meas), 5))]
-    tread0 = float(meas[0]) if rows[0] == 0 else float(np.median(first))
+    # the first reading, denoised: a straight line through the readings of the first 0.2 s
+    early = t[rows] <= t[rows[0]] + 0.2
+    if early.sum() >= 3:
+        coef = np.polyfit(t[rows][early] - t[0], meas[early], 1)
+        tread0 = float(np.polyval(coef, 0.0))
+    else:
+        tread0 = float(meas[0])
     # the carcass starts near the tread's early mean: a neutral guess; the fit refines it
     window = meas[t[rows] < t[rows[0]] + 30.0]
     guess = float(carc[0]) if carc.size else float(np.mean(window))
@@ -270,7 +275,8 @@ class _CornerProblem:
         self._cache_key: bytes | None = None
         self._cache = None
 
-    def unpack(self, theta: np.ndarray):
+    def unpack(self, theta: np.ndarray, with_derivatives: bool = False):
+        """Parameters, initial carcass and tread per run (and d tread0 / d(p, carcass0) per run)."""
         p = self.p_base.copy()
         k = len(self.free)
         p[self.free_idx] = theta[:k]
@@ -280,10 +286,18 @@ class _CornerProblem:
             k += nr
         else:
             carc0 = np.full(nr, float(self.carcass_fixed))
+        derivs = [None] * nr
         if self.opt.estimate_tread0:
             tread0 = theta[k:k + nr]
         else:
-            tread0 = np.array([r.tread0 for r in self.runs])
+            # the first reading is the sensor's: invert the sensor model at t0
+            tread0 = np.empty(nr)
+            for i, r in enumerate(self.runs):
+                T0, dp, dc = self.m.tread0_from_reading(r.tread0, carc0[i], r.U[0], p, self.c)
+                tread0[i] = float(T0)
+                derivs[i] = (np.asarray(dp).ravel(), float(dc))
+        if with_derivatives:
+            return p, carc0, tread0, derivs
         return p, carc0, tread0
 
     def evaluate(self, theta: np.ndarray, with_jac: bool = True):
@@ -291,7 +305,7 @@ class _CornerProblem:
         if self._cache_key == key and (self._cache[1] is not None or not with_jac):
             return self._cache
         m = self.m
-        p, carc0, tread0 = self.unpack(theta)
+        p, carc0, tread0, t0_derivs = self.unpack(theta, with_derivatives=True)
         p = np.ascontiguousarray(p)
         nth = len(self.names)
         res_parts = []
@@ -334,10 +348,15 @@ class _CornerProblem:
                 if self.carcass_fixed is None:
                     M[m.np + 1, kk + i] = 1.0  # carcass0
                     kk += nr
+                tread_rows = [m.np + 0] + [m.np + s for s in range(2, m.nx)]  # sensor states start at tread0
                 if self.opt.estimate_tread0:
-                    M[m.np + 0, kk + i] = 1.0
-                    for s in range(2, m.nx):  # sensor states start at tread0
-                        M[m.np + s, kk + i] = 1.0
+                    M[tread_rows, kk + i] = 1.0
+                else:  # tread0 follows the parameters through the sensor inversion
+                    dp, dc = t0_derivs[i]
+                    for j, pi in enumerate(self.free_idx):
+                        M[tread_rows, j] += dp[pi]
+                    if self.carcass_fixed is None:
+                        M[tread_rows, k + i] += dc
                 jac_parts.append(DY[run.meas_rows] @ M)
                 jac_parts.append(SX[run.carc_rows, 1, :] @ M / self.sigma_c)
         r = np.concatenate(res_parts)

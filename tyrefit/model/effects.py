@@ -14,7 +14,8 @@ brake_heat            carcass       k_brake * P_brake, P_brake = max(-Fx,0)|u_n|
 hysteresis            carcass       k_hyst * Fz * |u_n|  (rolling loss)           k = 0.002
 radiation             tread         eps sigma A_tot (T_K^4 - T_amb,K^4)          eps = 0.9
 sensor_lag            sensor        tau dy/dt = T_tread - y                      tau = 0.4 s
-sensor_offset         sensor        y = (1 + g) T_tread + offset                 offset = 3 K
+sensor_offset         sensor        y = T_tread + offset                         offset = 3 K
+sensor_gain           sensor        y = (1 + g) T_tread                          g = -0.03
 track_temp_offset     tread         G_track * dT_track                           dT = 8 K
 track_temp_profile    tread         G_track * (a cos(2 pi s/L) + b sin(2 pi s/L)) a = 6 K
 ambient_drift         tread         (G_conv + G_track) * rate * t                rate = 5e-3 K/s
@@ -262,24 +263,52 @@ class SensorLag(Effect, Sensor):
 
 
 class SensorOffset(Effect, Sensor):
-    """Sensor offset and gain (e.g. a wrong emissivity setting): y = (1 + g) T + offset."""
+    """Sensor offset: y = T + offset (calibration drift, a dirty lens, a reflection).
+
+    ``SensorOffset(gain=True)`` adds a relative gain error g, y = (1 + g) T + offset;
+    the gain is nearly indistinguishable from p1 on tread data (see ``sensor_gain``).
+    """
 
     name = "sensor_offset"
-    parameters = (
-        Parameter("sensor_offset", 0.0, (-30.0, 30.0), "K", "sensor offset"),
-        Parameter("sensor_gain", 0.0, (-0.5, 0.5), "1", "relative gain error of the sensor"),
-    )
+    parameters = (Parameter("sensor_offset", 0.0, (-30.0, 30.0), "K", "sensor offset"),)
     primary = "sensor_offset"
     default_magnitude = 3.0
-    plausible = "wrong emissivity, dirty lens, calibration drift"
+    plausible = "calibration drift, dirty lens, reflections"
+
+    def __init__(self, gain: bool = False) -> None:
+        self.gain = bool(gain)
+        if self.gain:
+            self.parameters = SensorOffset.parameters + SensorGain.parameters
+
+    def config(self) -> dict:
+        return {"gain": True} if self.gain else {}
 
     def output(self, x: Context, signal: ca.SX) -> ca.SX:
-        return (1.0 + x.p("sensor_gain")) * signal + x.p("sensor_offset")
+        y = signal + x.p("sensor_offset")
+        return y + x.p("sensor_gain") * signal if self.gain else y
+
+
+class SensorGain(Effect, Sensor):
+    """Sensor gain error, y = (1 + g) T (a wrong emissivity setting scales the reading).
+
+    On tread data alone it is almost entirely absorbed by p1 (which also scales
+    the temperature excursions); a reference thermocouple reading separates it.
+    """
+
+    name = "sensor_gain"
+    parameters = (Parameter("sensor_gain", 0.0, (-0.5, 0.5), "1", "relative gain error of the sensor"),)
+    primary = "sensor_gain"
+    default_magnitude = -0.03
+    tread_identifiable = False
+    plausible = "emissivity set for another compound or a worn, shiny tread"
+
+    def output(self, x: Context, signal: ca.SX) -> ca.SX:
+        return (1.0 + x.p("sensor_gain")) * signal
 
 
 _REGISTRY: dict[str, Callable[..., Term | Sensor]] = {
-    cls.name: cls for cls in (BrakeHeat, Hysteresis, Radiation, SensorLag, SensorOffset, TrackTempOffset,
-                              TrackTempProfile, AmbientDrift, ConvectionScale)
+    cls.name: cls for cls in (BrakeHeat, Hysteresis, Radiation, SensorLag, SensorOffset, SensorGain,
+                              TrackTempOffset, TrackTempProfile, AmbientDrift, ConvectionScale)
 }
 
 

@@ -260,6 +260,16 @@ class BuiltModel:
         self.output_sens = ca.Function("output_sens", [x, ca.vec(S), u, p, c], [y, dy],
                                        ["x", "S", "u", "p", "c"], ["y", "dy"])
         self.ntheta = ntheta
+        # initial tread temperature consistent with a first sensor reading y0: the sensor is affine
+        # in the tread temperature at t0 (sensor states start at the tread), y = a T + b
+        y0 = ca.SX.sym("y0")
+        x_at = lambda T: ca.vertcat(T, x[1], *([T] * (nx - 2)))  # noqa: E731
+        b = self.output(x_at(0.0), u, p, c)
+        a = self.output(x_at(1.0), u, p, c) - b
+        T0 = (y0 - b) / a
+        self.tread0_from_reading = ca.Function(
+            "tread0_from_reading", [y0, x[1], u, p, c], [T0, ca.jacobian(T0, p), ca.jacobian(T0, x[1])],
+            ["y0", "carcass0", "u", "p", "c"], ["T0", "dT0_dp", "dT0_dcarcass0"])
 
     def _sensor_updates(self, x, x1, u, u0, u1, p, c, dt, inp, par, con):
         """Replace the RK4 update of sensor states that have an exact discrete update.

@@ -1,0 +1,375 @@
+"""``tyrefit diagnose``: where the model fails, and which physical effect is missing.
+
+:func:`diagnose` takes a recording and fitted parameters (a parameter file or
+a :class:`~tyrefit.fit.FitResult`) and returns a frozen :class:`Diagnosis`
+with, per corner: residual statistics and whiteness, repeatability over the
+lap, residuals by driving phase, lags, parameter stability lap by lap, the
+heat the tread balance is missing, and the ranking of candidate effects
+(score tests, the best few confirmed by refitting).
+
+Decision rule (``missing_effect``): a corner misses an effect when its
+residual is not white (Ljung-Box p < ``whiteness_alpha`` = 1e-6) or a candidate
+is significant (Bonferroni-corrected score-test p < ``candidate_alpha`` =
+1e-4, the correction running over candidates and corners).  On clean data the
+chance of a false alarm for one corner is below 1e-6 + 1e-4 / n_corners; over
+the test suite's 5 clean stints x 4 corners it is below about 6e-4.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+from scipy import stats as _st
+from scipy.signal import savgol_filter
+
+from ..exceptions import FitError, TyrefitError
+from ..fit import CornerFit, FitOptions, FitResult, fit
+from ..model.model import ThermalModel
+from ..model.sensor import Sensor
+from ..model.terms import Term
+from . import stats as S
+from .candidates import Candidate, lap_length, library, plausible_steps, score_tests, sensitivities
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..io.telemetry import Telemetry
+    from ..params import ParamsFile
+
+
+@dataclass(frozen=True)
+class StabilityRow:
+    lap: int
+    values: dict[str, float]
+    stderr: dict[str, float | None]
+    rmse_C: float
+
+
+@dataclass(frozen=True)
+class CornerDiagnosis:
+    corner: str
+    rmse_C: float
+    bias_C: float
+    max_error_C: float
+    per_lap_rmse_C: dict[int, float]
+    n_samples: int
+    whiteness_q: float
+    whiteness_p: float
+    autocorrelation: list[float]
+    repeatability: float
+    repeat_profile: dict
+    worst_sections: list[dict]
+    phases: dict
+    lag: dict
+    channel_correlations: list[dict]
+    stability: list[StabilityRow]
+    drift: dict[str, dict]
+    missing_heat: dict
+    candidates: list[Candidate]
+    missing_effect: bool
+    reasoning: list[str]
+    advice: list[str]
+    baseline: CornerFit = field(repr=False)
+
+    def summary(self) -> dict:
+        return {
+            "rmse_C": self.rmse_C, "bias_C": self.bias_C, "max_error_C": self.max_error_C,
+            "per_lap_rmse_C": dict(self.per_lap_rmse_C), "n_samples": self.n_samples,
+            "whiteness_p": self.whiteness_p, "whiteness_q": self.whiteness_q,
+            "repeatability": self.repeatability, "worst_sections": self.worst_sections,
+            "phases": self.phases, "lag": self.lag, "channel_correlations": self.channel_correlations,
+            "stability": [{"lap": r.lap, "values": r.values, "stderr": r.stderr, "rmse_C": r.rmse_C}
+                          for r in self.stability],
+            "drift": self.drift, "missing_heat": self.missing_heat,
+            "candidates": [c.summary() for c in self.candidates],
+            "missing_effect": self.missing_effect, "reasoning": list(self.reasoning), "advice": list(self.advice),
+        }
+
+
+@dataclass(frozen=True)
+class Diagnosis:
+    corners: dict[str, CornerDiagnosis]
+    source: str
+    params_source: str
+    thresholds: S.Thresholds
+    n_tests: int
+
+    def __getitem__(self, corner: str) -> CornerDiagnosis:
+        return self.corners[corner]
+
+    def summary(self) -> dict:
+        return {"source": self.source, "params": self.params_source,
+                "thresholds": {"whiteness_alpha": self.thresholds.whiteness_alpha,
+                               "candidate_alpha": self.thresholds.candidate_alpha,
+                               "bonferroni_tests": self.n_tests},
+                "corners": {c: d.summary() for c, d in self.corners.items()}}
+
+
+# ----------------------------------------------------------------- baseline
+@dataclass
+class Baseline:
+    """The fitted model a diagnosis starts from, for one corner."""
+
+    model: ThermalModel
+    values: dict[str, float]
+    free: list[str]
+    source: str
+
+
+def baselines(params: "ParamsFile | FitResult", corners: Sequence[str]) -> dict[str, Baseline]:
+    out = {}
+    if isinstance(params, FitResult):
+        m = params.model.model
+        for c in corners:
+            if c in params.corners:
+                f = params.corners[c]
+                out[c] = Baseline(m, {n: e.value for n, e in f.params.items()},
+                                  [n for n, e in f.params.items() if e.vary], "fit result")
+        return out
+    m = params.model()
+    for c in corners:
+        if c in params.corners:
+            raw = params.corners[c].raw.get("parameters", {})
+            vals = params.parameters(c).valuesdict()
+            free = [n for n in vals if bool(raw.get(n, {}).get("vary", True))]
+            out[c] = Baseline(m, vals, free, params.path)
+    return out
+
+
+# ----------------------------------------------------------------- pieces
+def _replay(tel, base: Baseline, corner: str) -> CornerFit:
+    # the initial tread is estimated too: a first reading carries the sensor noise, and the
+    # transient it leaves would otherwise look like a missing effect
+    res = fit(tel, model=base.model, corners=[corner],
+              options=FitOptions(fix=dict(base.values), estimate_tread0=True))
+    return res[corner]
+
+
+def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], dict]:
+    rows: list[StabilityRow] = []
+    laps = [lp.lap for lp in tel.meta.laps if lp.complete] or tel.lap_numbers
+    if len(laps) < 2:
+        return rows, {}
+    fixed = {n: v for n, v in base.values.items() if n not in base.free}
+    for lap in laps:
+        try:
+            f = fit(tel, model=base.model, corners=[corner], laps=[lap], options=FitOptions(
+                fix=fixed, start=dict(base.values)))[corner]
+        except (FitError, TyrefitError):
+            continue
+        rows.append(StabilityRow(lap, {n: f.params[n].value for n in base.free},
+                                 {n: f.params[n].stderr for n in base.free}, f.rmse))
+    drift = {}
+    for n in base.free:
+        v = np.array([r.values[n] for r in rows])
+        se = np.array([r.stderr[n] if r.stderr[n] else np.nan for r in rows])
+        ok = np.isfinite(se) & (se > 0)
+        if ok.sum() < 2:
+            drift[n] = {"p_value": None, "trend_per_lap": None, "spread": float(np.ptp(v)) if v.size else None}
+            continue
+        w = 1 / se[ok] ** 2
+        mean = float(np.sum(w * v[ok]) / np.sum(w))
+        chi2 = float(np.sum(w * (v[ok] - mean) ** 2))
+        p = float(_st.chi2.sf(chi2, ok.sum() - 1))
+        lapn = np.array([r.lap for r in rows])[ok]
+        trend = float(np.polyfit(lapn, v[ok], 1)[0]) if ok.sum() >= 2 else None
+        drift[n] = {"p_value": p, "weighted_mean": mean, "trend_per_lap": trend, "spread": float(np.ptp(v[ok]))}
+    return rows, drift
+
+
+def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cands: list[Candidate]) -> dict:
+    """m_t c_t dT/dt of the (smoothed) measurement minus the modelled heat flows at that temperature."""
+    from ..model.simulate import model_inputs
+
+    built = base.model.build()
+    rows = np.flatnonzero(tel.mask("tread_temp", corner))
+    if rows.size < 25:
+        return {}
+    t = tel.time[rows]
+    meas = tel.channel("tread_temp", corner)[rows]
+    dt = float(np.median(np.diff(t)))
+    win = max(5, int(round(0.5 / dt)) | 1)
+    if win >= rows.size:
+        return {}
+    smooth = savgol_filter(meas, win, 2)
+    dTdt = savgol_filter(meas, win, 2, deriv=1, delta=dt)
+    U = model_inputs(built, tel, corner)[rows]
+    p = built.param_vector(base.values)
+    cvec = built.constants(corner)
+    carc = cf.residuals["carcass"].to_numpy()
+    X = np.column_stack([smooth, carc] + [smooth] * (built.nx - 2))
+    Q = np.asarray(built.flows.map(rows.size)(X.T, U.T, p, cvec)).T
+    sign = np.array([t_.into.get("tread", 0) for t_ in built.terms])
+    net = Q @ sign
+    mc = built.constants(corner)[built.constant_names.index("m_t")] * cvec[built.constant_names.index("c_t")]
+    missing = mc * dTdt - net
+    return {"rms_W": float(np.sqrt(np.mean(missing**2))), "mean_W": float(np.mean(missing)),
+            "net_modelled_rms_W": float(np.sqrt(np.mean(net**2)))}
+
+
+def _lags(tel, corner: str, cf: CornerFit, max_lag_s: float = 2.0) -> tuple[dict, list[dict]]:
+    res = cf.residuals
+    r = res["residual"].to_numpy()
+    t = res["time"].to_numpy()
+    if r.size < 50:
+        return {}, []
+    dt = float(np.median(np.diff(t)))
+    k = int(round(max_lag_s / dt))
+    model = res["modelled"].to_numpy()
+    rate = np.gradient(model, t)
+    lags, cc = S.cross_correlation(r, rate, k)
+    i = int(np.argmax(np.abs(cc)))
+    lag = {"with": "d(modelled tread)/dt", "peak_correlation": float(cc[i]), "peak_lag_s": float(lags[i] * dt),
+           "zero_lag_correlation": float(cc[k]), "lags_s": (lags * dt).tolist(), "correlation": cc.tolist()}
+    rows = np.searchsorted(tel.time, t)
+    out = []
+    for col in tel.data.columns:
+        if col.startswith(("tread_temp", "carcass_temp")) or col == "lap":
+            continue
+        if "_" in col and col.rsplit("_", 1)[1] in ("FL", "FR", "RL", "RR") and not col.endswith(corner):
+            continue
+        v = tel.data[col].to_numpy(dtype=float)[rows]
+        if not np.all(np.isfinite(v)) or np.ptp(v) == 0:
+            continue
+        lg, c2 = S.cross_correlation(r, v, k)
+        j = int(np.argmax(np.abs(c2)))
+        out.append({"channel": col, "peak_correlation": float(c2[j]), "peak_lag_s": float(lg[j] * dt)})
+    out.sort(key=lambda d: -abs(d["peak_correlation"]))
+    return lag, out
+
+
+def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: Sequence[int] | None) -> dict:
+    fixed = {n: v for n, v in base.values.items() if n not in base.free}
+    start = dict(base.values)
+    for n, v in cand.estimate.items():
+        lo, hi = next(p.bounds for p in effect.parameters if p.name == n)
+        start[n] = float(np.clip(v, lo + 1e-9 * (abs(lo) + 1), hi - 1e-9 * (abs(hi) + 1)))
+    model = base.model.add(effect)
+    laps = None
+    if holdout:
+        laps = [lp for lp in tel.lap_numbers if lp not in set(holdout)]
+    try:
+        res = fit(tel, model=model, corners=[corner], laps=laps, options=FitOptions(fix=fixed, start=start))
+    except (FitError, TyrefitError) as exc:
+        return {"error": str(exc)}
+    f = res[corner]
+    out = {"rmse_C": f.rmse, "converged": f.converged,
+           "parameters": {n: {"value": f.params[n].value, "stderr": f.params[n].stderr, "unit": f.params[n].unit,
+                              "note": f.params[n].note} for n in cand.parameters},
+           "baseline_parameters": {n: f.params[n].value for n in base.free}}
+    return out
+
+
+# ----------------------------------------------------------------- main
+def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Sequence[str] | None = None,
+             candidates: Sequence[str] | None = None, extra: Sequence[Term | Sensor | str] = (),
+             refit_top: int = 3, stability: bool = True, thresholds: S.Thresholds | None = None,
+             progress=None) -> Diagnosis:
+    """Diagnose a fit on a recording (see the module docstring)."""
+    th = thresholds or S.Thresholds()
+    wanted = [c for c in (corners or ("FL", "FR", "RL", "RR")) if c in tel.corners]
+    bases = baselines(params, wanted)
+    if not bases:
+        raise TyrefitError("no corner of the parameter file matches a usable corner of the recording")
+    cand_effects = library(tel, candidates, extra)
+    by_name = {e.name: e for e in cand_effects}
+    n_tests = max(1, len(cand_effects) * len(bases))
+    L = lap_length(tel)
+    out: dict[str, CornerDiagnosis] = {}
+    for corner, base in bases.items():
+        cf = _replay(tel, base, corner)
+        res = cf.residuals
+        r = res["residual"].to_numpy()
+        q, pw = S.ljung_box(r, lags=20)
+        acf = S.autocorrelation(r, 50).tolist()
+        rep = S.repeatability(r, res["distance"].to_numpy(), L)
+        worst = S.worst_sections(rep, top=3, min_abs=2 * float(np.std(r)) / math.sqrt(max(1, r.size / 100)))
+        rows = np.searchsorted(tel.time, res["time"].to_numpy())
+        phase = S.driving_phase(tel.channel("fx", corner)[rows], tel.channel("fy", corner)[rows],
+                                tel.channel("fz", corner)[rows])
+        phases = S.phase_table(r, phase)
+        lag, chans = _lags(tel, corner, cf)
+        sens = sensitivities(tel, corner, base.values, base.free, cf.initial_states[0]["carcass_temp_C"],
+                             cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
+                                                                    if e.name not in base.model.term_names],
+                             base_model=base.model)
+        ranked = score_tests(sens, n_tests, plausible=plausible_steps(cand_effects))
+        # identifiability: how much of the candidate's signal survives a refit of p1-p3
+        ranked = [_with_identifiability(c) for c in ranked]
+        confirmed = []
+        for i, cand in enumerate(ranked):
+            if i < refit_top and cand.identifiable and cand.p_value_corrected < th.report_alpha:
+                refit = _refit(tel, base, corner, cand, by_name[cand.name], None)
+                cand = _replace(cand, refit=refit)
+            confirmed.append(cand)
+        stab, drift = _stability(tel, base, corner) if stability else ([], {})
+        mheat = _missing_heat(tel, base, corner, cf, confirmed)
+        missing, reasoning, advice = _decide(corner, pw, rep["share"], confirmed, drift, th)
+        out[corner] = CornerDiagnosis(
+            corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,
+            per_lap_rmse_C=dict(cf.per_lap_rmse), n_samples=cf.n_samples, whiteness_q=q, whiteness_p=pw,
+            autocorrelation=acf, repeatability=rep["share"], repeat_profile=rep, worst_sections=worst,
+            phases=phases, lag=lag, channel_correlations=chans[:8], stability=stab, drift=drift,
+            missing_heat=mheat, candidates=confirmed, missing_effect=missing, reasoning=reasoning,
+            advice=advice, baseline=cf)
+        if progress:
+            progress(corner)
+    return Diagnosis(out, tel.meta.source, bases[next(iter(bases))].source, th, n_tests)
+
+
+def _replace(c: Candidate, **kw) -> Candidate:
+    from dataclasses import replace
+
+    return replace(c, **kw)
+
+
+#: an effect of plausible magnitude must give at least this score statistic (5 sigma) to count
+#: as identifiable on the data; below it a refit of p1-p3 absorbs it
+DETECTABLE_STATISTIC = 25.0
+
+
+def _with_identifiability(c: Candidate) -> Candidate:
+    if c.noncentrality is None:  # user terms: no plausible magnitude known; judge by the surviving share
+        return _replace(c, identifiable=bool(c.surviving_share >= 0.01))
+    return _replace(c, identifiable=bool(c.noncentrality >= DETECTABLE_STATISTIC))
+
+
+def _decide(corner, pw, rep_share, cands: list[Candidate], drift, th: S.Thresholds):
+    reasoning: list[str] = []
+    advice: list[str] = []
+    white = pw >= th.whiteness_alpha
+    reasoning.append(f"residual {'is' if white else 'is not'} white (Ljung-Box p = {pw:.2g}, "
+                     f"threshold {th.whiteness_alpha:g})")
+    if math.isfinite(rep_share):
+        reasoning.append(f"{100 * rep_share:.0f} % of the residual variance repeats with lap position")
+    sig = [c for c in cands if c.p_value_corrected < th.candidate_alpha and c.identifiable]
+    if sig:
+        best = sig[0]
+        reasoning.append(f"best candidate {best.name}: predicted RMSE {best.predicted_rmse_C:.3f} degC, "
+                         f"corrected p = {best.p_value_corrected:.2g}")
+        if best.refit and "rmse_C" in best.refit:
+            reasoning.append(f"refitting with {best.name} gives RMSE {best.refit['rmse_C']:.3f} degC")
+        advice.append(f"add {best.name} (tyrefit fit FILE --add {best.name}) and compare on held-out laps "
+                      "(tyrefit compare)")
+    else:
+        reasoning.append("no candidate effect is significant after the Bonferroni correction")
+    unstable = [n for n, d in drift.items() if d.get("p_value") is not None and d["p_value"] < th.candidate_alpha]
+    if unstable:
+        reasoning.append(f"parameter(s) {', '.join(unstable)} change from lap to lap beyond their uncertainty")
+    absorbed = [c for c in cands if not c.identifiable]
+    for c in absorbed:
+        with_c = c.surviving_share_with_carcass
+        help_c = (f"a measured carcass temperature would leave {100 * with_c:.0f} % of it"
+                  if with_c is not None else "")
+        advice.append(f"{c.name} cannot be separated from {c.correlated_with} on this data: a refit keeps only "
+                      f"{100 * c.surviving_share:.1f} % of its signal (|corr| {c.max_correlation:.2f}); "
+                      + (help_c + "; " if help_c else "")
+                      + "a run with different braking or loads would change its signature")
+    missing = (not white) or bool(sig)
+    if not missing:
+        advice.insert(0, "the model explains the data to the noise: nothing to add")
+    elif not sig:
+        advice.insert(0, "the residual is structured but no library effect explains it: write a term of your own "
+                         "(see docs) guided by the worst sections and phase table")
+    return missing, reasoning, advice
