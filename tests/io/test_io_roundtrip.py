@@ -128,3 +128,39 @@ def test_indexed_fast_path_matches_record_scan(frame: pd.DataFrame, tmp_path: Pa
     slow = load(write_mcap(frame, tmp_path / "u.mcap", chunk_size=8192, indexed=False))
     pd.testing.assert_frame_equal(fast.data, slow.data)
     pd.testing.assert_frame_equal(fast.measured, slow.measured)
+
+
+@pytest.mark.parametrize("encoding", ["json", "ros2", "protobuf"])
+@pytest.mark.parametrize("indexed", [True, False])
+def test_written_mcap_reads_with_the_official_reader(encoding: str, indexed: bool, frame: pd.DataFrame,
+                                                     tmp_path: Path) -> None:
+    """Files from the bulk writer are valid MCAP for the mcap package and its decoders (CRCs checked)."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+    from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoders
+    from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
+
+    path = write_mcap(frame, tmp_path / "a.mcap", encoding=encoding, indexed=indexed, chunk_size=16384,
+                      metadata={"k": "v"})
+    n_expected = len(frame) * 5 + 2 * int(frame["tread_temp_FL"].notna().sum()) * 4
+    with open(path, "rb") as fh:
+        records = list(StreamReader(fh, validate_crcs=True).records)
+    assert sum(type(r).__name__ == "Message" for r in records) == n_expected
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True, decoder_factories=[Ros2Decoders(), ProtobufDecoders()])
+        summary = reader.get_summary()
+        if indexed:
+            assert summary.statistics.message_count == n_expected
+            assert len(summary.chunk_indexes) > 1
+        else:
+            assert summary is None
+        if encoding == "json":
+            import json
+
+            decoded = [json.loads(m.data) for _s, _c, m in reader.iter_messages(topics=["/tyre/FR"])]
+        else:
+            decoded = [m.decoded_message for m in reader.iter_decoded_messages(topics=["/tyre/FR"])]
+    assert len(decoded) == len(frame)
+    first = decoded[0]
+    value = first["fx"] if isinstance(first, dict) else first.fx
+    assert value == pytest.approx(frame["fx_FR"].iloc[0])

@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from .channel_map import ChannelMap, preset, resolve_channel_map
+from .mcap_writer import BulkChunkedWriter
 from .schema import CORNERS, canonical_columns, split_column, unit_of
 from .units import convert_from_canonical
 
@@ -282,14 +283,28 @@ class _Encoder:
 
 
 def _json_payloads(fields: list[str], arrays: list[np.ndarray], rows: np.ndarray, integer: set[str]) -> list[bytes]:
-    lists = [a[rows].tolist() for a in arrays]
+    """Compact JSON objects, one per row; NaN fields are left out; ``integer`` fields as ints.
+
+    Rows where every field is finite use a ``%r`` template (float repr is valid
+    JSON and round-trips); the others go through ``json.dumps``.
+    """
+    cols = [a[rows] for a in arrays]
+    finite = np.all(np.isfinite(np.vstack(cols)), axis=0).tolist()
+    lists = []
+    for f, c in zip(fields, cols):
+        ok = np.isfinite(c)
+        if f in integer and np.all(c[ok] == np.round(c[ok])):
+            lists.append([int(x) if k else x for x, k in zip(c.tolist(), ok.tolist())])
+        else:
+            lists.append(c.tolist())
+    template = "{" + ",".join(f"{json.dumps(f)}:%r" for f in fields) + "}"
     out = []
     dumps = json.dumps
-    for vals in zip(*lists):
-        d = {}
-        for f, v in zip(fields, vals):
-            if v == v and v not in (math.inf, -math.inf):
-                d[f] = int(v) if f in integer and v == int(v) else v
+    for vals, all_ok in zip(zip(*lists), finite):
+        if all_ok:
+            out.append((template % vals).encode())
+            continue
+        d = {f: v for f, v in zip(fields, vals) if v == v and v not in (math.inf, -math.inf)}
         out.append(dumps(d, separators=(",", ":")).encode())
     return out
 
@@ -333,14 +348,20 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
     t_ns = np.rint(t * 1e9).astype(np.int64)
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
 
+    profile = "ros2" if encoding == "ros2" else ""
     with atomic_write(path, "wb") as fh:
-        writer = Writer(
-            fh, chunk_size=chunk_size, compression=comp,
-            index_types=IndexType.ALL if indexed else IndexType.NONE,
-            repeat_channels=indexed, repeat_schemas=indexed, use_chunking=chunked,
-            use_statistics=indexed, use_summary_offsets=indexed,
-        )
-        writer.start(profile="ros2" if encoding == "ros2" else "", library="tyrefit")
+        writer: Any
+        if chunked:
+            writer = BulkChunkedWriter(fh, compression=compression, chunk_size=chunk_size, indexed=indexed,
+                                       profile=profile)
+        else:
+            writer = Writer(
+                fh, chunk_size=chunk_size, compression=comp,
+                index_types=IndexType.ALL if indexed else IndexType.NONE,
+                repeat_channels=indexed, repeat_schemas=indexed, use_chunking=False,
+                use_statistics=indexed, use_summary_offsets=indexed,
+            )
+            writer.start(profile=profile, library="tyrefit")
         enc = _Encoder(encoding, writer)
         all_t, all_order, all_cid, all_payload = [], [], [], []
         for k, (topic, fc) in enumerate(layout.items()):
@@ -367,14 +388,16 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
         topic_order = np.concatenate(all_order) if all_order else np.zeros(0, int)
         cids = np.concatenate(all_cid) if all_cid else np.zeros(0, int)
         idx = np.lexsort((topic_order, times)) if order == "time" else np.arange(times.size)
-        seq: dict[int, int] = {}
-        add = writer.add_message
-        for i in idx.tolist():
-            cid = int(cids[i])
-            s = seq.get(cid, 0)
-            seq[cid] = s + 1
-            lt = int(times[i])
-            add(channel_id=cid, log_time=lt, data=all_payload[i], publish_time=lt, sequence=s)
+        if chunked:
+            writer.write_messages(cids[idx], times[idx], [all_payload[i] for i in idx.tolist()])
+        else:
+            seq: dict[int, int] = {}
+            for i in idx.tolist():
+                cid = int(cids[i])
+                s = seq.get(cid, 0)
+                seq[cid] = s + 1
+                lt = int(times[i])
+                writer.add_message(channel_id=cid, log_time=lt, data=all_payload[i], publish_time=lt, sequence=s)
         if metadata:
             writer.add_metadata("provenance", {str(k): str(v) for k, v in metadata.items()})
         writer.finish()
