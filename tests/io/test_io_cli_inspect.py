@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from conftest import simple_frame
+from test_io_bad_input import _frame_messages, _raw_mcap
 from tyrefit.cli import main
 from tyrefit.io import write_csv, write_mcap, write_motec_csv
 
@@ -99,7 +100,37 @@ def _bad_files(tmp: Path) -> dict[str, tuple[Path, str]]:
         "timestamps": (write_csv(back, tmp / "t.csv"), "time goes backwards at data row 11"),
         "truncated-to-nothing": (_cut(data, 150, bad_json), "no complete message could be recovered"),
         "bad-map": (write_csv(simple_frame(0.5), tmp / "ok.csv"), "not a canonical channel"),
+        "wrong-unit": (_wrong_unit(tmp), "declares unit 'm/s' (a velocity), but it must be a temperature"),
+        "undecodable": (_raw_mcap(tmp / "u.mcap", _undecodable()), "cannot be decoded as JSON"),
+        "duplicate-log-time": (_raw_mcap(tmp / "d.mcap", _duplicated()), "two messages with the same log_time"),
+        "no-usable-corner": (write_csv(simple_frame(0.5).assign(
+            tread_temp_FL=np.nan, tread_temp_FR=np.nan, tread_temp_RL=np.nan, tread_temp_RR=np.nan),
+            tmp / "dead.csv"), "no corner is usable"),
     }
+
+
+def _wrong_unit(tmp: Path) -> Path:
+    """A MoTeC export whose units row says the FL tread temperature is in m/s."""
+    path = write_motec_csv(simple_frame(0.5), tmp / "motec.csv")
+    lines = path.read_text().splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith('"Time"'))
+    j = lines[i].split('","').index("Tyre Temp FL Centre")
+    units = lines[i + 1].split('","')
+    units[j] = "m/s"
+    lines[i + 1] = '","'.join(units)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _undecodable() -> list:
+    msgs = _frame_messages(simple_frame(0.5))
+    msgs[7] = (msgs[7][0], msgs[7][1], b"{garbage")
+    return msgs
+
+
+def _duplicated() -> list:
+    msgs = _frame_messages(simple_frame(0.5))
+    return msgs + [msgs[0]]
 
 
 def _cut(data: bytes, n: int, path: Path) -> Path:
@@ -108,7 +139,8 @@ def _cut(data: bytes, n: int, path: Path) -> Path:
 
 
 @pytest.mark.parametrize("case", ["missing", "empty", "not-mcap-csv", "channel-missing", "kelvin", "timestamps",
-                                  "truncated-to-nothing", "bad-map"])
+                                  "truncated-to-nothing", "bad-map", "wrong-unit", "undecodable",
+                                  "duplicate-log-time", "no-usable-corner"])
 def test_bad_input_exits_2_with_a_short_message(case: str, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
     path, phrase = _bad_files(tmp_path)[case]
@@ -121,6 +153,7 @@ def test_bad_input_exits_2_with_a_short_message(case: str, tmp_path: Path,
     assert code == 2
     assert phrase in err
     assert err.startswith("error:")
+    assert len(err.strip().splitlines()) <= 2
     assert "Traceback" not in err + out
 
 
