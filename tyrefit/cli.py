@@ -129,6 +129,8 @@ def _print_inspect(report: dict) -> None:
             lt.add_row(str(lap["lap"]), f"{lap['t_start']:.2f}", f"{lap['duration_s']:.3f}",
                        "yes" if lap["complete"] else "no")
         console.print(lt)
+    elif report["error"]:
+        console.print("Laps: unknown (the file could not be loaded, see the error below)")
     else:
         console.print("Laps: none found (no lap or distance channel)")
     if report["warnings"]:
