@@ -25,7 +25,7 @@ import numpy as np
 from .errors import SynthError
 from .vehicle import Car
 
-__all__ = ["Envelope", "build_envelope"]
+__all__ = ["Envelope", "apex_speed_sq", "build_envelope", "build_envelopes"]
 
 V_GRID = np.arange(2.0, 121.0, 2.0)  #: speeds of the envelope tables [m/s]
 N_THETA = 17  #: lateral shares r = sin(theta), theta uniform in [0, pi/2]

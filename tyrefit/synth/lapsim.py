@@ -48,6 +48,7 @@ from .envelope import Envelope, apex_speed_sq, build_envelopes
 from .errors import SynthError
 from .track import Track
 from .vehicle import Car, WheelStates
+from .vehicle import sliding_power as wheel_sliding_power
 
 __all__ = ["LapVariation", "StintSolution", "solve_stint", "simulate_stint", "sliding_power",
            "STINT_COLUMNS", "WHEEL_CHANNELS"]
@@ -438,8 +439,7 @@ def simulate_stint(n_laps: int, *, rate_hz: float = 100.0, seed: int = 0, car: C
 def sliding_power(frame: pd.DataFrame) -> pd.DataFrame:
     """Per-corner sliding power ``u_n (|Fx kappa| + |Fy tan(alpha)|)`` [W] of a stint frame
     (the frictional heating of eq. 1 before the factor p1), columns FL, FR, RL, RR."""
-    out = {}
-    for c in CORNERS:
-        out[c] = frame[f"wheel_vx_{c}"] * (np.abs(frame[f"fx_{c}"] * frame[f"slip_ratio_{c}"])
-                                            + np.abs(frame[f"fy_{c}"] * np.tan(frame[f"slip_angle_{c}"])))
+    out = {c: wheel_sliding_power(*(frame[f"{base}_{c}"].to_numpy() for base in
+                                     ("wheel_vx", "fx", "fy", "slip_angle", "slip_ratio")))
+           for c in CORNERS}
     return pd.DataFrame(out, index=frame.index)

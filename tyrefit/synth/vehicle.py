@@ -41,10 +41,16 @@ from ..io.schema import CORNERS
 from .errors import SynthError
 from .tyre import Tyre
 
-__all__ = ["Car", "WheelStates"]
+__all__ = ["Car", "WheelStates", "sliding_power"]
 
 _FRONT = np.array([True, True, False, False])
 _LEFT = np.array([True, False, True, False])
+
+
+def sliding_power(wheel_vx, fx, fy, slip_angle, slip_ratio):
+    """Frictional sliding power ``u_n (|Fx kappa| + |Fy tan(alpha)|)`` [W]: the heat of
+    eq. 1 of the thermal model before its factor p1 (SI inputs, any array shape)."""
+    return wheel_vx * (np.abs(fx * slip_ratio) + np.abs(fy * np.tan(slip_angle)))
 
 
 @dataclass(frozen=True)
@@ -75,9 +81,8 @@ class WheelStates:
     brake_power: np.ndarray
 
     def sliding_power(self) -> np.ndarray:
-        """Frictional sliding power ``u_n (|Fx kappa| + |Fy tan(alpha)|)`` [W] (eq. 1 without p1)."""
-        return self.wheel_vx * (np.abs(self.fx * self.slip_ratio)
-                                + np.abs(self.fy * np.tan(self.slip_angle)))
+        """Frictional sliding power [W], see :func:`sliding_power`."""
+        return sliding_power(self.wheel_vx, self.fx, self.fy, self.slip_angle, self.slip_ratio)
 
     def corner(self, name: str) -> dict[str, np.ndarray]:
         """The quantities of one corner (``'FL'``, ...) as a dict of arrays."""
