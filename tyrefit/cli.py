@@ -444,3 +444,155 @@ def synth(
         t.add_row(c, f"{lo:.0f}", f"{hi:.0f}", ", ".join(f"{v:.1f}" for v in f["tread_lap_mean_C"][c]),
                   f"{f['tread_peak_C'][c]:.1f}", f"{f['carcass_end_C'][c]:.1f}")
     console.print(t)
+
+
+# --- diagnose -------------------------------------------------------------------
+@app.command()
+def diagnose(
+    file: str = typer.Argument(..., help="Telemetry file."),
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
+    corners: Optional[str] = typer.Option(None, "--corners", help="Corners to diagnose, e.g. FL,RR."),
+    candidate: Optional[list[str]] = typer.Option(None, "--candidate",
+                                                  help="Extra candidate: file.py:Name (repeatable)."),
+    json_out: Optional[str] = typer.Option(None, "--json", help="Write the diagnosis as JSON here."),
+    report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
+    no_stability: bool = typer.Option(False, "--no-stability", help="Skip the lap-by-lap refits."),
+) -> None:
+    """Where the model fails, and which physical effect is missing (ranked candidate effects)."""
+    import json as _json
+
+    from rich.table import Table
+
+    from . import params as P
+    from .diagnostics import diagnose as run
+
+    pf = P.load(params_)
+    tel = _load_all([file], map_)[0]
+    wanted = parse_corners(corners)
+    n = len(wanted or [c for c in pf.corners if c in tel.corners])
+    with _progress(n, "diagnosing") as prog:
+        task = prog.add_task("diagnosing corners", total=n)
+        d = run(tel, pf, corners=wanted, extra=candidate or (), stability=not no_stability,
+                progress=lambda c: prog.advance(task))
+    for c, cd in d.corners.items():
+        flag = "[red]missing effect[/red]" if cd.missing_effect else "[green]no missing effect[/green]"
+        console.print(f"[bold]{c}[/bold]: {flag} — RMSE {cd.rmse_C:.3f} °C, whiteness p {cd.whiteness_p:.2g}, "
+                      f"repeatability {100 * cd.repeatability:.0f} %", highlight=False)
+        t = Table(show_header=True, title_justify="left")
+        for col in ("candidate", "pred. RMSE °C", "refit RMSE °C", "p (Bonf.)", "signal left", "verdict"):
+            t.add_column(col)
+        for cand in cd.candidates[:6]:
+            verdict = ("absorbed by " + cand.correlated_with if cand.absorbed else
+                       "too weak here" if not cand.detectable else
+                       "significant" if cand.p_value_corrected < 0.01 else "-")
+            refit = cand.refit.get("rmse_C") if cand.refit else None
+            t.add_row(cand.name, f"{cand.predicted_rmse_C:.3f}", f"{refit:.3f}" if refit is not None else "-",
+                      f"{cand.p_value_corrected:.2g}", f"{100 * cand.surviving_share:.1f}%", verdict)
+        console.print(t)
+        for a in cd.advice[:3]:
+            console.print(f"  → {a}", highlight=False, soft_wrap=True)
+    if json_out:
+        from .params import atomic_write_text
+
+        atomic_write_text(json_out, _json.dumps(_jsonable(d.summary()), indent=1))
+        console.print(f"diagnosis written to {json_out}", highlight=False)
+    if report_:
+        from .report.html import diagnosis_report_html
+
+        diagnosis_report_html(d, tel, report_)
+        console.print(f"report written to {report_}", highlight=False)
+
+
+def _jsonable(obj):
+    import math as _m
+
+    import numpy as _np
+
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (_np.floating, float)):
+        v = float(obj)
+        return v if _m.isfinite(v) else None
+    if isinstance(obj, (_np.integer,)):
+        return int(obj)
+    if isinstance(obj, _np.bool_):
+        return bool(obj)
+    return obj
+
+
+# --- compare --------------------------------------------------------------------
+@app.command()
+def compare(
+    params_files: list[str] = typer.Argument(..., help="Parameter YAML files, the baseline first."),
+    data: str = typer.Option(..., "--data", help="Telemetry file to compare on."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
+    holdout_laps: Optional[str] = typer.Option(None, "--holdout-laps", help="Held-out laps, e.g. 7-10."),
+    corners: Optional[str] = typer.Option(None, "--corners", help="Corners, e.g. FL,RR."),
+    report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
+    as_json: bool = typer.Option(False, "--json", help="Print the comparison as JSON."),
+) -> None:
+    """RMSE before/after on fitted and held-out laps, ΔAIC/BIC, new parameters, residuals overlaid."""
+    import json as _json
+
+    from rich.table import Table
+
+    from . import params as P
+    from .compare import compare as run
+    from .compare import verdict
+
+    pfs = [P.load(p) for p in params_files]
+    tel = _load_all([data], map_)[0]
+    holdout = parse_laps(holdout_laps) or []
+    rows = run(pfs, tel, holdout=holdout, corners=parse_corners(corners))
+    if as_json:
+        typer.echo(_json.dumps(_jsonable({c: {"models": [m.summary() for m in ms], "verdict": verdict(ms)}
+                                          for c, ms in rows.items()}), indent=1))
+        return
+    for c, ms in rows.items():
+        t = Table(title=f"{c}", title_justify="left")
+        for col in ("model", "fitted RMSE °C", "held-out RMSE °C", "k", "AIC", "BIC"):
+            t.add_column(col)
+        for m in ms:
+            t.add_row(m.label, f"{m.rmse_fit:.3f}", f"{m.rmse_holdout:.3f}" if m.rmse_holdout is not None else "-",
+                      str(m.k), f"{m.aic:.1f}", f"{m.bic:.1f}")
+        console.print(t)
+        for m in ms[1:]:
+            for n, e in m.new_parameters.items():
+                se = f" ± {e['stderr']:.3g}" if e.get("stderr") else ""
+                console.print(f"  new parameter {n} = {e['value']:.4g}{se} {e.get('unit', '')}", highlight=False)
+        console.print(f"  → {verdict(ms)}", highlight=False, soft_wrap=True)
+    if report_:
+        from .report.html import compare_report_html
+        from .report.plots import compare_figure
+
+        figs = [compare_figure(c, [(m.label, m.residuals) for m in ms]) for c, ms in rows.items()]
+        table = {c: [dict(m.summary(), verdict=verdict(ms)) for m in ms] for c, ms in rows.items()}
+        compare_report_html(table, figs, report_, {"data": f"{data} (sha256 {tel.meta.sha256[:16]}…)",
+                                                    "parameter files": ", ".join(params_files),
+                                                    "held-out laps": holdout or "none"})
+        console.print(f"report written to {report_}", highlight=False)
+
+
+# --- report ---------------------------------------------------------------------
+@app.command()
+def report(
+    file: str = typer.Argument(..., help="Telemetry file."),
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    output: str = typer.Option("reports/report.html", "-o", "--output", help="HTML file to write."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
+    corners: Optional[str] = typer.Option(None, "--corners", help="Corners, e.g. FL,RR."),
+) -> None:
+    """One self-contained HTML report: parameters, fit plots, heat flows, diagnosis, what to try next."""
+    from . import params as P
+    from .diagnostics import diagnose as run
+    from .report.html import diagnosis_report_html
+
+    pf = P.load(params_)
+    tel = _load_all([file], map_)[0]
+    with err_console.status("diagnosing…"):
+        d = run(tel, pf, corners=parse_corners(corners))
+    diagnosis_report_html(d, tel, output, params_file=pf)
+    console.print(f"report written to {output}", highlight=False)

@@ -287,8 +287,12 @@ class _CornerProblem:
         else:
             carc0 = np.full(nr, float(self.carcass_fixed))
         derivs = [None] * nr
+        tread_fixed = self.opt.fix.get(TREAD0)
         if self.opt.estimate_tread0:
             tread0 = theta[k:k + nr]
+        elif tread_fixed is not None:  # the model's initial tread, held
+            tread0 = np.full(nr, float(tread_fixed))
+            derivs = [(np.zeros(len(p)), 0.0)] * nr
         else:
             # the first reading is the sensor's: invert the sensor model at t0
             tread0 = np.empty(nr)

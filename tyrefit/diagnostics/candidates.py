@@ -109,6 +109,10 @@ class Candidate:
     identifiable: bool = True
     #: the statistic an effect of plausible magnitude would give on this data (None: no magnitude known)
     noncentrality: float | None = None
+    #: its coefficient is too correlated with a fitted parameter to be told apart
+    absorbed: bool = False
+    #: at its plausible magnitude it would leave a significant trace on this data
+    detectable: bool = True
 
     def summary(self) -> dict:
         return {
@@ -118,7 +122,8 @@ class Candidate:
             "surviving_share": self.surviving_share, "max_correlation": self.max_correlation,
             "correlated_with": self.correlated_with,
             "surviving_share_with_carcass": self.surviving_share_with_carcass,
-            "identifiable": self.identifiable, "noncentrality": self.noncentrality, "refit": self.refit,
+            "identifiable": self.identifiable, "absorbed": self.absorbed, "detectable": self.detectable,
+            "noncentrality": self.noncentrality, "refit": self.refit,
         }
 
 

@@ -18,6 +18,8 @@ the test suite's 5 clean stints x 4 corners it is below about 6e-4.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -262,6 +264,49 @@ def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: S
 
 
 # ----------------------------------------------------------------- main
+def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th):
+    cf = _replay(tel, base, corner)
+    res = cf.residuals
+    r = res["residual"].to_numpy()
+    q, pw = S.ljung_box(r, lags=20)
+    acf = S.autocorrelation(r, 50).tolist()
+    rep = S.repeatability(r, res["distance"].to_numpy(), L)
+    worst = S.worst_sections(rep, top=3, min_abs=2 * float(np.std(r)) / math.sqrt(max(1, r.size / 100)))
+    rows = np.searchsorted(tel.time, res["time"].to_numpy())
+    phase = S.driving_phase(tel.channel("fx", corner)[rows], tel.channel("fy", corner)[rows],
+                            tel.channel("fz", corner)[rows])
+    phases = S.phase_table(r, phase)
+    lag, chans = _lags(tel, corner, cf)
+    sens = sensitivities(tel, corner, base.values, base.free, cf.initial_states[0]["carcass_temp_C"],
+                         cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
+                                                                if e.name not in base.model.term_names],
+                         base_model=base.model)
+    ranked = score_tests(sens, n_tests, plausible=plausible_steps(cand_effects))
+    # identifiability: how much of the candidate's signal survives a refit of p1-p3
+    ranked = [_with_identifiability(c) for c in ranked]
+    confirmed = []
+    n_refit = 0
+    for cand in ranked:
+        if n_refit < refit_top and cand.identifiable and cand.p_value_corrected < th.report_alpha:
+            refit = _refit(tel, base, corner, cand, by_name[cand.name], None)
+            cand = _replace(cand, refit=refit)
+            n_refit += 1
+        confirmed.append(cand)
+    # the refitted candidates, best refit first, lead the ranking
+    refitted = sorted([c for c in confirmed if c.refit and "rmse_C" in c.refit], key=lambda c: c.refit["rmse_C"])
+    confirmed = refitted + [c for c in confirmed if c not in refitted]
+    stab, drift = _stability(tel, base, corner) if stability else ([], {})
+    mheat = _missing_heat(tel, base, corner, cf, confirmed)
+    missing, reasoning, advice = _decide(corner, pw, rep["share"], confirmed, drift, th)
+    return CornerDiagnosis(
+        corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,
+        per_lap_rmse_C=dict(cf.per_lap_rmse), n_samples=cf.n_samples, whiteness_q=q, whiteness_p=pw,
+        autocorrelation=acf, repeatability=rep["share"], repeat_profile=rep, worst_sections=worst,
+        phases=phases, lag=lag, channel_correlations=chans[:8], stability=stab, drift=drift,
+        missing_heat=mheat, candidates=confirmed, missing_effect=missing, reasoning=reasoning,
+        advice=advice, baseline=cf)
+    
+
 def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Sequence[str] | None = None,
              candidates: Sequence[str] | None = None, extra: Sequence[Term | Sensor | str] = (),
              refit_top: int = 3, stability: bool = True, thresholds: S.Thresholds | None = None,
@@ -276,45 +321,26 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     by_name = {e.name: e for e in cand_effects}
     n_tests = max(1, len(cand_effects) * len(bases))
     L = lap_length(tel)
-    out: dict[str, CornerDiagnosis] = {}
-    for corner, base in bases.items():
-        cf = _replay(tel, base, corner)
-        res = cf.residuals
-        r = res["residual"].to_numpy()
-        q, pw = S.ljung_box(r, lags=20)
-        acf = S.autocorrelation(r, 50).tolist()
-        rep = S.repeatability(r, res["distance"].to_numpy(), L)
-        worst = S.worst_sections(rep, top=3, min_abs=2 * float(np.std(r)) / math.sqrt(max(1, r.size / 100)))
-        rows = np.searchsorted(tel.time, res["time"].to_numpy())
-        phase = S.driving_phase(tel.channel("fx", corner)[rows], tel.channel("fy", corner)[rows],
-                                tel.channel("fz", corner)[rows])
-        phases = S.phase_table(r, phase)
-        lag, chans = _lags(tel, corner, cf)
-        sens = sensitivities(tel, corner, base.values, base.free, cf.initial_states[0]["carcass_temp_C"],
-                             cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
-                                                                    if e.name not in base.model.term_names],
-                             base_model=base.model)
-        ranked = score_tests(sens, n_tests, plausible=plausible_steps(cand_effects))
-        # identifiability: how much of the candidate's signal survives a refit of p1-p3
-        ranked = [_with_identifiability(c) for c in ranked]
-        confirmed = []
-        for i, cand in enumerate(ranked):
-            if i < refit_top and cand.identifiable and cand.p_value_corrected < th.report_alpha:
-                refit = _refit(tel, base, corner, cand, by_name[cand.name], None)
-                cand = _replace(cand, refit=refit)
-            confirmed.append(cand)
-        stab, drift = _stability(tel, base, corner) if stability else ([], {})
-        mheat = _missing_heat(tel, base, corner, cf, confirmed)
-        missing, reasoning, advice = _decide(corner, pw, rep["share"], confirmed, drift, th)
-        out[corner] = CornerDiagnosis(
-            corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,
-            per_lap_rmse_C=dict(cf.per_lap_rmse), n_samples=cf.n_samples, whiteness_q=q, whiteness_p=pw,
-            autocorrelation=acf, repeatability=rep["share"], repeat_profile=rep, worst_sections=worst,
-            phases=phases, lag=lag, channel_correlations=chans[:8], stability=stab, drift=drift,
-            missing_heat=mheat, candidates=confirmed, missing_effect=missing, reasoning=reasoning,
-            advice=advice, baseline=cf)
+    # compile the shared models once, before the threads start
+    cand_list = [e for e in cand_effects]
+    for base in {id(b.model): b for b in bases.values()}.values():
+        base.model.add(*[e for e in cand_list if e.name not in base.model.term_names]).build()._kernels
+
+    def one(item):
+        corner, base = item
+        d = _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th)
         if progress:
             progress(corner)
+        return d
+
+    items = list(bases.items())
+    threads = min(len(items), os.cpu_count() or 1)
+    if threads > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            done = list(pool.map(one, items))
+    else:
+        done = [one(i) for i in items]
+    out = {d.corner: d for d in done}
     return Diagnosis(out, tel.meta.source, bases[next(iter(bases))].source, th, n_tests)
 
 
@@ -324,15 +350,21 @@ def _replace(c: Candidate, **kw) -> Candidate:
     return replace(c, **kw)
 
 
-#: an effect of plausible magnitude must give at least this score statistic (5 sigma) to count
-#: as identifiable on the data; below it a refit of p1-p3 absorbs it
+#: an effect of plausible magnitude must give at least this score statistic (5 sigma) to be
+#: detectable on the data
 DETECTABLE_STATISTIC = 25.0
+#: a coefficient correlated this strongly with a fitted parameter cannot be told apart from it
+ABSORBED_CORRELATION = 0.95
 
 
 def _with_identifiability(c: Candidate) -> Candidate:
-    if c.noncentrality is None:  # user terms: no plausible magnitude known; judge by the surviving share
-        return _replace(c, identifiable=bool(c.surviving_share >= 0.01))
-    return _replace(c, identifiable=bool(c.noncentrality >= DETECTABLE_STATISTIC))
+    absorbed = c.max_correlation >= ABSORBED_CORRELATION
+    if c.noncentrality is None:  # user terms: no plausible magnitude known
+        detectable = c.surviving_share >= 1e-3
+    else:
+        detectable = c.noncentrality >= DETECTABLE_STATISTIC
+    return _replace(c, identifiable=bool(detectable and not absorbed), absorbed=bool(absorbed),
+                    detectable=bool(detectable))
 
 
 def _decide(corner, pw, rep_share, cands: list[Candidate], drift, th: S.Thresholds):
@@ -357,7 +389,7 @@ def _decide(corner, pw, rep_share, cands: list[Candidate], drift, th: S.Threshol
     unstable = [n for n, d in drift.items() if d.get("p_value") is not None and d["p_value"] < th.candidate_alpha]
     if unstable:
         reasoning.append(f"parameter(s) {', '.join(unstable)} change from lap to lap beyond their uncertainty")
-    absorbed = [c for c in cands if not c.identifiable]
+    absorbed = [c for c in cands if c.absorbed]
     for c in absorbed:
         with_c = c.surviving_share_with_carcass
         help_c = (f"a measured carcass temperature would leave {100 * with_c:.0f} % of it"

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Iterable, Sequence
 
 import casadi as ca
@@ -129,6 +129,7 @@ class ThermalModel:
 _BUILD_CACHE: dict[tuple, "BuiltModel"] = {}
 
 
+@lru_cache(maxsize=None)
 def _source_hash(cls: type) -> str:
     import inspect
 

@@ -44,11 +44,15 @@ def fit_figure(cf: "CornerFit", title: str | None = None) -> "Figure":
                   label=label or "modelled tread")
         ax_t.plot(t[sel], res["carcass"].to_numpy()[sel], "-", lw=1.4, color=COLORS["carcass"],
                   label=label or "modelled carcass")
-        ax_tr.plot(t[sel], res["residual"].to_numpy()[sel], "-", lw=0.6, color=COLORS["residual"])
+        rr = res["residual"].to_numpy()[sel]
+        ax_tr.plot(t[sel], rr, ".", ms=1.0, alpha=0.35, color=COLORS["residual"])
+        ax_tr.plot(t[sel], _rolling(t[sel], rr), "-", lw=1.0, color="#d62728",
+                   label=(label if label is not None else "1 s mean"))
     ax_t.set_ylabel("temperature [°C]")
     ax_t.legend(loc="best", fontsize=8, markerscale=6)
     ax_t.grid(alpha=0.3)
     ax_tr.axhline(0, color="k", lw=0.6)
+    ax_tr.legend(loc="upper right", fontsize=8)
     ax_tr.set_ylabel("model − measured [°C]")
     ax_tr.set_xlabel("time [s]")
     ax_tr.grid(alpha=0.3)
@@ -61,18 +65,34 @@ def fit_figure(cf: "CornerFit", title: str | None = None) -> "Figure":
             ax_d.plot(dist[sel], res["measured"].to_numpy()[sel], ".", ms=1.0, color=cmap[lap], alpha=0.5)
             ax_d.plot(dist[sel], res["modelled"].to_numpy()[sel], "-", lw=0.8, color=cmap[lap],
                       label=f"lap {lap}" if lap > 0 else "no lap")
-            ax_dr.plot(dist[sel], res["residual"].to_numpy()[sel], "-", lw=0.6, color=cmap[lap])
+            ax_dr.plot(dist[sel], _rolling(res["time"].to_numpy()[sel], res["residual"].to_numpy()[sel]), "-",
+                       lw=0.9, color=cmap[lap])
         ax_d.legend(loc="best", fontsize=8, ncols=2, title="modelled (line), measured (dots)", title_fontsize=8)
     else:
         ax_d.text(0.5, 0.5, "no distance channel", transform=ax_d.transAxes, ha="center")
     ax_d.grid(alpha=0.3)
     ax_dr.axhline(0, color="k", lw=0.6)
+    ax_dr.set_ylabel("1 s mean [°C]")
     ax_dr.set_xlabel("lap distance [m]")
     ax_dr.grid(alpha=0.3)
     p = cf.params
     ptxt = ", ".join(f"{n} = {e.value:.4g}" for n, e in p.items())
     fig.suptitle(title or f"{cf.corner}: RMSE {cf.rmse:.2f} °C, bias {cf.bias:+.2f} °C ({ptxt})", fontsize=11)
     return fig
+
+
+def _rolling(t: np.ndarray, r: np.ndarray, window_s: float = 1.0) -> np.ndarray:
+    """Centred moving mean over ``window_s`` seconds (for residuals on a near-uniform grid)."""
+    if r.size < 3:
+        return r
+    dt = float(np.median(np.diff(t)))
+    w = int(max(1, round(window_s / dt)))
+    if w <= 1:
+        return r
+    k = np.ones(w) / w
+    num = np.convolve(r, k, mode="same")
+    den = np.convolve(np.ones_like(r), k, mode="same")
+    return num / den
 
 
 def _lap_colors(laps) -> dict:
@@ -98,3 +118,134 @@ def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
         fh.write(buf.getvalue())
     os.replace(tmp, path)
     return path
+
+
+def residual_by_position_figure(cd) -> "Figure":
+    """Residual against lap distance, every lap overlaid, with the section means (repeatability)."""
+    from matplotlib.figure import Figure
+
+    res = cd.baseline.residuals
+    fig = Figure(figsize=(12, 3.8), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    laps = res["lap"].to_numpy()
+    colors = _lap_colors(np.unique(laps))
+    for lap in np.unique(laps):
+        sel = laps == lap
+        ax.plot(res["distance"].to_numpy()[sel], res["residual"].to_numpy()[sel], ".", ms=1.2, alpha=0.5,
+                color=colors[lap], label=f"lap {lap}")
+    prof = cd.repeat_profile
+    if prof.get("mean"):
+        edges = np.asarray(prof["edges"])
+        ax.step(edges[:-1], prof["mean"], where="post", color="k", lw=1.6, label="mean over laps (per section)")
+    for w in cd.worst_sections:
+        ax.axvspan(w["from_m"], w["to_m"], color="#ff7f0e", alpha=0.15)
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("lap distance [m]")
+    ax.set_ylabel("model − measured [°C]")
+    share = cd.repeatability
+    ax.set_title(f"{cd.corner}: residual by lap position — {100 * share:.0f} % of its variance repeats with position"
+                 " (shaded: worst sections)", fontsize=10)
+    ax.legend(fontsize=8, markerscale=6, ncols=4, loc="upper right")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def heat_flow_figure(sim, distance: np.ndarray | None = None, lap_mask: np.ndarray | None = None) -> "Figure":
+    """Every term's heat flow [kW] along (one lap of) a simulation, into the tread positive."""
+    from matplotlib.figure import Figure
+
+    hf = sim.heat_flows()
+    x = sim.time if distance is None else distance
+    sel = np.ones(len(x), bool) if lap_mask is None else lap_mask
+    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    for t in sim.model.terms:
+        sign = t.into.get("tread", 0) or t.into.get("carcass", 0)
+        target = "tread" if "tread" in t.into else "carcass"
+        ax.plot(x[sel], sign * hf[t.name].to_numpy()[sel] / 1000.0, lw=1.0,
+                label=f"{t.symbol or t.name} → {target}")
+    ax.plot(x[sel], hf["net_tread"].to_numpy()[sel] / 1000.0, "k-", lw=1.4, label="net into tread")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("lap distance [m]" if distance is not None else "time [s]")
+    ax.set_ylabel("heat flow [kW] (positive heats)")
+    ax.set_title(f"{sim.corner}: heat-flow breakdown", fontsize=10)
+    ax.legend(fontsize=8, ncols=4, loc="upper right")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def candidate_figure(cd, top: int = 10) -> "Figure":
+    """Candidate effects: RMSE predicted by the score test (and after refitting), with p-values."""
+    from matplotlib.figure import Figure
+
+    cands = cd.candidates[:top]
+    fig = Figure(figsize=(9, 0.45 * len(cands) + 1.6), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    y = np.arange(len(cands))[::-1]
+    pred = [c.predicted_rmse_C for c in cands]
+    colors = ["#2ca02c" if c.identifiable and c.p_value_corrected < 0.01 else "#999999" if c.absorbed else "#1f77b4"
+              for c in cands]
+    ax.barh(y, pred, color=colors, alpha=0.8, label="predicted (score test)")
+    refit = [c.refit["rmse_C"] if c.refit and "rmse_C" in c.refit else np.nan for c in cands]
+    ax.plot(refit, y, "kD", ms=6, label="after refitting")
+    ax.axvline(cd.rmse_C, color="#d62728", lw=1.2, ls="--", label=f"baseline {cd.rmse_C:.3f} °C")
+    labels = []
+    for c in cands:
+        tag = " (absorbed)" if c.absorbed else "" if c.detectable else " (weak here)"
+        labels.append(f"{c.name}{tag}\np={c.p_value_corrected:.1e}")
+    ax.set_yticks(y, labels, fontsize=8)
+    ax.set_xlabel("tread RMSE [°C]")
+    lo = min([v for v in pred + refit if np.isfinite(v)] + [cd.rmse_C])
+    ax.set_xlim(max(0.0, 0.9 * lo), 1.02 * max(pred + [cd.rmse_C]))
+    ax.set_title(f"{cd.corner}: candidate effects (green: significant and identifiable; grey: absorbed)",
+                 fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3, axis="x")
+    return fig
+
+
+def stability_figure(cd) -> "Figure | None":
+    """Each free parameter refitted lap by lap, with its standard error."""
+    from matplotlib.figure import Figure
+
+    if not cd.stability:
+        return None
+    names = list(cd.stability[0].values)
+    fig = Figure(figsize=(4 * len(names), 3.2), layout="constrained")
+    for i, n in enumerate(names):
+        ax = fig.add_subplot(1, len(names), i + 1)
+        laps = [r.lap for r in cd.stability]
+        v = [r.values[n] for r in cd.stability]
+        e = [r.stderr[n] or 0.0 for r in cd.stability]
+        ax.errorbar(laps, v, yerr=e, fmt="o-", capsize=3)
+        base = cd.baseline.params.get(n)
+        if base is not None:
+            ax.axhline(base.value, color="#d62728", lw=1, ls="--", label="fit over all laps")
+        p = cd.drift.get(n, {}).get("p_value")
+        ax.set_title(f"{n}" + (f" (drift p = {p:.2g})" if p is not None else ""), fontsize=9)
+        ax.set_xlabel("lap")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{cd.corner}: parameters refitted per lap", fontsize=10)
+    return fig
+
+
+def compare_figure(corner: str, series: list[tuple[str, "object"]]) -> "Figure":
+    """Residuals of several models over time, overlaid (rolling 1 s means)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 3.6), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    for label, res in series:
+        t = res["time"].to_numpy()
+        r = res["residual"].to_numpy()
+        dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        w = max(1, int(round(1.0 / dt)))
+        smooth = np.convolve(r, np.ones(w) / w, mode="same")
+        ax.plot(t, smooth, lw=1.0, label=f"{label} (RMSE {np.sqrt(np.mean(r ** 2)):.3f} °C)")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("model − measured, 1 s mean [°C]")
+    ax.set_title(f"{corner}: residuals compared", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig

@@ -31,11 +31,14 @@ Slip curve (Magic-Formula shape, combined slip in "similarity" form)
 Calibration
     The frictional heating of the thermal model is ``p1 u_n (|Fx kappa| + |Fy
     tan(alpha)|)``, so the slips at part load set how warm the treads run.  The
-    defaults (C = 1.7, k = 1.6, peaks 0.15 rad and 0.165) are the softest
-    concave curve whose slips stay in the F1 range at the limit of the lap
-    simulation (slip angle up to about 0.14 rad, slip ratio about 0.15 under
-    heavy braking); the cornering stiffness ``k mu Fz / tan(alpha_peak)`` is
-    then about 75 kN/rad at 4 kN and 140 kN/rad at 8 kN.  Larger peak slips
+    defaults (C = 1.7, k = 1.6, peaks 0.17 rad and 0.17) are a soft concave
+    curve whose slips reach about 0.16 rad and 0.15 (heavy braking) at the limit
+    of the lap simulation.  With the reference paper's Table 1 parameters the
+    treads then run at lap means of about 80 degC (FL, RL, RR) with the most
+    loaded front tyre peaking near 120 degC; Catalunya runs clockwise, so the
+    front right is mostly the inside front and runs cooler (about 60 degC).
+    Smaller peaks (0.15/0.165) keep every slip below 0.14 rad but leave the
+    treads at about 75 degC.
     raise the sliding power about in proportion.
 
 Sign conventions
@@ -91,8 +94,8 @@ class Tyre:
     mu_nominal: float = 1.75
     fz_nominal: float = 4000.0
     load_sensitivity: float = 0.05
-    peak_slip_angle: float = 0.15
-    peak_slip_ratio: float = 0.165
+    peak_slip_angle: float = 0.17
+    peak_slip_ratio: float = 0.17
     shape: float = 1.7
     stiffness_ratio: float = 1.6
 
