@@ -596,3 +596,78 @@ def report(
         d = run(tel, pf, corners=parse_corners(corners))
     diagnosis_report_html(d, tel, output, params_file=pf)
     console.print(f"report written to {output}", highlight=False)
+
+
+# --- race -----------------------------------------------------------------------
+def _race_progress(status):
+    """An IPOPT iteration callback that updates a rich status line."""
+    import time as _t
+
+    t0 = _t.perf_counter()
+
+    def report(stage: str, it: int, obj: float, viol: float) -> None:
+        status.update(f"[bold]{stage}[/bold]: IPOPT iteration {it}, objective {obj:.5g}, "
+                      f"constraint violation {viol:.1e}, {_t.perf_counter() - t0:.0f} s")
+
+    return report
+
+
+@app.command()
+def race(
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    laps: int = typer.Option(15, "--laps", help="Number of laps."),
+    compound: str = typer.Option("supersoft", "--compound", help="Compound name (supersoft, medium) or YAML file."),
+    no_wear: bool = typer.Option(False, "--no-wear", help="No tyre wear (grip at the wear curve's peak)."),
+    wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compound's wear rate."),
+    grid: float = typer.Option(5.0, "--grid", help="Grid step along the race line [m]."),
+    tread0: float = typer.Option(60.0, "--tread0", help="Initial tread temperature [°C]."),
+    carcass0: float = typer.Option(60.0, "--carcass0", help="Initial carcass temperature [°C]."),
+    wear0: float = typer.Option(0.0, "--wear0", help="Initial wear [mm]."),
+    track: Optional[str] = typer.Option(None, "--track", help="Track CSV (x_m,y_m rows); default Catalunya."),
+    check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer (0: skip)."),
+    output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+) -> None:
+    """Minimum race time over N laps with tyre temperatures (and wear) managed by the optimiser."""
+    from rich.table import Table
+
+    from . import params as P
+    from .race import PAPER, RaceOptions, resimulate, solve_race, write_results
+
+    pf = P.load(params_)
+    trk = None
+    if track:
+        from .synth.track import Track
+
+        trk = Track.from_csv(track)
+    opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,
+                       wear_scale=wear_scale)
+    with err_console.status("building the race problem…") as status:
+        sol = solve_race(pf, opts, compound=compound, track=trk, progress=_race_progress(status))
+        chk = resimulate(sol, check) if check else None
+        status.update("writing results…")
+        write_results(sol, output, chk, params_path=params_)
+    lt = sol.lap_times
+    t = Table(title=f"{laps} laps, {sol.model.compound.name}, "
+                    f"{'no wear' if no_wear else f'wear x{wear_scale:g}'}, grid {sol.grid.ds:.2f} m",
+              title_justify="left")
+    for col in ("lap", "time s", "delta s", "tread mean °C (FL FR RL RR)", "carcass mean °C", "wear mm"):
+        t.add_column(col, justify="right")
+    from .race import lap_table
+
+    tab = lap_table(sol)
+    for _, r in tab.iterrows():
+        t.add_row(str(int(r["lap"])), f"{r['time_s']:.3f}", f"{r['delta_s']:.3f}",
+                  " ".join(f"{r[f'tread_mean_C_{c}']:.0f}" for c in ("FL", "FR", "RL", "RR")),
+                  " ".join(f"{r[f'carcass_mean_C_{c}']:.0f}" for c in ("FL", "FR", "RL", "RR")),
+                  " ".join(f"{r[f'wear_end_mm_{c}']:.2f}" for c in ("FL", "FR", "RL", "RR")))
+    console.print(t)
+    fastest = int(lt.argmin()) + 1
+    console.print(f"fastest lap {fastest}: {lt.min():.3f} s, last lap delta {lt[-1] - lt.min():.3f} s "
+                  f"(paper, no wear: fastest lap {PAPER['fastest_lap']} in {PAPER['fastest_lap_s']} s, plateau "
+                  f"≈ {PAPER['plateau_delta_s']} s after ≈ {PAPER['plateau_after_laps']} laps)", highlight=False)
+    if chk is not None:
+        s = chk.summary()
+        console.print(f"check on a {check}x finer grid: lap times differ by at most {s['max_abs_lap_time_diff_s']:.4f} s, "
+                      f"worst friction-ellipse violation {100 * s['ellipse_violation']:.2f} %", highlight=False)
+    console.print(f"results written to {output}/ (laps.csv, race.yaml, traces.csv, *.png) in {sol.seconds:.1f} s",
+                  highlight=False)

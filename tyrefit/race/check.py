@@ -1,0 +1,98 @@
+"""Check a race solution by re-simulating its controls on a finer grid.
+
+The optimal control ``F(s)`` is interpolated linearly between the nodes (as
+the trapezoidal transcription assumes) and the states are integrated from the
+solution's initial state with classical Runge-Kutta on a grid ``factor``
+times finer, with the track curvature sampled on that grid.  Reported:
+
+* per-lap time difference, re-simulated minus optimised [s];
+* the worst friction-circle share between (and at) nodes minus 1 -- the
+  violation of the friction ellipse, as a share of the circle [-];
+* the largest speed and tread-temperature differences at the nodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .ocp import Grid
+
+__all__ = ["CheckResult", "resimulate"]
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    factor: int
+    lap_time_diff: np.ndarray      #: s, re-simulated minus optimised, per lap
+    max_share: float               #: largest friction-circle share on the fine grid
+    max_share_nodes: float         #: the same at the optimiser's nodes
+    max_speed_diff: float          #: m/s at the nodes
+    max_tread_diff: float          #: degC at the nodes
+    s_worst: float                 #: distance of the worst share [m]
+
+    @property
+    def ellipse_violation(self) -> float:
+        """Worst violation of the friction ellipse on the fine grid, as a share (0.01 = 1 %)."""
+        return max(0.0, self.max_share - 1.0)
+
+    def summary(self) -> dict:
+        return {"factor": self.factor, "lap_time_diff_s": [float(v) for v in self.lap_time_diff],
+                "max_abs_lap_time_diff_s": float(np.max(np.abs(self.lap_time_diff))),
+                "ellipse_violation": float(self.ellipse_violation), "max_share": float(self.max_share),
+                "max_share_at_nodes": float(self.max_share_nodes), "max_speed_diff_ms": float(self.max_speed_diff),
+                "max_tread_diff_C": float(self.max_tread_diff), "s_worst_m": float(self.s_worst)}
+
+
+def _step_function(model) -> ca.Function:
+    nx = model.nx
+    x = ca.SX.sym("x", nx)
+    F0, F1 = ca.SX.sym("F0"), ca.SX.sym("F1")
+    q0, qm, q1 = ca.SX.sym("q0", 3), ca.SX.sym("qm", 3), ca.SX.sym("q1", 3)
+    h = ca.SX.sym("h")
+    f = model.diagnostics_function
+    Fm = 0.5 * (F0 + F1)
+
+    def rhs(xx, FF, qq):
+        return f(xx, FF, qq)[1]
+
+    k1 = rhs(x, F0, q0)
+    k2 = rhs(x + 0.5 * h * k1, Fm, qm)
+    k3 = rhs(x + 0.5 * h * k2, Fm, qm)
+    k4 = rhs(x + h * k3, F1, q1)
+    x1 = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return ca.Function("rk4", [x, F0, F1, q0, qm, q1, h], [x1])
+
+
+def resimulate(solution, factor: int = 5) -> CheckResult:
+    """Re-simulate ``solution`` (a :class:`~tyrefit.race.solve.RaceSolution`) on a grid ``factor`` x finer."""
+    model, grid = solution.model, solution.grid
+    fine = Grid(grid.track, grid.n * factor, grid.laps)
+    h = fine.ds
+    F_fine = np.interp(fine.s, grid.s, solution.force)
+    q = fine.node_params()
+    # midpoints: curvature and distance at s + h/2, lap of the step's start
+    s_mid = fine.s[:-1] + 0.5 * h
+    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+    step = _step_function(model)
+    sim = step.mapaccum("sim", fine.K)
+    X = np.asarray(sim(solution.x[:, 0], F_fine[None, :-1], F_fine[None, 1:], q[:, :-1], q_mid, q[:, 1:], h))
+    X = np.hstack([solution.x[:, :1], X])
+    diag = model.diagnostics_function.map(fine.K + 1)
+    rows, _ = diag(X, F_fine[None, :], q)
+    rows = np.asarray(rows)
+    i_share = list(model.diagnostic_names).index("share")
+    share = rows[4 * i_share:4 * i_share + 4]
+    worst = np.unravel_index(int(np.argmax(share)), share.shape)
+    t_fine = X[model.index("t"), :: fine.n]
+    lap_diff = np.diff(t_fine) - solution.lap_times
+    nodes = X[:, ::factor]
+    it = [model.index(f"tread_{c}") for c in ("FL", "FR", "RL", "RR")]
+    return CheckResult(
+        factor=factor, lap_time_diff=lap_diff, max_share=float(share.max()),
+        max_share_nodes=float(solution.wheels["share"].max()),
+        max_speed_diff=float(np.max(np.abs(nodes[0] - solution.x[0]))),
+        max_tread_diff=float(np.max(np.abs(nodes[it] - solution.x[it]))),
+        s_worst=float(fine.s[worst[1]]))

@@ -1,0 +1,70 @@
+"""Compile the NLP's functions to C once and cache the shared library on disk.
+
+IPOPT spends nearly all its time evaluating the constraint Jacobian and the
+Hessian of the Lagrangian; in the CasADi virtual machine that is about 0.3 ms
+per node and iteration.  :func:`nlp_solver` generates C code for all NLP
+functions (``solver.generate_dependencies``), compiles it with the system C
+compiler and loads it back into ``nlpsol`` -- 10-30x faster.  The node
+function is mapped over the nodes, so the code is the node function's
+derivatives and a loop: its size does not grow with the number of laps.
+
+The library is cached under ``$TYREFIT_CACHE`` (default ``~/.cache/tyrefit``,
+the same folder as the thermal model's kernels), keyed by a hash of the
+generated source, so a problem of the same model, compound and size compiles
+once per machine.  Without a C compiler the problem is solved in the virtual
+machine (slower; a warning says so).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+from ..exceptions import TyrefitWarning
+from ..model.compile import cache_dir, find_compiler
+
+__all__ = ["nlp_solver"]
+
+_FLAGS = ["-O1", "-fPIC", "-shared"]
+
+
+def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True) -> tuple[ca.Function, bool]:
+    """An IPOPT ``nlpsol`` for ``nlp`` (x, p, f, g), compiled when a C compiler is available.
+
+    Returns ``(solver, compiled)``.
+    """
+    cc = find_compiler() if compile else None
+    if cc is None:
+        if compile:
+            warnings.warn("no C compiler found: the race problem is evaluated in the CasADi virtual machine, "
+                          "about 10-30x slower; install gcc or clang", TyrefitWarning, stacklevel=3)
+        return ca.nlpsol("race", "ipopt", nlp, opts), False
+    plain = ca.nlpsol("race", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
+        cwd = os.getcwd()
+        try:
+            os.chdir(tmp)
+            plain.generate_dependencies("race_nlp.c")
+        finally:
+            os.chdir(cwd)
+        src = Path(tmp, "race_nlp.c").read_text()
+        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+        target = folder / f"tyrefit_race_{key}.so"
+        if not target.exists():
+            so_tmp = Path(tmp) / "race_nlp.so"
+            proc = subprocess.run([cc, *_FLAGS, "-o", str(so_tmp), str(Path(tmp) / "race_nlp.c"), "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                warnings.warn(f"compiling the race problem with {cc} failed, using the CasADi VM instead: "
+                              f"{proc.stderr.strip()[:300]}", TyrefitWarning, stacklevel=3)
+                return ca.nlpsol("race", "ipopt", nlp, opts), False
+            os.replace(so_tmp, target)
+    return ca.nlpsol("race", "ipopt", str(target), opts), True

@@ -1,0 +1,177 @@
+"""The race model: car + fitted thermal model + wear + grip, as one smooth function of distance.
+
+States (per node, SI units and degC), in this order::
+
+    v [m/s], t [s], T_tread FL..RR [degC], T_carcass FL..RR [degC], w FL..RR [mm]
+
+(the wear states are left out when wear is switched off).  Control: the total
+longitudinal tyre force ``F`` [N] (> 0 drive, < 0 brake).  The independent
+variable is the distance ``s`` along the race line [m]; every time derivative
+is divided by the speed::
+
+    dv/ds = (F - drag(v)) / (m v)
+    dt/ds = 1 / v
+    dT/ds = rhs_thermal(T, inputs(v, F, kappa), p_corner, c_corner)[:2] / v
+    dw/ds = wear_rate(T_tread, Q_frict) / v
+
+``rhs_thermal`` is the thermal model of the parameter file (``pf.model()``):
+the same terms, effects and fitted parameters the fitter used.  Sensor states
+a model may carry are fed the tread temperature and their derivatives are
+ignored (they only shape what a sensor reports).  Its inputs are built from
+:class:`~tyrefit.race.vehicle.SmoothCar` (loads, forces, slips, wheel speeds),
+the ambient and track temperatures of the race, the distance into the lap
+(``distance``), the race time (``time``) and the lap number (``lap``); a model
+term needing any other channel (e.g. ``brake_temp``) cannot be used in the
+optimiser and raises :class:`RaceError`.
+
+Path constraints (``h <= 0``): the share of each wheel's friction circle
+minus 1 (the circle radius is ``grip(T_tread, w) mu(Fz) Fz``) and the power
+``F v / P - 1``.
+
+Scaling: the optimiser works on ``x / X_SCALE`` and ``F / F_SCALE`` (all of
+order 1) and on ``d(x/X_SCALE)/ds`` per metre.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..io.schema import CORNERS
+from ..model.grip import Compound
+from ..params import ParamsFile
+from ..synth.vehicle import Car
+from .errors import RaceError
+from .vehicle import SmoothCar
+
+__all__ = ["RaceModel", "F_SCALE"]
+
+F_SCALE = 1.0e4  # N
+V_SCALE = 50.0  # m/s
+T_SCALE = 100.0  # degC
+TIME_SCALE = 100.0  # s
+W_SCALE = 1.0  # mm
+
+#: inputs of a thermal model the race model can supply (per node or per wheel)
+SUPPLIED_INPUTS = ("speed", "wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio",
+                   "ambient_temp", "track_temp", "distance", "time", "lap")
+
+
+class RaceModel:
+    """Smooth race dynamics for one compound, from a parameter file and a car.
+
+    ``wear=False`` drops the wear states and evaluates the grip at the peak of
+    the compound's wear curve (the paper's "no wear" case).
+    """
+
+    def __init__(self, pf: ParamsFile, compound: Compound, *, car: Car | None = None, wear: bool = True,
+                 ambient_temp: float = 25.0, track_temp: float = 35.0) -> None:
+        self.pf = pf
+        self.compound = compound
+        self.car = car if car is not None else Car()
+        self.smooth_car = SmoothCar(self.car)
+        self.wear = bool(wear)
+        self.ambient_temp = float(ambient_temp)
+        self.track_temp = float(track_temp)
+        self.built = pf.build()
+        missing = [c for c in CORNERS if c not in pf.corners]
+        if missing:
+            raise RaceError(f"{pf.path}: the race needs parameters for all four corners; "
+                            f"missing {', '.join(missing)} (fit them, or copy a neighbour's block)")
+        unknown = [n for n in self.built.input_names if n not in SUPPLIED_INPUTS]
+        if unknown:
+            raise RaceError(f"{pf.path}: the thermal model uses input(s) {unknown} that the race optimiser "
+                            f"cannot compute (it supplies {', '.join(SUPPLIED_INPUTS)})")
+        if "friction" not in self.built.term_names:
+            raise RaceError(f"{pf.path}: the thermal model has no 'friction' term; the wear model needs Q_frict")
+        self.friction_index = self.built.term_names.index("friction")
+        self.params = {c: self.built.param_vector(pf.parameters(c)) for c in CORNERS}
+        self.constants = {c: self.built.constants(c) for c in CORNERS}
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def state_names(self) -> list[str]:
+        names = ["v", "t"] + [f"tread_{c}" for c in CORNERS] + [f"carcass_{c}" for c in CORNERS]
+        if self.wear:
+            names += [f"wear_{c}" for c in CORNERS]
+        return names
+
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    @cached_property
+    def x_scale(self) -> np.ndarray:
+        s = [V_SCALE, TIME_SCALE] + [T_SCALE] * 8 + ([W_SCALE] * 4 if self.wear else [])
+        return np.array(s, dtype=float)
+
+    def index(self, name: str) -> int:
+        return self.state_names.index(name)
+
+    # ------------------------------------------------------------------ symbolic
+    def _expressions(self, x, F, q):
+        """Unscaled: state x (nx), force F, node params q -> (dx/ds, h, extras dict)."""
+        v, t = x[0], x[1]
+        tread = [x[2 + i] for i in range(4)]
+        carc = [x[6 + i] for i in range(4)]
+        wear = [x[10 + i] for i in range(4)] if self.wear else [None] * 4
+        kappa, dist, lap = q[0], q[1], q[2]
+        g = self.compound.grip
+        grip = [g.factor(tread[i], wear[i]) if self.wear else g.peak * g.temperature_factor(tread[i])
+                for i in range(4)]
+        wh = self.smooth_car.wheels(v, F, kappa, grip)
+        nxm = self.built.nx
+        dtread, dcarc, dwear, qfr = [], [], [], []
+        for i, c in enumerate(CORNERS):
+            values = {"speed": v, "wheel_vx": wh["wheel_vx"][i], "fx": wh["fx"][i], "fy": wh["fy"][i],
+                      "fz": wh["fz"][i], "slip_angle": wh["slip_angle"][i], "slip_ratio": wh["slip_ratio"][i],
+                      "ambient_temp": self.ambient_temp, "track_temp": self.track_temp, "distance": dist,
+                      "time": t, "lap": lap}
+            u = ca.vertcat(*[values[n] for n in self.built.input_names])
+            xm = ca.vertcat(tread[i], carc[i], *([tread[i]] * (nxm - 2)))
+            xdot = self.built.rhs(xm, u, self.params[c], self.constants[c])
+            dtread.append(xdot[0] / v)
+            dcarc.append(xdot[1] / v)
+            q_frict = self.built.flows(xm, u, self.params[c], self.constants[c])[self.friction_index]
+            qfr.append(q_frict)
+            if self.wear:
+                dwear.append(self.compound.wear.rate(tread[i], q_frict) / v)
+        drag = self.smooth_car.drag(v)
+        dv = (F - drag) / (self.car.mass * v)
+        dxds = ca.vertcat(dv, 1.0 / v, *dtread, *dcarc, *dwear)
+        h = ca.vertcat(*[s - 1.0 for s in wh["share"]], F * v / self.car.power - 1.0)
+        extras = {"grip": grip, "q_frict": qfr, **wh}
+        return dxds, h, extras
+
+    @cached_property
+    def node_function(self) -> ca.Function:
+        """Scaled node function ``(xs, us, q) -> (dxs/ds, h)``, SX."""
+        xs = ca.SX.sym("xs", self.nx)
+        us = ca.SX.sym("us")
+        q = ca.SX.sym("q", 3)
+        dx, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
+        return ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
+
+    @cached_property
+    def path_function(self) -> ca.Function:
+        """Scaled ``(xs, us, q) -> h`` only (for the extra check between nodes)."""
+        xs = ca.SX.sym("xs", self.nx)
+        us = ca.SX.sym("us")
+        q = ca.SX.sym("q", 3)
+        _, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
+        return ca.Function("path", [xs, us, q], [h], ["xs", "us", "q"], ["h"])
+
+    @cached_property
+    def diagnostics_function(self) -> ca.Function:
+        """Unscaled ``(x, F, q) -> per-wheel quantities`` (rows: fz, fx, fy, slip_angle, slip_ratio,
+        wheel_vx, share, grip, q_frict; 4 columns each, stacked) and dx/ds."""
+        x = ca.SX.sym("x", self.nx)
+        F = ca.SX.sym("F")
+        q = ca.SX.sym("q", 3)
+        dx, h, ex = self._expressions(x, F, q)
+        rows = [ca.vertcat(*ex[k]) for k in self.diagnostic_names]
+        return ca.Function("diag", [x, F, q], [ca.vertcat(*rows), dx])
+
+    diagnostic_names = ("fz", "fx", "fy", "slip_angle", "slip_ratio", "wheel_vx", "share", "grip", "q_frict")

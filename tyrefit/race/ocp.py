@@ -1,0 +1,310 @@
+"""The minimum-time optimal control problem over N laps, transcribed and solved with IPOPT.
+
+Transcription: a fixed arc-length grid of ``n`` nodes per lap (step ``ds =
+lap length / n``), states and control at every node, trapezoidal collocation
+between nodes (implicit, second order)::
+
+    x_{k+1} - x_k = ds/2 (f(x_k, F_k, q_k) + f(x_{k+1}, F_{k+1}, q_{k+1}))
+
+and the path constraints ``h(x_k, F_k, q_k) <= 0`` at every node (see
+:mod:`tyrefit.race.model`).  The node function is one CasADi SX function
+mapped over all nodes, so building the problem costs the same for 1 or 15
+laps and its derivatives are generated once.
+
+Objective: race time ``t_K`` plus a small penalty on the rate of change of the
+control, ``rate_weight * sum(ds * (dF/ds / 1 kN/m)^2)`` [s], which keeps the
+controls smooth between nodes (its share of the objective is reported).
+
+Boundary conditions
+    one lap, periodic (``periodic=True``): speed, temperatures and control
+    equal at the start and end of the lap; time starts at 0; wear starts at
+    its given value (it is not periodic);
+    race (``periodic=False``): temperatures and wear start at the given
+    values, time at 0; speed and control at the start equal those at the
+    finish (a flying start at the speed the car has when it crosses the line
+    at the end).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import casadi as ca
+import numpy as np
+
+from ..io.schema import CORNERS
+from ..synth.track import Track
+from .errors import InfeasibleError, RaceError
+from .compiled import nlp_solver
+from .model import F_SCALE, RaceModel
+
+__all__ = ["Grid", "NlpResult", "solve_nlp", "IpoptSettings"]
+
+#: bounds of the unscaled variables
+V_MIN, V_MAX = 5.0, 110.0
+F_MIN, F_MAX = -9.0e4, 3.0e4
+T_MIN, T_MAX = -20.0, 300.0
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """Nodes ``k = 0..K`` (``K = n * laps``) along ``laps`` laps of ``track``."""
+
+    track: Track
+    n: int
+    laps: int
+
+    @classmethod
+    def for_step(cls, track: Track, ds: float, laps: int) -> "Grid":
+        if not (np.isfinite(ds) and ds > 0):
+            raise RaceError(f"grid step must be a positive number of metres, got {ds!r}")
+        n = int(round(track.length / ds))
+        if n < 20:
+            raise RaceError(f"a grid step of {ds} m leaves {n} nodes on a {track.length:.0f} m lap; use <= "
+                            f"{track.length / 20:.0f} m")
+        return cls(track, n, int(laps))
+
+    @property
+    def ds(self) -> float:
+        return self.track.length / self.n
+
+    @property
+    def K(self) -> int:
+        return self.n * self.laps
+
+    @property
+    def s(self) -> np.ndarray:
+        """Distance from the start of the race [m] at each node."""
+        return np.arange(self.K + 1) * self.ds
+
+    @property
+    def lap(self) -> np.ndarray:
+        """Lap number (from 1) of each node; the last node ends the last lap."""
+        k = np.arange(self.K + 1)
+        return np.minimum(k // self.n, self.laps - 1) + 1
+
+    @property
+    def distance(self) -> np.ndarray:
+        """Distance into the lap [m]."""
+        return self.s - (self.lap - 1) * self.track.length
+
+    @property
+    def kappa(self) -> np.ndarray:
+        """Track curvature at the nodes [1/m]."""
+        return self.track.curvature_at(self.s)
+
+    def node_params(self) -> np.ndarray:
+        """(3, K+1): curvature, distance into the lap, lap number."""
+        return np.vstack([self.kappa, self.distance, self.lap.astype(float)])
+
+    def refined(self, factor: int) -> "Grid":
+        return Grid(self.track, self.n * int(factor), self.laps)
+
+    def with_laps(self, laps: int) -> "Grid":
+        return Grid(self.track, self.n, int(laps))
+
+
+@dataclass(frozen=True)
+class IpoptSettings:
+    tol: float = 1e-6
+    acceptable_tol: float = 1e-4
+    max_iter: int = 1500
+    rate_weight: float = 1e-5
+    threads: int = 2
+    print_level: int = 0
+    compile: bool = True
+    midpoints: bool = False
+    warm_mu: float = 1e-3
+
+
+@dataclass
+class NlpResult:
+    """Raw solution of one NLP: scaled variables (nx+1, K+1), multipliers and IPOPT statistics."""
+
+    grid: Grid
+    W: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    objective: float
+    penalty: float
+    status: str
+    success: bool
+    iterations: int
+    seconds: float
+    build_seconds: float
+    periodic: bool
+    stats: dict = field(default_factory=dict)
+
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback that reports (iteration, objective, constraint violation)."""
+
+    def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray, fn: Callable) -> None:
+        ca.Callback.__init__(self)
+        self._nx, self._ng = nx, ng
+        self._lbg, self._ubg = lbg, ubg
+        self._fn = fn
+        self.iteration = 0
+        self.construct("race_progress", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        if n == "f":
+            return ca.Sparsity.scalar()
+        if n in ("x", "lam_x"):
+            return ca.Sparsity.dense(self._nx)
+        if n in ("g", "lam_g"):
+            return ca.Sparsity.dense(self._ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        g = np.asarray(arg[2]).ravel() if self._ng else np.zeros(0)
+        viol = float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0))
+        self._fn(self.iteration, float(arg[1]), viol)
+        self.iteration += 1
+        return [0]
+
+
+def _parameters(grid: Grid, midpoints: bool) -> np.ndarray:
+    q = grid.node_params()
+    out = [q.T.ravel()]
+    if midpoints:
+        h = grid.ds
+        s_mid = grid.s[:-1] + 0.5 * h
+        qm = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+        out.append(qm.T.ravel())
+    return np.concatenate(out)
+
+
+def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[np.ndarray] = None,
+              periodic: bool = False, settings: IpoptSettings = IpoptSettings(),
+              lam: tuple[np.ndarray, np.ndarray] | None = None,
+              progress: Optional[Callable[[int, float, float], None]] = None, label: str = "",
+              warm: bool = False) -> NlpResult:
+    """Build and solve one NLP on ``grid``.
+
+    ``guess``: scaled variables (nx+1, K+1) (states then control per node).
+    ``x0``: unscaled initial state (nx,) -- temperatures and wear are fixed to it
+    (speed and time entries are ignored); for ``periodic`` only its wear is used.
+    ``lam``: multipliers (lam_x, lam_g) of a problem of the same size to warm-start from.
+    """
+    t_build = _time.perf_counter()
+    nx, K = model.nx, grid.K
+    nv = nx + 1
+    if guess.shape != (nv, K + 1):
+        raise ValueError(f"guess must have shape {(nv, K + 1)}, got {guess.shape}")
+    Wsym = ca.MX.sym("w", nv * (K + 1))
+    W = ca.reshape(Wsym, nv, K + 1)
+    X, U = W[:nx, :], W[nx, :]
+    Q = ca.MX.sym("q", 3, K + 1)
+    node = model.node_function
+    mapped = node.map(K + 1, "thread", settings.threads) if settings.threads > 1 else node.map(K + 1)
+    Fs, H = mapped(X, U, Q)
+    ds = grid.ds
+    defects = X[:, 1:] - X[:, :-1] - 0.5 * ds * (Fs[:, :-1] + Fs[:, 1:])
+    xs = model.x_scale
+    i_t = model.index("t")
+    # control-rate penalty [s]: rate_weight * sum(ds * (dF/ds in kN/m)^2)
+    dU = (U[1:] - U[:-1]) * (F_SCALE / 1000.0) / ds
+    penalty = settings.rate_weight * ds * ca.sumsqr(dU)
+    time_end = X[i_t, K] * xs[i_t]
+    j_scale = 85.0 * grid.laps
+    J = (time_end + penalty) / j_scale
+
+    g_list = [ca.vec(defects), ca.vec(H)]
+    lbg = [np.zeros(nx * K), np.full(H.shape[0] * (K + 1), -np.inf)]
+    ubg = [np.zeros(nx * K), np.zeros(H.shape[0] * (K + 1))]
+    if settings.midpoints:
+        # friction circles and power also midway between nodes (mean state and control, curvature there)
+        Qm = ca.MX.sym("qm", 3, K)
+        pmap = model.path_function.map(K, "thread", settings.threads) if settings.threads > 1 \
+            else model.path_function.map(K)
+        Hm = pmap(0.5 * (X[:, 1:] + X[:, :-1]), 0.5 * (U[1:] + U[:-1]), Qm)
+        g_list.append(ca.vec(Hm))
+        lbg.append(np.full(Hm.shape[0] * K, -np.inf))
+        ubg.append(np.zeros(Hm.shape[0] * K))
+    # boundary conditions
+    temps = [model.index(f"{k}_{c}") for k in ("tread", "carcass") for c in CORNERS]
+    wears = [model.index(f"wear_{c}") for c in CORNERS] if model.wear else []
+    per = [model.index("v")] + (temps if periodic else [])
+    g_list.append(ca.vertcat(X[per, K] - X[per, 0], U[K] - U[0]))
+    lbg.append(np.zeros(len(per) + 1))
+    ubg.append(np.zeros(len(per) + 1))
+    g = ca.vertcat(*g_list)
+    lbg_a, ubg_a = np.concatenate(lbg), np.concatenate(ubg)
+
+    lbx = np.empty((nv, K + 1))
+    ubx = np.empty((nv, K + 1))
+    lbx[:nx, :] = -np.inf
+    ubx[:nx, :] = np.inf
+    lbx[0, :], ubx[0, :] = V_MIN / xs[0], V_MAX / xs[0]
+    lbx[i_t, :], ubx[i_t, :] = 0.0, np.inf
+    for i in temps:
+        lbx[i, :], ubx[i, :] = T_MIN / xs[i], T_MAX / xs[i]
+    for i in wears:
+        lbx[i, :], ubx[i, :] = -1.0, np.inf
+    lbx[nx, :], ubx[nx, :] = F_MIN / F_SCALE, F_MAX / F_SCALE
+    lbx[i_t, 0] = ubx[i_t, 0] = 0.0
+    fixed = wears + ([] if periodic else temps)
+    if fixed:
+        if x0 is None:
+            raise ValueError("x0 is needed to fix the initial temperatures / wear")
+        for i in fixed:
+            lbx[i, 0] = ubx[i, 0] = x0[i] / xs[i]
+
+    opts = {
+        "ipopt.tol": settings.tol, "ipopt.acceptable_tol": settings.acceptable_tol,
+        "ipopt.acceptable_iter": 10, "ipopt.max_iter": settings.max_iter,
+        "ipopt.print_level": settings.print_level, "print_time": False,
+        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
+        "ipopt.sb": "yes",
+        "ipopt.print_timing_statistics": "yes" if settings.print_level >= 5 else "no",
+    }
+    if lam is not None:
+        opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
+                     "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-4})
+    elif warm:
+        opts.update({"ipopt.mu_init": settings.warm_mu, "ipopt.bound_push": 1e-4, "ipopt.bound_frac": 1e-4})
+    cb = None
+    if progress is not None:
+        cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress)
+        opts["iteration_callback"] = cb
+    pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
+    solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=settings.compile)
+    pen_fn = ca.Function("pen", [Wsym], [penalty])
+    stats_extra = {"compiled": compiled}
+    build_s = _time.perf_counter() - t_build
+    args = dict(x0=np.asarray(guess, float).T.ravel(), p=_parameters(grid, settings.midpoints), lbx=lbx.T.ravel(), ubx=ubx.T.ravel(), lbg=lbg_a, ubg=ubg_a)
+    # column-major reshape: variable index = node * nv + row
+    if lam is not None:
+        args["lam_x0"], args["lam_g0"] = lam
+    t0 = _time.perf_counter()
+    sol = solver(**args)
+    seconds = _time.perf_counter() - t0
+    stats = solver.stats()
+    Wopt = np.asarray(sol["x"]).ravel().reshape(K + 1, nv).T
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+    iters = int(stats.get("iter_count", cb.iteration if cb else -1))
+    if status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"):
+        raise InfeasibleError(
+            f"the race problem{(' (' + label + ')') if label else ''} is infeasible for IPOPT ({status} after "
+            f"{iters} iterations): the car cannot drive the track within the tyres' friction circles from the given "
+            "state. Check the initial temperatures, the wear scale and the grid.")
+    return NlpResult(grid, Wopt, np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel(),
+                     float(sol["f"]) * j_scale, float(pen_fn(sol["x"])), status, success, iters, seconds, build_s,
+                     periodic, {**stats_extra, **{k: v for k, v in stats.items() if isinstance(v, (int, float, str))}})
