@@ -19,10 +19,12 @@ def synth_cache(tmp_path_factory):
     cache: dict = {}
 
     def get(n_laps=3, seed=1, effects=None, params=None, suffix=".mcap", **kw):
-        key = (n_laps, seed, tuple(sorted((effects or {}).items())),
+        key = (n_laps, seed, tuple(sorted((effects or {}).items())), repr(kw.get("extra_terms")),
                tuple(sorted((c, tuple(sorted(v.items()))) for c, v in (params or {}).items())),
-               suffix, tuple(sorted(kw.items())))
+               suffix, tuple(sorted((k, repr(v)) for k, v in kw.items())))
         if key not in cache:
+            if "extra_terms" in kw:
+                kw = dict(kw, extra_terms=[(t, dict(v)) for t, v in kw["extra_terms"]])
             syn = generate(n_laps, seed=seed, effects=effects, params=params, **kw)
             path = root / f"stint_{len(cache)}{suffix}"
             syn.write(path)

@@ -582,3 +582,13 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
             warnings.warn(f"corner {c}: the fit did not converge ({f.message})", FitWarning, stacklevel=2)
     sources = [{"path": t.meta.source, "sha256": t.meta.sha256, "channel_map": t.meta.channel_map} for t in tels]
     return FitResult(results, skipped, built, options, sources, lap_list)
+
+
+class _FitModule(__import__("types").ModuleType):
+    """``tyrefit.fit`` is both this module and, called, the :func:`fit` function."""
+
+    def __call__(self, *args, **kwargs) -> FitResult:
+        return fit(*args, **kwargs)
+
+
+__import__("sys").modules[__name__].__class__ = _FitModule

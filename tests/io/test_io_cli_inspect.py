@@ -165,17 +165,18 @@ def test_console_script_in_a_subprocess(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "no such file" in bad.stderr and "Traceback" not in bad.stderr
     assert len(bad.stderr.strip().splitlines()) <= 2
-    ok = subprocess.run([sys.executable, "-c", code, "inspect", "telemetry/sample_inspect.mcap", "--json"],
+    ok = subprocess.run([sys.executable, "-c", code, "inspect", "telemetry/lap.mcap", "--json"],
                         capture_output=True, text=True, cwd=REPO)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["format"] == "mcap/json"
 
 
 def test_shipped_samples_load(capsys: pytest.CaptureFixture[str]) -> None:
-    for name in ("sample_inspect.csv", "sample_inspect.mcap"):
+    for name in ("lap.csv", "lap.mcap", "stint_5laps.mcap", "mystery_5laps.mcap"):
         path = REPO / "telemetry" / name
-        assert path.stat().st_size < 200_000
+        assert path.stat().st_size < 5_000_000
         code, out, err = run(["inspect", str(path), "--json"], capsys)
         assert code == 0, err
         rep = json.loads(out)
-        assert rep["rows"] == 500 and rep["grid_rate_hz"] == 100 and rep["warnings"] == []
+        assert rep["grid_rate_hz"] == 100 and rep["warnings"] == []
+        assert len(rep["laps"]) == (1 if name.startswith("lap") else 5)

@@ -29,13 +29,14 @@ class BulkChunkedWriter:
     """Write a chunked MCAP file: register schemas/channels, then :meth:`write_messages` once."""
 
     def __init__(self, stream: IO[bytes], *, compression: str = "zstd", chunk_size: int = 1024 * 1024,
-                 indexed: bool = True, profile: str = "", library: str = "tyrefit"):
+                 indexed: bool = True, profile: str = "", library: str = "tyrefit", level: int = 3):
         from mcap.data_stream import RecordBuilder
         from mcap.records import Header
 
         if compression not in ("zstd", "lz4", "none"):
             raise ValueError(f"compression must be zstd, lz4 or none, got {compression!r}")
         self._fh = stream
+        self._level = int(level)
         self._compression = "" if compression == "none" else compression
         self._chunk_size = int(chunk_size)
         self._indexed = indexed
@@ -54,7 +55,7 @@ class BulkChunkedWriter:
         if self._compression == "zstd":
             import zstandard
 
-            self._compressor = zstandard.ZstdCompressor()
+            self._compressor = zstandard.ZstdCompressor(level=self._level)
 
     # ------------------------------------------------------------------ records
     def _flush(self) -> None:

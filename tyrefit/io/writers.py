@@ -313,7 +313,7 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
                indexed: bool = True, chunked: bool = True, chunk_size: int = 1024 * 1024,
                metadata: Mapping[str, str] | None = None,
                channel_map: ChannelMap | str | Path | None = None,
-               order: str = "time") -> Path:
+               order: str = "time", zstd_level: int = 3) -> Path:
     """Write canonical telemetry as MCAP in the default layout (or the topics of ``channel_map``).
 
     Parameters
@@ -323,7 +323,8 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
         CDR, float64 fields) or ``protobuf`` (dynamically built message types,
         double fields).
     compression
-        chunk compression ``zstd``, ``lz4`` or ``none``.
+        chunk compression ``zstd``, ``lz4`` or ``none``; ``zstd_level`` 1-22 (19 for small
+        files to ship, 3 is fast).
     indexed
         False writes no index and no summary section (an "unindexed" file).
     chunked
@@ -353,7 +354,7 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
         writer: Any
         if chunked:
             writer = BulkChunkedWriter(fh, compression=compression, chunk_size=chunk_size, indexed=indexed,
-                                       profile=profile)
+                                       profile=profile, level=zstd_level)
         else:
             writer = Writer(
                 fh, chunk_size=chunk_size, compression=comp,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -54,18 +54,27 @@ class Synthetic:
     truth: dict
     states: dict[str, pd.DataFrame]  #: per corner: true tread, carcass, sensor output at every row
 
-    def write(self, path: str | Path, *, truth_file: bool = True, compression: str = "zstd") -> list[Path]:
-        """Write canonical CSV (``.csv``) or default-layout MCAP (``.mcap``), and a truth YAML beside it."""
+    def write(self, path: str | Path, *, truth_file: bool = True, compression: str = "zstd",
+              quantize: bool = True, provenance: Mapping[str, str] | None = None,
+              zstd_level: int = 3, indexed: bool = True) -> list[Path]:
+        """Write canonical CSV (``.csv``) or default-layout MCAP (``.mcap``), and a truth YAML beside it.
+
+        ``quantize`` rounds every channel to a logger's resolution (:data:`RESOLUTION`), far below
+        the sensor noise; the CSV then holds exactly the values of the MCAP copy.
+        """
         from ..io import write_csv, write_mcap
         from ..params import atomic_write_text
 
         path = Path(path)
         meta = {"generator": GENERATOR, "seed": str(self.truth["seed"]), "laps": str(self.truth["laps"]),
                 "tyrefit": __version__}
+        meta.update(provenance or {})
+        frame = quantized(self.frame) if quantize else self.frame
         if path.suffix.lower() == ".csv":
-            write_csv(self.frame, path, metadata=meta)
+            write_csv(frame, path, metadata=meta)
         elif path.suffix.lower() == ".mcap":
-            write_mcap(self.frame, path, encoding="json", compression=compression, metadata=meta)
+            write_mcap(frame, path, encoding="json", compression=compression, metadata=meta,
+                       zstd_level=zstd_level, indexed=indexed)
         else:
             raise SynthError(f"output {str(path)!r}: use a .csv or .mcap file name")
         out = [path]
@@ -77,6 +86,27 @@ class Synthetic:
 
     def figures(self) -> dict:
         return dict(self.truth["figures"])
+
+
+#: logger resolution used when a stint is written (``Synthetic.write(quantize=True)``): what a real
+#: data logger stores; keeps sample files small and is exact in CSV and MCAP alike
+RESOLUTION = {
+    "time": 1e-4, "distance": 1e-2, "speed": 1e-3, "wheel_vx": 1e-3, "fx": 1.0, "fy": 1.0, "fz": 1.0,
+    "slip_angle": 1e-5, "slip_ratio": 1e-5, "tread_temp": 1e-2, "carcass_temp": 1e-2,
+    "ambient_temp": 1e-2, "track_temp": 1e-2,
+}
+
+
+def quantized(frame: pd.DataFrame) -> pd.DataFrame:
+    """A copy with every channel rounded to the logger resolution :data:`RESOLUTION`."""
+    out = frame.copy()
+    for col in out.columns:
+        base = col.rsplit("_", 1)[0] if col.rsplit("_", 1)[-1] in CORNERS else col
+        step = RESOLUTION.get(base)
+        if step is not None:
+            digits = int(round(-np.log10(step)))
+            out[col] = np.round(out[col].to_numpy(dtype=float), digits)
+    return out
 
 
 def parse_effects(specs: Mapping[str, float | None] | list[str] | None) -> dict[str, float]:
@@ -94,10 +124,14 @@ def parse_effects(specs: Mapping[str, float | None] | list[str] | None) -> dict[
     return out
 
 
-def truth_model(effect_magnitudes: Mapping[str, float], lap_length: float) -> tuple[ThermalModel, dict]:
-    """The truth model (baseline + effects) and the effect parameter values."""
+def truth_model(effect_magnitudes: Mapping[str, float], lap_length: float,
+                extra_terms: Sequence[tuple] = ()) -> tuple[ThermalModel, dict]:
+    """The truth model (baseline + effects + user terms) and the effect parameter values."""
     extra = []
     values: dict[str, dict[str, float]] = {}
+    for term, vals in extra_terms:
+        extra.append(term)
+        values[term.name] = {**{p.name: p.value for p in term.parameters}, **{k: float(v) for k, v in vals.items()}}
     for name, mag in effect_magnitudes.items():
         cfg = {"lap_length": lap_length} if name == "track_temp_profile" else {}
         e = fx.get(name, **cfg)
@@ -112,12 +146,13 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
              params: Mapping[str, Mapping[str, float]] | None = None, tread0: float = 75.0,
              carcass0: float = 82.0, rate_hz: float = 100.0, sensor: SensorSpec | None = None,
              ambient_temp: float = DEFAULT_AMBIENT_C, track_temp: float = DEFAULT_TRACK_C,
-             car=None, track=None, variation=None) -> Synthetic:
+             car=None, track=None, variation=None, extra_terms: Sequence[tuple] = ()) -> Synthetic:
     """Generate an ``n_laps`` stint with known thermal truth.
 
     ``params``: per corner p1-p3 (default Table 1); ``effects``: hidden effects
     with magnitudes (``None`` = the effect's plausible default); ``tread0`` and
-    ``carcass0`` the initial temperatures [degC] of every corner.
+    ``carcass0`` the initial temperatures [degC] of every corner; ``extra_terms``:
+    ``(term, {parameter: value})`` pairs of terms outside the library (user terms).
     """
     sensor = sensor or SensorSpec()
     if sensor.rate_hz > rate_hz:
@@ -133,7 +168,7 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
     frame["ambient_temp"] = float(ambient_temp)
     frame["track_temp"] = float(track_temp)
     lap_length = float(sol.track.length)
-    model, eff_values = truth_model(mags, lap_length)
+    model, eff_values = truth_model(mags, lap_length, extra_terms)
     built = model.build()
     t = frame["time"].to_numpy()
     n = t.size
@@ -182,7 +217,7 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
         "sensor": asdict(sensor), "ambient_temp_C": float(ambient_temp), "track_temp_C": float(track_temp),
         "initial_state": {"tread_temp_C": float(tread0), "carcass_temp_C": float(carcass0)},
         "parameters": corner_params,
-        "effects": {name: {"magnitude": mags[name], "parameters": eff_values[name]} for name in mags},
+        "effects": {name: {"magnitude": mags.get(name), "parameters": eff_values[name]} for name in eff_values},
         "model": {"terms": built.term_names, "sensors": [s.name for s in built.sensors]},
         "figures": figures,
         "lapsim": {k: v for k, v in sol.provenance().items() if k not in ("car", "variation")},
