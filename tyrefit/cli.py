@@ -308,6 +308,7 @@ def fit(
     output: Optional[str] = typer.Option(None, "-o", "--output", help="Parameter YAML (default <file>.params.yaml)."),
     plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
     force: bool = typer.Option(False, "--force", help="Write the parameter file even if a fit did not converge."),
+    max_evals: int = typer.Option(200, "--max-evals", help="Most model evaluations per corner."),
     report_: Optional[str] = typer.Option(None, "--report", help="Also write an HTML report here."),
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
@@ -323,7 +324,7 @@ def fit(
     tels = _load_all(files, map_)
     model = build_model(add, tels[0])
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
-                         loss=loss, estimate_tread0=estimate_tread0)
+                         loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals)
     wanted = parse_corners(corners)
     n = len(wanted or [c for c in ("FL", "FR", "RL", "RR") if c in tels[0].corners])
     with _progress(n, "fitting") as prog:
@@ -417,12 +418,14 @@ def synth(
     if list_effects:
         t = Table(title="Effects (tyrefit synth --effect NAME[=magnitude], tyrefit fit --add NAME)",
                   title_justify="left")
-        for col in ("name", "kind", "parameter", "default", "unit", "from tread alone", "what it is"):
-            t.add_column(col)
+        t.add_column("name", no_wrap=True)
+        t.add_column("parameter = default", no_wrap=True)
+        t.add_column("tread alone", no_wrap=True)
+        t.add_column("what it is", overflow="fold")
         for name in fx.names():
             i = fx.info(name)
-            t.add_row(name, i.kind, i.primary, f"{i.default_magnitude:g}", i.unit,
-                      "yes" if i.tread_identifiable else "hardly", i.summary)
+            t.add_row(name, f"{i.primary} = {i.default_magnitude:g} {i.unit}",
+                      "yes" if i.tread_identifiable else "hardly", f"{i.kind}: {i.summary}")
         console.print(t)
         return
     if not output:

@@ -56,8 +56,12 @@ class ParamsFileError(TyrefitError):
     """A parameter YAML file has the wrong schema, a missing key or an unknown unit."""
 
 
+class FitSetupError(TyrefitError):
+    """A fit was asked for wrongly (unknown parameter or corner, too few readings)."""
+
+
 class FitError(TyrefitError):
-    """A fit could not be carried out or did not converge."""
+    """A fit ran but did not converge (exit code 1 from the CLI)."""
 
 
 class TyrefitWarning(UserWarning):

@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .exceptions import FitError, FitWarning, TelemetryError
+from .exceptions import FitSetupError, FitWarning, TelemetryError
 from .model.model import BuiltModel, ThermalModel
 from .model.parameters import Parameters
 from .model.simulate import model_inputs
@@ -408,7 +408,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     lo, hi = prob.bounds()
     theta0 = prob.start()
     if prob.n_tread < len(prob.names) + 1:
-        raise FitError(f"corner {corner}: {prob.n_tread} tread readings are too few for "
+        raise FitSetupError(f"corner {corner}: {prob.n_tread} tread readings are too few for "
                        f"{len(prob.names)} unknowns ({', '.join(prob.names)})")
 
     def fun(th):
@@ -534,7 +534,7 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
         raise TypeError("give either options=FitOptions(...) or keyword options, not both")
     tels = [telemetry] if not isinstance(telemetry, (list, tuple)) else list(telemetry)
     if not tels:
-        raise FitError("no telemetry given")
+        raise FitSetupError("no telemetry given")
     lap_list: list[int] = []
     if laps is not None:
         lap_list = sorted(set(int(v) for v in laps))
@@ -544,7 +544,7 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
     built = model.build() if isinstance(model, ThermalModel) else (model or ThermalModel().build())
     for name in list(options.fix) + list(options.start):
         if name not in built.param_names and name not in (CARCASS0, TREAD0):
-            raise FitError(f"unknown parameter {name!r}; the model has {', '.join(built.param_names)}")
+            raise FitSetupError(f"unknown parameter {name!r}; the model has {', '.join(built.param_names)}")
 
     skipped: dict[str, str] = {}
     usable = set.intersection(*[set(t.corners) for t in tels])
@@ -554,13 +554,13 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
     todo = []
     for c in wanted:
         if c not in ("FL", "FR", "RL", "RR"):
-            raise FitError(f"unknown corner {c!r}; use FL, FR, RL, RR")
+            raise FitSetupError(f"unknown corner {c!r}; use FL, FR, RL, RR")
         if c in usable:
             todo.append(c)
         elif c not in skipped:
             skipped[c] = "no tread-temperature channel"
     if not todo:
-        raise FitError("no corner can be fitted: " + "; ".join(f"{c}: {w}" for c, w in skipped.items()))
+        raise FitSetupError("no corner can be fitted: " + "; ".join(f"{c}: {w}" for c, w in skipped.items()))
     _ = built._kernels  # compile once, before threads start
     threads = options.threads or min(len(todo), os.cpu_count() or 1)
     results: dict[str, CornerFit] = {}

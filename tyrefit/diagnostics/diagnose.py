@@ -27,7 +27,7 @@ import numpy as np
 from scipy import stats as _st
 from scipy.signal import savgol_filter
 
-from ..exceptions import FitError, TyrefitError
+from ..exceptions import TyrefitError
 from ..fit import CornerFit, FitOptions, FitResult, fit
 from ..model.model import ThermalModel
 from ..model.sensor import Sensor
@@ -158,7 +158,7 @@ def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], di
         try:
             f = fit(tel, model=base.model, corners=[corner], laps=[lap], options=FitOptions(
                 fix=fixed, start=dict(base.values)))[corner]
-        except (FitError, TyrefitError):
+        except TyrefitError:
             continue
         rows.append(StabilityRow(lap, {n: f.params[n].value for n in base.free},
                                  {n: f.params[n].stderr for n in base.free}, f.rmse))
@@ -253,7 +253,7 @@ def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: S
         laps = [lp for lp in tel.lap_numbers if lp not in set(holdout)]
     try:
         res = fit(tel, model=model, corners=[corner], laps=laps, options=FitOptions(fix=fixed, start=start))
-    except (FitError, TyrefitError) as exc:
+    except TyrefitError as exc:
         return {"error": str(exc)}
     f = res[corner]
     out = {"rmse_C": f.rmse, "converged": f.converged,

@@ -111,6 +111,11 @@ def required_columns() -> list[str]:
 def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
     """Raise :class:`ChannelMissingError` naming every required channel the file lacks."""
     missing = [c for c in required_columns() if c not in rec.channels]
+    # a dead tread sensor may log nothing at all: as long as one corner has a tread channel,
+    # the others are left out later (with a warning), not refused
+    tread_missing = [c for c in missing if c.startswith("tread_temp_")]
+    if len(tread_missing) < len(CORNERS):
+        missing = [c for c in missing if c not in tread_missing]
     if not missing:
         return
     mcap = rec.format.startswith("mcap")
@@ -240,14 +245,17 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     # -- corners with a usable tread channel
     unusable: dict[str, str] = {}
     for c in CORNERS:
-        tread = chans[f"tread_temp_{c}"]
-        if not np.isfinite(tread.v).any():
+        tread = chans.get(f"tread_temp_{c}")
+        if tread is None:
+            src = cmap.source(f"tread_temp_{c}")
+            where = getattr(src, "mcap_key", None) or getattr(src, "column", None) or f"tread_temp_{c}"
+            unusable[c] = f"no tread-temperature reading at all (nothing logged on {where})"
+        elif not np.isfinite(tread.v).any():
             unusable[c] = f"tread temperature channel {tread.source} holds no reading"
     if len(unusable) == len(CORNERS):
         raise TelemetryError(
             f"{rec.source}: no corner is usable: no tread-temperature channel holds a reading "
-            f"({', '.join(chans[f'tread_temp_{c}'].source for c in CORNERS)} are empty); check the "
-            "channel map or the logger"
+            f"({'; '.join(unusable.values())}); check the channel map or the logger"
         )
     for c, why in unusable.items():
         diag.warn(f"corner {c} left out: {why}")
