@@ -483,8 +483,10 @@ def diagnose(
         console.print(f"[bold]{c}[/bold]: {flag} — RMSE {cd.rmse_C:.3f} °C, whiteness p {cd.whiteness_p:.2g}, "
                       f"repeatability {100 * cd.repeatability:.0f} %", highlight=False)
         t = Table(show_header=True, title_justify="left")
-        for col in ("candidate", "pred. RMSE °C", "refit RMSE °C", "p (Bonf.)", "signal left", "verdict"):
-            t.add_column(col)
+        t.add_column("candidate", no_wrap=True)
+        for col in ("pred. RMSE °C", "refit RMSE °C", "p (Bonf.)", "signal left"):
+            t.add_column(col, justify="right")
+        t.add_column("verdict", overflow="fold")
         for cand in cd.candidates[:6]:
             verdict = ("absorbed by " + cand.correlated_with if cand.absorbed else
                        "too weak here" if not cand.detectable else
@@ -674,3 +676,81 @@ def race(
                       f"worst friction-ellipse violation {100 * s['ellipse_violation']:.2f} %", highlight=False)
     console.print(f"results written to {output}/ (laps.csv, race.yaml, traces.csv, *.png) in {sol.seconds:.1f} s",
                   highlight=False)
+
+
+# --- strategy -------------------------------------------------------------------
+@app.command()
+def strategy(
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    race_laps: int = typer.Option(..., "--race-laps", help="Laps of the race."),
+    pit_loss: float = typer.Option(20.0, "--pit-loss", help="Time lost by a pit stop [s]."),
+    compound: Optional[list[str]] = typer.Option(None, "--compound", help="Compound(s) to choose from "
+                                                                          "(repeatable; default supersoft, medium)."),
+    max_stops: int = typer.Option(2, "--max-stops", help="Largest number of stops considered."),
+    lengths: Optional[str] = typer.Option(None, "--lengths", help="Stint lengths to solve, e.g. 1-10 or 2,4,6,8 "
+                                                                  "(others interpolated; default 1..race laps)."),
+    two_compounds: bool = typer.Option(False, "--two-compounds", help="Use at least two compounds (F1 rule)."),
+    wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compounds' wear rates."),
+    grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),
+    tread0: float = typer.Option(60.0, "--tread0", help="Tread temperature of new tyres [°C]."),
+    carcass0: float = typer.Option(60.0, "--carcass0", help="Carcass temperature of new tyres [°C]."),
+    output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+) -> None:
+    """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
+    import pandas as pd
+    import yaml
+    from rich.table import Table
+
+    from . import params as P
+    from .params import atomic_write_text
+    from .race import RaceOptions
+    from .race import strategy as S
+    from .report.plots import save
+
+    pf = P.load(params_)
+    Ls = parse_laps(lengths)
+    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
+    comps = compound or ["supersoft", "medium"]
+    with err_console.status("solving stints…") as status:
+        curves = S.stint_curves(pf, race_laps, comps, options=opts, lengths=Ls,
+                                progress=lambda msg: status.update(f"solving stints: {msg}"))
+    allp = S.plans(curves, race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds)
+    best = allp[0]
+    losses = sorted({max(0.0, pit_loss * f) for f in (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)})
+    sens = S.pit_loss_sensitivity(curves, race_laps, losses, max_stops=max_stops, two_compounds=two_compounds)
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name, c in curves.items():
+        for L, T in zip(c.lengths, c.times):
+            rows.append({"compound": name, "stint_laps": int(L), "stint_time_s": float(T), "mean_lap_s": float(T / L)})
+    curve_df = pd.DataFrame(rows)
+    atomic_write_text(out / "stints.csv", curve_df.to_csv(index=False, float_format="%.6g"))
+    top = pd.DataFrame([{"plan": p.describe(), "stops": p.stops, "pit_laps": " ".join(map(str, p.pit_laps)),
+                         "race_time_s": p.race_time, "gap_s": p.race_time - best.race_time} for p in allp[:50]])
+    atomic_write_text(out / "plans.csv", top.to_csv(index=False, float_format="%.6g"))
+    atomic_write_text(out / "sensitivity.csv", sens.to_csv(index=False, float_format="%.6g"))
+    per_stops = {k: next((p for p in allp if p.stops == k), None) for k in range(max_stops + 1)}
+    doc = {"race_laps": race_laps, "pit_loss_s": pit_loss, "compounds": list(curves), "grid_m": grid,
+           "wear_scale": wear_scale, "best": {"plan": best.describe(), "stints": [list(s) for s in best.stints],
+                                               "pit_laps": list(best.pit_laps), "race_time_s": best.race_time},
+           "best_by_stops": {k: (None if p is None else {"plan": p.describe(), "race_time_s": p.race_time})
+                             for k, p in per_stops.items()},
+           "sensitivity": sens.to_dict("records")}
+    atomic_write_text(out / "strategy.yaml", yaml.safe_dump(doc, sort_keys=False, width=120))
+    save(S.strategy_figure(curves, race_laps, pit_loss, sens), out / "strategy.png")
+    t = Table(title=f"{race_laps}-lap race, pit loss {pit_loss:g} s", title_justify="left")
+    for col in ("stops", "best plan", "race time s", "gap s"):
+        t.add_column(col, justify="right")
+    for k, p in per_stops.items():
+        if p is not None:
+            t.add_row(str(k), p.describe().split(":")[0], f"{p.race_time:.3f}", f"{p.race_time - best.race_time:+.3f}")
+    console.print(t)
+    ts = Table(title="sensitivity to the pit loss", title_justify="left")
+    for col in ("pit loss s", "best plan", "race time s"):
+        ts.add_column(col, justify="right")
+    for _, r in sens.iterrows():
+        ts.add_row(f"{r['pit_loss_s']:.1f}", r["best"].split(":")[0], f"{r['race_time_s']:.3f}")
+    console.print(ts)
+    console.print(f"best: {best.describe()}; results written to {output}/ (stints.csv, plans.csv, sensitivity.csv, "
+                  "strategy.yaml, strategy.png)", highlight=False)

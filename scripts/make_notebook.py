@@ -1,0 +1,135 @@
+"""Write notebooks/find_the_missing_effect.ipynb (the source of truth for the notebook's cells)."""
+
+from pathlib import Path
+
+import nbformat as nbf
+
+cells = []
+md = lambda s: cells.append(nbf.v4.new_markdown_cell(s.strip()))  # noqa: E731
+code = lambda s: cells.append(nbf.v4.new_code_cell(s.strip()))  # noqa: E731
+
+md("""
+# Find the missing effect
+
+This notebook walks the tyrefit loop on the bundled **mystery stint** (`telemetry/mystery_5laps.mcap`): five laps
+of synthetic telemetry in which one physical effect the paper's model lacks was switched on. Neither the file name
+nor the file says which.
+
+1. load, 2. fit the reference model on laps 1–4 (lap 5 is held out), 3. look at the residual,
+4. diagnose, 5. add the effect the ranking suggests and refit, 6. compare — and watch the error fall.
+
+Set the environment variable `TYREFIT_FAST=1` for a quicker run (two corners, no lap-by-lap refits): the test
+suite runs it that way.
+""")
+code("""
+import os
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+
+import tyrefit
+from tyrefit.diagnostics import diagnose
+from tyrefit.model import ThermalModel, effects
+from tyrefit.report import plots
+
+FAST = os.environ.get("TYREFIT_FAST") == "1"
+CORNERS = ["FL", "RR"] if FAST else ["FL", "FR", "RL", "RR"]
+root = Path.cwd() if (Path.cwd() / "telemetry").exists() else Path.cwd().parent
+path = root / "telemetry" / "mystery_5laps.mcap"
+""")
+md("## 1. Load")
+code("""
+tel = tyrefit.load(path)
+print(tel)
+print("provenance:", tel.meta.provenance)
+print("laps:", [(lap.lap, round(lap.duration, 2)) for lap in tel.meta.laps])
+""")
+md("## 2. Fit the reference model on laps 1–4")
+code("""
+base = tyrefit.fit(tel, laps=[1, 2, 3, 4], corners=CORNERS)
+print(base.fit_report())
+""")
+code("""
+fig = plots.fit_figure(base["FL"])
+fig
+""")
+md("""
+## 3. Look at the residual
+
+The fit is far from the 0.5 °C sensor noise, and the residual is not noise: plotted against lap distance it
+repeats at the same places on every lap. An error that repeats with position points to the track.
+""")
+code("""
+diag = diagnose(tel, base, corners=CORNERS, stability=not FAST)
+plots.residual_by_position_figure(diag["FL"])
+""")
+md("## 4. Diagnose: which effect would remove the error?")
+code("""
+rows = []
+for c in CORNERS:
+    d = diag[c]
+    for cand in d.candidates[:5]:
+        rows.append({"corner": c, "candidate": cand.name, "predicted RMSE °C": round(cand.predicted_rmse_C, 3),
+                     "refit RMSE °C": round(cand.refit["rmse_C"], 3) if cand.refit else None,
+                     "p (Bonferroni)": cand.p_value_corrected, "absorbed": cand.absorbed})
+pd.DataFrame(rows)
+""")
+code("""
+for c in CORNERS:
+    print(c, "missing effect:", diag[c].missing_effect)
+    for line in diag[c].reasoning:
+        print("   ", line)
+plots.candidate_figure(diag["FL"])
+""")
+md("## 5. Add the effect the ranking suggests, refit")
+code("""
+votes = pd.Series([diag[c].candidates[0].name for c in CORNERS]).value_counts()
+best = votes.index[0]
+print("best candidate on every corner:", dict(votes))
+extra = effects.get(best, lap_length=tyrefit.diagnostics.candidates.lap_length(tel)) \\
+    if best == "track_temp_profile" else effects.get(best)
+ext = tyrefit.fit(tel, laps=[1, 2, 3, 4], corners=CORNERS, model=ThermalModel().add(extra))
+print(ext.fit_report())
+""")
+md("## 6. Compare on the fitted laps and on the held-out lap 5")
+code("""
+from tyrefit.fit import FitOptions
+
+def lap_rmse(result, corner, model):
+    cf = result[corner]
+    fixed = {n: e.value for n, e in cf.params.items()}
+    fixed.update(carcass0=cf.initial_states[0]["carcass_temp_C"], tread0=cf.initial_states[0]["tread_temp_C"])
+    whole = tyrefit.fit(tel, corners=[corner], model=model, options=FitOptions(fix=fixed))[corner]
+    r = whole.residuals
+    return {lap: float(np.sqrt(np.mean(g ** 2))) for lap, g in r.groupby("lap")["residual"]}, whole.residuals
+
+table = []
+series = {}
+for c in CORNERS:
+    before, rb = lap_rmse(base, c, base.model)
+    after, ra = lap_rmse(ext, c, ext.model)
+    series[c] = [("reference model", rb), (f"+ {best}", ra)]
+    table.append({"corner": c, "fitted laps before": np.mean([before[k] for k in (1, 2, 3, 4)]),
+                  "fitted laps after": np.mean([after[k] for k in (1, 2, 3, 4)]),
+                  "held-out lap 5 before": before[5], "held-out lap 5 after": after[5]})
+result = pd.DataFrame(table).set_index("corner").round(3)
+result
+""")
+code("""
+plots.compare_figure("FL", series["FL"])
+""")
+code("""
+import json
+summary = {"best": best, "rmse_before": float(result["held-out lap 5 before"].mean()),
+           "rmse_after": float(result["held-out lap 5 after"].mean())}
+print("SUMMARY", json.dumps(summary))
+""")
+
+nb = nbf.v4.new_notebook()
+nb["cells"] = cells
+nb["metadata"]["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+out = Path(__file__).resolve().parents[1] / "notebooks" / "find_the_missing_effect.ipynb"
+nbf.write(nb, out)
+print("wrote", out)
