@@ -113,10 +113,9 @@ def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=dpi)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(buf.getvalue())
-    os.replace(tmp, path)
+    from ..params import atomic_write_bytes
+
+    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -192,7 +191,8 @@ def candidate_figure(cd, top: int = 10) -> "Figure":
     labels = []
     for c in cands:
         tag = " (absorbed)" if c.absorbed else "" if c.detectable else " (weak here)"
-        labels.append(f"{c.name}{tag}\np={c.p_value_corrected:.1e}")
+        ptxt = "p<1e-300" if c.p_value_corrected <= 0 else f"p={c.p_value_corrected:.1e}"
+        labels.append(f"{c.name}{tag}\n{ptxt}")
     ax.set_yticks(y, labels, fontsize=8)
     ax.set_xlabel("tread RMSE [°C]")
     lo = min([v for v in pred + refit if np.isfinite(v)] + [cd.rmse_C])
