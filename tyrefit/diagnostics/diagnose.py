@@ -180,11 +180,16 @@ def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], di
     return rows, drift
 
 
-def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cands: list[Candidate]) -> dict:
-    """m_t c_t dT/dt of the (smoothed) measurement minus the modelled heat flows at that temperature."""
+def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects) -> dict:
+    """The heat the tread balance misses, and its correlation with each candidate heat flow.
+
+    With ``e = measured - modelled`` (smoothed by a 0.5 s Savitzky-Golay filter), the tread
+    balance's deficit is ``m_t c_t de/dt + G e`` with ``G`` the tread's conductance to air, track
+    and carcass (the tread answers a deficit with its own time constant).  Candidate flows (at their
+    plausible magnitude, along the measured tread temperature) are smoothed alike before correlating.
+    """
     from ..model.simulate import model_inputs
 
-    built = base.model.build()
     rows = np.flatnonzero(tel.mask("tread_temp", corner))
     if rows.size < 25:
         return {}
@@ -195,19 +200,46 @@ def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cands: list[C
     if win >= rows.size:
         return {}
     smooth = savgol_filter(meas, win, 2)
-    dTdt = savgol_filter(meas, win, 2, deriv=1, delta=dt)
+    model_out = cf.residuals["modelled"].to_numpy()
+    d_err = savgol_filter(meas - model_out, win, 2, deriv=1, delta=dt)
+    terms = [e for e in cand_effects if isinstance(e, Term) and e.name not in base.model.term_names]
+    model = base.model.add(*terms) if terms else base.model
+    built = model.build()
+    params = built.default_parameters(corner)
+    for k, v in base.values.items():
+        params.set(k, value=v)
+    for e in terms:
+        primary = getattr(e, "primary", "")
+        if primary:
+            params.set(primary, value=float(e.default_magnitude))
     U = model_inputs(built, tel, corner)[rows]
-    p = built.param_vector(base.values)
+    p = built.param_vector(params)
     cvec = built.constants(corner)
     carc = cf.residuals["carcass"].to_numpy()
     X = np.column_stack([smooth, carc] + [smooth] * (built.nx - 2))
     Q = np.asarray(built.flows.map(rows.size)(X.T, U.T, p, cvec)).T
-    sign = np.array([t_.into.get("tread", 0) for t_ in built.terms])
-    net = Q @ sign
-    mc = built.constants(corner)[built.constant_names.index("m_t")] * cvec[built.constant_names.index("c_t")]
-    missing = mc * dTdt - net
+    names = built.term_names
+    base_idx = [names.index(n) for n in base.model.term_names]
+    sign = np.array([built.terms[i].into.get("tread", 0) for i in base_idx])
+    net = Q[:, base_idx] @ sign
+    mc = cvec[built.constant_names.index("m_t")] * cvec[built.constant_names.index("c_t")]
+    # the tread answers a heat deficit dQ as m c d(err)/dt = dQ - G err, G its conductance to air,
+    # track and carcass: so the deficit is m c d(err)/dt + G err
+    qn = built.quantity_names
+    qv = np.asarray(built.quantities.map(rows.size)(X.T, U.T, p, cvec)).T
+    a_tot = np.pi * cvec[built.constant_names.index("D")] * cvec[built.constant_names.index("W")]
+    G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values.get("p3", 0.0) * a_tot
+    err = savgol_filter(meas - model_out, win, 2)
+    missing = mc * d_err + G * err
+    corr = {}
+    for e in terms:
+        q = savgol_filter(Q[:, names.index(e.name)] * (e.into.get("tread", 0) or e.into.get("carcass", 0)), win, 2)
+        if np.std(q) > 0 and np.std(missing) > 0:
+            corr[e.name] = float(np.corrcoef(missing, q)[0, 1])
+    ranked = sorted(corr.items(), key=lambda kv: -abs(kv[1]))
     return {"rms_W": float(np.sqrt(np.mean(missing**2))), "mean_W": float(np.mean(missing)),
-            "net_modelled_rms_W": float(np.sqrt(np.mean(net**2)))}
+            "net_modelled_rms_W": float(np.sqrt(np.mean(net**2))),
+            "correlation_with_candidates": dict(ranked)}
 
 
 def _lags(tel, corner: str, cf: CornerFit, max_lag_s: float = 2.0) -> tuple[dict, list[dict]]:
@@ -296,7 +328,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     refitted = sorted([c for c in confirmed if c.refit and "rmse_C" in c.refit], key=lambda c: c.refit["rmse_C"])
     confirmed = refitted + [c for c in confirmed if c not in refitted]
     stab, drift = _stability(tel, base, corner) if stability else ([], {})
-    mheat = _missing_heat(tel, base, corner, cf, confirmed)
+    mheat = _missing_heat(tel, base, corner, cf, cand_effects)
     missing, reasoning, advice = _decide(corner, pw, rep["share"], confirmed, drift, th)
     return CornerDiagnosis(
         corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,

@@ -203,8 +203,12 @@ def _diagnosis_section(cd: "CornerDiagnosis") -> str:
         parts.append("<h3>Parameter stability lap by lap</h3>" + _img(fig))
     if cd.missing_heat:
         mh = cd.missing_heat
-        parts.append(f"<p>Heat the tread balance misses: rms {mh['rms_W']:.0f} W (mean {mh['mean_W']:+.0f} W) "
-                     f"against {mh['net_modelled_rms_W']:.0f} W rms of modelled net heat.</p>")
+        cc = mh.get("correlation_with_candidates", {})
+        top = ", ".join(f"{k} {v:+.2f}" for k, v in list(cc.items())[:4])
+        parts.append(f"<p>Heat the tread balance misses (m_t c_t dT/dt of the smoothed measurement minus the "
+                     f"modelled flows): rms {mh['rms_W']:.0f} W (mean {mh['mean_W']:+.0f} W) against "
+                     f"{mh['net_modelled_rms_W']:.0f} W rms of modelled net heat"
+                     + (f"; it correlates best with {top}" if top else "") + ".</p>")
     return "".join(parts)
 
 
