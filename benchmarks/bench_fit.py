@@ -44,6 +44,10 @@ def main() -> None:
     t0 = time.perf_counter()
     tel = tio.load(lap)
     t_io = time.perf_counter() - t0
+    from tyrefit.model.model import _BUILD_CACHE
+
+    _BUILD_CACHE.clear()
+    os.environ["TYREFIT_CACHE"] = str(tmp / "cache")  # a cold compile, measured once
     t0 = time.perf_counter()
     built = ThermalModel().build()
     t_sym = time.perf_counter() - t0
@@ -54,7 +58,7 @@ def main() -> None:
     rows.append(("(a) 1 lap, 4 corners: fit after build", t_fit, "< 0.5 s"))
     rows.append(("    load (MCAP, %d rows)" % len(tel.data), t_io, ""))
     rows.append(("    model build (symbolic)", t_sym, ""))
-    rows.append(("    kernels (compile or cache load)", t_kern, ""))
+    rows.append(("    C code generation + compile (cold, cached after)", t_kern, ""))
     t_one, _ = best_of(lambda: fit(tel, model=built, threads=1))
     rows.append(("    same, one thread", t_one, ""))
 

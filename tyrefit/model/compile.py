@@ -240,7 +240,7 @@ def compiled_kernels(model: "BuiltModel", request: bool | None) -> Kernels:
             c_file = Path(tmp) / "kernel.c"
             c_file.write_text(src)
             so_tmp = Path(tmp) / "kernel.so"
-            proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", "-o", str(so_tmp), str(c_file), "-lm"],
+            proc = subprocess.run([cc, "-O3", "-fPIC", "-shared", "-o", str(so_tmp), str(c_file), "-lm"],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 warnings.warn(f"compiling the model with {cc} failed, using the CasADi VM instead: "
