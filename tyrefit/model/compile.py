@@ -230,7 +230,8 @@ def compiled_kernels(model: "BuiltModel", request: bool | None) -> Kernels:
         return Kernels(model, compiled=False)
     with tempfile.TemporaryDirectory(prefix="tyrefit-gen-") as tmp:
         src = _generate_source(model, Path(tmp))
-    key = hashlib.sha256((src + ca.__version__ + cc).encode()).hexdigest()[:20]
+    flags = ["-O3", "-fPIC", "-shared"]
+    key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
     target = cache_dir() / f"tyrefit_{key}.so"
     t0 = time.perf_counter()
     seconds = 0.0
@@ -240,7 +241,7 @@ def compiled_kernels(model: "BuiltModel", request: bool | None) -> Kernels:
             c_file = Path(tmp) / "kernel.c"
             c_file.write_text(src)
             so_tmp = Path(tmp) / "kernel.so"
-            proc = subprocess.run([cc, "-O3", "-fPIC", "-shared", "-o", str(so_tmp), str(c_file), "-lm"],
+            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 warnings.warn(f"compiling the model with {cc} failed, using the CasADi VM instead: "
