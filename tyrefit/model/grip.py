@@ -14,7 +14,7 @@ fall-offs of different widths on the cold and the hot side, above a floor::
                                        - (pos(T - T_hi) / hot_width)^2)
 
 with the smooth ``pos(d) = (d + sqrt(d^2 + eps)) / 2`` (eps in degC^2), so f_T
-is 1 (to within 1e-4) across the window and infinitely differentiable.
+is 1 to within 1e-5 inside the window and 2e-4 at its edges and infinitely differentiable.
 
 Wear (Fig. 4): new tyres are not fully cured, grip first rises with wear to a
 peak, then falls at a roughly constant rate, and faster towards the end of the

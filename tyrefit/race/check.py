@@ -66,6 +66,33 @@ def _step_function(model) -> ca.Function:
     return ca.Function("rk4", [x, F0, F1, q0, qm, q1, h], [x1])
 
 
+def simulate_controls(model, grid: Grid, x_start: np.ndarray, force: np.ndarray,
+                      resets: tuple[int, ...] = ()) -> np.ndarray:
+    """States (nx, K+1) from ``x_start`` under the control ``force`` (K+1 nodes, linear between
+    them), one RK4 step per grid interval; at the nodes in ``resets`` the tyre states (all but
+    speed and time) restart from ``x_start`` (new tyres)."""
+    step = _step_function(model)
+    q = grid.node_params()
+    h = grid.ds
+    s_mid = grid.s[:-1] + 0.5 * h
+    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+    bounds = [0, *sorted(resets), grid.K]
+    X = np.empty((model.nx, grid.K + 1))
+    x = np.asarray(x_start, float).copy()
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if a:
+            keep = x[:2].copy()
+            x = np.asarray(x_start, float).copy()
+            x[:2] = keep
+        X[:, a] = x
+        sim = step.mapaccum("sim", b - a)
+        seg = np.asarray(sim(x, force[None, a:b], force[None, a + 1:b + 1], q[:, a:b], q_mid[:, a:b],
+                             q[:, a + 1:b + 1], h))
+        X[:, a + 1:b + 1] = seg
+        x = seg[:, -1].copy()
+    return X
+
+
 def resimulate(solution, factor: int = 5) -> CheckResult:
     """Re-simulate ``solution`` (a :class:`~tyrefit.race.solve.RaceSolution`) on a grid ``factor`` x finer."""
     model, grid = solution.model, solution.grid

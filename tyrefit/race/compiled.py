@@ -31,14 +31,17 @@ from ..model.compile import cache_dir, find_compiler
 
 __all__ = ["nlp_solver"]
 
-_FLAGS = ["-O1", "-fPIC", "-shared"]
+_FLAGS = ["-fPIC", "-shared"]
 
 
-def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True) -> tuple[ca.Function, bool]:
+def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = "-O1") -> tuple[ca.Function, bool]:
     """An IPOPT ``nlpsol`` for ``nlp`` (x, p, f, g), compiled when a C compiler is available.
 
+    ``opt_level``: the compiler's optimisation flag; ``-O0`` compiles about 4x faster
+    and runs about 1.3x slower than ``-O1`` (the test suite uses it).
     Returns ``(solver, compiled)``.
     """
+    flags = [opt_level, *_FLAGS]
     cc = find_compiler() if compile else None
     if cc is None:
         if compile:
@@ -56,11 +59,11 @@ def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True) -> tuple[ca.Funct
         finally:
             os.chdir(cwd)
         src = Path(tmp, "race_nlp.c").read_text()
-        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(_FLAGS)).encode()).hexdigest()[:20]
+        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
         target = folder / f"tyrefit_race_{key}.so"
         if not target.exists():
             so_tmp = Path(tmp) / "race_nlp.so"
-            proc = subprocess.run([cc, *_FLAGS, "-o", str(so_tmp), str(Path(tmp) / "race_nlp.c"), "-lm"],
+            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(Path(tmp) / "race_nlp.c"), "-lm"],
                                   capture_output=True, text=True)
             if proc.returncode != 0:
                 warnings.warn(f"compiling the race problem with {cc} failed, using the CasADi VM instead: "

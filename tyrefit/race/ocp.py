@@ -115,6 +115,7 @@ class IpoptSettings:
     threads: int = 2
     print_level: int = 0
     compile: bool = True
+    opt_level: str = "-O1"
     midpoints: bool = False
     warm_mu: float = 1e-3
 
@@ -194,13 +195,18 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
               periodic: bool = False, settings: IpoptSettings = IpoptSettings(),
               lam: tuple[np.ndarray, np.ndarray] | None = None,
               progress: Optional[Callable[[int, float, float], None]] = None, label: str = "",
-              warm: bool = False) -> NlpResult:
+              warm: bool = False, resets: tuple[int, ...] = (), pit_loss: float = 0.0) -> NlpResult:
     """Build and solve one NLP on ``grid``.
 
     ``guess``: scaled variables (nx+1, K+1) (states then control per node).
     ``x0``: unscaled initial state (nx,) -- temperatures and wear are fixed to it
     (speed and time entries are ignored); for ``periodic`` only its wear is used.
     ``lam``: multipliers (lam_x, lam_g) of a problem of the same size to warm-start from.
+    ``resets``: nodes where new tyres are fitted (a pit stop at the end of a lap): over the
+    interval before such a node the tyre states jump to their values in ``x0`` instead of
+    following the ODE (speed and time stay continuous); ``pit_loss`` [s] per reset is added
+    to the reported objective.  The resets are parameters of the compiled problem, so every
+    choice of pit laps reuses one compiled library.
     """
     t_build = _time.perf_counter()
     nx, K = model.nx, grid.K
@@ -225,9 +231,21 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     j_scale = 85.0 * grid.laps
     J = (time_end + penalty) / j_scale
 
-    g_list = [ca.vec(defects), ca.vec(H)]
-    lbg = [np.zeros(nx * K), np.full(H.shape[0] * (K + 1), -np.inf)]
-    ubg = [np.zeros(nx * K), np.zeros(H.shape[0] * (K + 1))]
+    temps = [model.index(f"{k}_{c}") for k in ("tread", "carcass") for c in CORNERS]
+    wears = [model.index(f"wear_{c}") for c in CORNERS] if model.wear else []
+    # pit stops as parameters (so that one compiled problem serves every pit lap): over an
+    # interval with reset mask m_k = 0 the tyre states jump to x_new instead of following the ODE
+    Mk = ca.MX.sym("m", 1, K)
+    Xnew = ca.MX.sym("xnew", nx)
+    tyre = np.zeros((nx, 1))
+    tyre[temps + wears] = 1.0
+    Mrow = 1.0 - ca.DM(tyre) @ (1.0 - Mk)
+    jump = X[:, 1:] - ca.repmat(Xnew, 1, K)
+    dvec = ca.vec(Mrow * defects + (1.0 - Mrow) * jump)
+    nd = dvec.shape[0]
+    g_list = [dvec, ca.vec(H)]
+    lbg = [np.zeros(nd), np.full(H.shape[0] * (K + 1), -np.inf)]
+    ubg = [np.zeros(nd), np.zeros(H.shape[0] * (K + 1))]
     if settings.midpoints:
         # friction circles and power also midway between nodes (mean state and control, curvature there)
         Qm = ca.MX.sym("qm", 3, K)
@@ -238,12 +256,15 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         lbg.append(np.full(Hm.shape[0] * K, -np.inf))
         ubg.append(np.zeros(Hm.shape[0] * K))
     # boundary conditions
-    temps = [model.index(f"{k}_{c}") for k in ("tread", "carcass") for c in CORNERS]
-    wears = [model.index(f"wear_{c}") for c in CORNERS] if model.wear else []
-    per = [model.index("v")] + (temps if periodic else [])
-    g_list.append(ca.vertcat(X[per, K] - X[per, 0], U[K] - U[0]))
-    lbg.append(np.zeros(len(per) + 1))
-    ubg.append(np.zeros(len(per) + 1))
+    # speed and control: periodic always; temperatures: periodic (mp = 1) or fixed to x0 (mp = 0),
+    # a parameter, so that the periodic lap and a lap from given temperatures share one compiled problem
+    iv = model.index("v")
+    mp = ca.MX.sym("mp")
+    T0 = ca.MX.sym("T0", len(temps))
+    temp_rows = mp * (X[temps, K] - X[temps, 0]) + (1.0 - mp) * (X[temps, 0] - T0)
+    g_list.append(ca.vertcat(X[iv, K] - X[iv, 0], U[K] - U[0], temp_rows))
+    lbg.append(np.zeros(2 + len(temps)))
+    ubg.append(np.zeros(2 + len(temps)))
     g = ca.vertcat(*g_list)
     lbg_a, ubg_a = np.concatenate(lbg), np.concatenate(ubg)
 
@@ -259,12 +280,18 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         lbx[i, :], ubx[i, :] = -1.0, np.inf
     lbx[nx, :], ubx[nx, :] = F_MIN / F_SCALE, F_MAX / F_SCALE
     lbx[i_t, 0] = ubx[i_t, 0] = 0.0
-    fixed = wears + ([] if periodic else temps)
+    fixed = wears
     if fixed:
         if x0 is None:
             raise ValueError("x0 is needed to fix the initial temperatures / wear")
         for i in fixed:
             lbx[i, 0] = ubx[i, 0] = x0[i] / xs[i]
+    mask = np.ones(K)
+    for k in resets:
+        if not 0 < k < K:
+            raise RaceError(f"a pit stop must be between two laps of the race, got node {k} of {K}")
+        mask[k - 1] = 0.0
+    x_new = np.zeros(nx) if x0 is None else np.asarray(x0, float) / xs
 
     opts = {
         "ipopt.tol": settings.tol, "ipopt.acceptable_tol": settings.acceptable_tol,
@@ -284,11 +311,16 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress)
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
-    solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=settings.compile)
+    pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
+    solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=settings.compile,
+                                   opt_level=settings.opt_level)
     pen_fn = ca.Function("pen", [Wsym], [penalty])
     stats_extra = {"compiled": compiled}
     build_s = _time.perf_counter() - t_build
-    args = dict(x0=np.asarray(guess, float).T.ravel(), p=_parameters(grid, settings.midpoints), lbx=lbx.T.ravel(), ubx=ubx.T.ravel(), lbg=lbg_a, ubg=ubg_a)
+    args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints),
+                                                                         mask, x_new, [1.0 if periodic else 0.0],
+                                                                         x_new[temps]]),
+                lbx=lbx.T.ravel(), ubx=ubx.T.ravel(), lbg=lbg_a, ubg=ubg_a)
     # column-major reshape: variable index = node * nv + row
     if lam is not None:
         args["lam_x0"], args["lam_g0"] = lam
@@ -306,5 +338,5 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
             f"{iters} iterations): the car cannot drive the track within the tyres' friction circles from the given "
             "state. Check the initial temperatures, the wear scale and the grid.")
     return NlpResult(grid, Wopt, np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel(),
-                     float(sol["f"]) * j_scale, float(pen_fn(sol["x"])), status, success, iters, seconds, build_s,
+                     float(sol["f"]) * j_scale + pit_loss * len(resets), float(pen_fn(sol["x"])), status, success, iters, seconds, build_s,
                      periodic, {**stats_extra, **{k: v for k, v in stats.items() if isinstance(v, (int, float, str))}})

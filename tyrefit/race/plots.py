@@ -75,7 +75,10 @@ def wear_figure(sol) -> Figure:
         ax2.plot(km, sol.wheels["grip"][i], lw=0.5, label=c)
     ax1.set(xlabel="race distance [km]", ylabel="wear [mm]", title="wear" + ("" if sol.model.wear else " (off)"))
     ax2.set(xlabel="race distance [km]", ylabel="grip factor [-]", title="grip factor mu(T, w)")
-    ax1.legend(fontsize=8)
+    if sol.model.wear:
+        ax1.legend(fontsize=8)
+    else:
+        ax1.text(0.5, 0.5, "wear switched off", transform=ax1.transAxes, ha="center")
     ax2.legend(fontsize=8)
     return fig
 

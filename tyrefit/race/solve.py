@@ -43,7 +43,9 @@ class RaceOptions:
     corner); wear: model wear (False: no wear states, grip at the wear curve's
     peak); wear_scale: factor on the compound's wear rate; coarse: the first
     periodic lap is solved on a grid this many times coarser; periodic: for
-    ``laps=1``, solve a periodic lap instead of one from the initial state.
+    ``laps=1``, solve a periodic lap instead of one from the initial state;
+    pit_laps: laps at whose end new tyres (the initial state) are fitted, each
+    costing ``pit_loss`` [s] (one compound for the whole race).
     """
 
     laps: int = 15
@@ -57,6 +59,8 @@ class RaceOptions:
     track_temp: float = 35.0
     coarse: int = 2
     periodic: bool = False
+    pit_laps: tuple[int, ...] = ()
+    pit_loss: float = 0.0
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
 
     def __post_init__(self) -> None:
@@ -68,6 +72,11 @@ class RaceOptions:
             raise RaceError(f"the wear scale must be a number >= 0, got {self.wear_scale!r}")
         if not (isinstance(self.coarse, int) and self.coarse >= 1):
             raise RaceError(f"coarse must be a whole number >= 1, got {self.coarse!r}")
+        bad = [p for p in self.pit_laps if not (isinstance(p, int) and 1 <= p < self.laps)]
+        if bad or len(set(self.pit_laps)) != len(self.pit_laps):
+            raise RaceError(f"pit laps must be distinct whole laps from 1 to {self.laps - 1}, got {self.pit_laps!r}")
+        if not (np.isfinite(self.pit_loss) and self.pit_loss >= 0):
+            raise RaceError(f"the pit loss must be a number of seconds >= 0, got {self.pit_loss!r}")
         for name in ("tread0", "carcass0", "wear0"):
             for c in CORNERS:
                 v = self.corner_value(name, c)
@@ -96,6 +105,7 @@ class RaceSolution:
     wheels: dict           #: per-wheel diagnostics name -> (4, K+1)
     stages: list[NlpResult]
     seconds: float
+    lap_guess: np.ndarray | None = None  #: scaled one-lap periodic solution (warm start of other solves)
 
     @property
     def s(self) -> np.ndarray:
@@ -119,7 +129,13 @@ class RaceSolution:
 
     @property
     def total_time(self) -> float:
+        """Driving time of the race [s] (without pit losses)."""
         return float(self.time[-1])
+
+    @property
+    def race_time(self) -> float:
+        """Driving time plus the pit losses [s]."""
+        return self.total_time + self.options.pit_loss * len(self.options.pit_laps)
 
     def lap_slice(self, lap: int) -> slice:
         """Nodes of lap ``lap`` (from 1), both ends included."""
@@ -185,6 +201,39 @@ def _tile(model: RaceModel, W: np.ndarray, lap_grid: Grid, laps: int, x0: np.nda
     return out
 
 
+def _tile_stints(model: RaceModel, W_lap: np.ndarray, lap_grid: Grid, laps: int, pit_laps, x0) -> np.ndarray:
+    """The tiled guess, with the tyre states restarting after each pit stop."""
+    out = _tile(model, W_lap, lap_grid, laps, x0)
+    n = lap_grid.n
+    rows = [model.index(f"{k}_{c}") for k in ("tread", "carcass", "wear") for c in CORNERS
+            if k != "wear" or model.wear]
+    bounds = [0, *sorted(pit_laps), laps]
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if a:
+            out[rows, a * n:b * n + 1] = out[rows, 0:(b - a) * n + 1]
+    return out
+
+
+def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.ndarray, resets) -> np.ndarray:
+    """The tiled guess with its tyre states replaced by a simulation from the initial state under the
+    tiled control (so the guess satisfies the tyre dynamics; only the friction circles of the cold
+    first lap are violated).  Falls back to the tiled states if the simulation leaves the bounds."""
+    from .check import simulate_controls
+
+    sc = model.x_scale
+    start = x0.copy()
+    start[0] = guess[0, 0] * sc[0]
+    start[1] = 0.0
+    X = simulate_controls(model, grid, start, guess[-1] * F_SCALE, resets)
+    tyre = slice(2, model.nx)
+    T = X[2:10]
+    if not (np.all(np.isfinite(X)) and T.min() > -20.0 and T.max() < 300.0):
+        return guess
+    out = guess.copy()
+    out[tyre] = X[tyre] / sc[tyre, None]
+    return out
+
+
 def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
                track: Track | None = None, car: Car | None = None,
                progress: Optional[Callable[[str, int, float, float], None]] = None,
@@ -209,9 +258,9 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     def cb(stage):
         return None if progress is None else (lambda i, f, v: progress(stage, i, f, v))
 
-    if warm is not None and warm.grid.n == final_lap.n and warm.model.nx == model.nx:
-        W_lap = np.vstack([warm.x[:, : final_lap.n + 1] / model.x_scale[:, None],
-                           warm.force[: final_lap.n + 1] / F_SCALE])
+    if warm is not None and warm.lap_guess is not None and warm.lap_guess.shape[1] == final_lap.n + 1 \
+            and warm.model.nx == model.nx:
+        W_lap = warm.lap_guess
         lap_result = None
     else:
         coarse_lap = Grid(track, max(20, final_lap.n // options.coarse), 1)
@@ -232,9 +281,11 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
         grid, final = final_lap, lap_result
     else:
         grid = Grid(track, final_lap.n, options.laps)
-        guess = _tile(model, W_lap, final_lap, options.laps, x0)
+        guess = _tile_stints(model, W_lap, final_lap, options.laps, options.pit_laps, x0)
+        guess = _simulated_guess(model, grid, guess, x0, tuple(p * grid.n for p in options.pit_laps))
         final = solve_nlp(model, grid, guess, x0=x0, periodic=False, settings=options.ipopt,
-                          progress=cb(f"{options.laps} laps"), label=f"{options.laps} laps", warm=True)
+                          progress=cb(f"{options.laps} laps"), label=f"{options.laps} laps", warm=True,
+                          resets=tuple(p * grid.n for p in options.pit_laps), pit_loss=options.pit_loss)
         stages.append(final)
     if not final.success:
         raise RaceError(f"IPOPT did not solve the race problem ({final.status} after {final.iterations} "
@@ -242,7 +293,7 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     x = final.W[:-1] * model.x_scale[:, None]
     force = final.W[-1] * F_SCALE
     wheels = _diagnostics(model, grid, x, force)
-    return RaceSolution(model, grid, options, x, force, wheels, stages, _time.perf_counter() - t0)
+    return RaceSolution(model, grid, options, x, force, wheels, stages, _time.perf_counter() - t0, W_lap)
 
 
 def _diagnostics(model: RaceModel, grid: Grid, x: np.ndarray, force: np.ndarray) -> dict:

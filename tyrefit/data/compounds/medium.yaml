@@ -11,10 +11,10 @@ grip:
   eps: 1.0
   wear_curve:
     cure_drop: 0.02
-    cure_mm: 0.25
-    slope_per_mm: 0.006
-    end_drop: 0.10
-    life_mm: 5.0
+    cure_mm: 0.5
+    slope_per_mm: 0.0025
+    end_drop: 0.06
+    life_mm: 14.0
     end_power: 4
 wear:
   w_p1: 0.05

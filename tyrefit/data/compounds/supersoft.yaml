@@ -11,10 +11,10 @@ grip:
   eps: 1.0               # smoothing of max(., 0) [degC^2]
   wear_curve:
     cure_drop: 0.03      # grip deficit of a new, uncured tyre [-]
-    cure_mm: 0.15        # wear over which it cures [mm]
-    slope_per_mm: 0.01   # steady loss per mm of wear [1/mm]
-    end_drop: 0.10       # extra loss reached at life_mm [-]
-    life_mm: 3.0         # [mm]
+    cure_mm: 0.3        # wear over which it cures [mm]
+    slope_per_mm: 0.004   # steady loss per mm of wear [1/mm]
+    end_drop: 0.06       # extra loss reached at life_mm [-]
+    life_mm: 8.0         # [mm]
     end_power: 4         # [-]
 wear:                    # Table A.3 (w_g1, w_b1 in mm/(degC^2 s))
   w_p1: 0.09

@@ -1,0 +1,101 @@
+"""The race optimiser end to end on coarse grids (the 5 m / 15-lap figures are in benchmarks/bench_race.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from tyrefit.race import RaceError, RaceOptions, lap_table, resimulate, solve_race, write_results
+
+from .conftest import FAST
+
+GRID = 25.0  # m: coarse, for speed
+
+
+@pytest.fixture(scope="module")
+def no_wear_race(pf):
+    return solve_race(pf, RaceOptions(laps=4, ds=GRID, wear=False, ipopt=FAST))
+
+
+def test_uses_the_fitted_model(pf, no_wear_race):
+    m = no_wear_race.model
+    assert m.built.term_names == pf.model().term_names
+    for c in ("FL", "RR"):
+        assert list(m.params[c]) == [pf.parameters(c)[n].value for n in m.built.param_names]
+
+
+def test_cold_first_lap_is_slowest(no_wear_race):
+    sol = no_wear_race
+    lt = sol.lap_times
+    assert lt[0] > lt[1:].max() + 0.05, lt
+    assert int(np.argmin(lt)) + 1 in (2, 3, 4)
+    assert all(st.success for st in sol.stages)
+    # tread starts at 60 degC and warms up
+    assert sol.state("tread_FL")[0] == pytest.approx(60.0)
+    assert sol.state("carcass_RL")[-1] > 65.0
+    # the solution respects the friction circles and the power limit at the nodes
+    assert sol.wheels["share"].max() < 1.0 + 1e-6
+    assert np.max(sol.force * sol.speed) <= sol.model.car.power * (1 + 1e-6)
+
+
+def test_results_files(no_wear_race, tmp_path):
+    chk = resimulate(no_wear_race, 5)
+    files = write_results(no_wear_race, tmp_path, chk)
+    names = {p.name for p in files}
+    assert {"laps.csv", "race.yaml", "traces.csv", "temperatures.png", "lap_times.png", "speed.png",
+            "wear.png"} <= names
+    doc = yaml.safe_load((tmp_path / "race.yaml").read_text())
+    assert doc["race"]["laps"] == 4 and doc["paper"]["fastest_lap_s"] == 81.08
+    assert len(doc["laps"]) == 4 and "tread_peak_C_FL" in doc["laps"][0]
+    tab = lap_table(no_wear_race)
+    assert tab["delta_s"].min() == 0.0
+    assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
+
+
+def test_fine_grid_check_at_5m(pf):
+    """Re-simulating on a 5x finer grid: lap time within 0.05 s, friction circles within 3 %."""
+    sol = solve_race(pf, RaceOptions(laps=1, ds=5.0, wear=False, ipopt=FAST))
+    chk = resimulate(sol, 5)
+    assert np.max(np.abs(chk.lap_time_diff)) < 0.05
+    assert chk.ellipse_violation < 0.03
+    assert chk.max_speed_diff < 0.5
+
+
+def test_artificial_wear_slows_the_car(pf):
+    """Wear scaled so that the tyre would be worn out within one lap: the car slows to make it last."""
+    base = solve_race(pf, RaceOptions(laps=1, ds=GRID, wear=True, wear_scale=1.0, ipopt=FAST))
+    life = base.model.compound.grip.life_mm
+    worn = max(base.state(f"wear_{c}")[-1] for c in ("FL", "FR", "RL", "RR"))
+    scale = life / worn
+    fast_wear = solve_race(pf, RaceOptions(laps=1, ds=GRID, wear=True, wear_scale=scale, ipopt=FAST))
+    assert fast_wear.lap_times[0] > base.lap_times[0] + 0.3
+    assert fast_wear.speed.mean() < base.speed.mean()
+    assert fast_wear.speed.max() < base.speed.max()
+
+
+def test_nominal_wear_lap_times_keep_rising(pf):
+    """A stint with wear: after the fastest lap the lap times rise every lap, and do not level off."""
+    sol = solve_race(pf, RaceOptions(laps=6, ds=GRID, wear=True, wear_scale=3.0, ipopt=FAST))
+    lt = sol.lap_times
+    best = int(np.argmin(lt))
+    assert best <= 2
+    rise = np.diff(lt[best:])
+    assert np.all(rise > 0), lt
+    assert rise[-1] > 0.5 * rise[0], lt   # no plateau
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(laps=0), "laps"), (dict(ds=0.1), "grid step"), (dict(wear_scale=-1), "wear scale"),
+    (dict(laps=3, pit_laps=(3,)), "pit laps"), (dict(tread0=float("nan")), "tread0"),
+])
+def test_bad_options(kw, match):
+    with pytest.raises(RaceError, match=match):
+        RaceOptions(**kw)
+
+
+def test_unknown_compound_is_a_clear_error(pf):
+    from tyrefit.model.grip import CompoundError
+
+    with pytest.raises(CompoundError, match="unknown compound"):
+        solve_race(pf, RaceOptions(laps=1, ds=GRID), compound="hypersoft")
