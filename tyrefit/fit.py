@@ -60,6 +60,9 @@ class FitOptions:
     #: noise of a carcass / TPMS measurement relative to the tread sensor, degC / degC
     carcass_sigma_ratio: float = 2.0
     max_nfev: int = 200
+    #: at a cut (a gap in the inputs longer than 0.2 s, see docs/telemetry.md) carry the carcass
+    #: state across and restart the tread from the first readings after the gap; False carries both
+    restart_tread_after_cut: bool = True
     #: solver tolerances (scipy ftol, xtol, gtol)
     tol: float = 1e-10
     threads: int | None = None
@@ -213,6 +216,8 @@ class _Run:
     carcass0_guess: float
     lap: np.ndarray
     distance: np.ndarray
+    #: per segment after the first: the first tread reading (denoised), or None without one
+    restart_readings: list = None  # type: ignore[assignment]
 
 
 def _prepare_run(model: BuiltModel, tel: "Telemetry", corner: str) -> _Run:
@@ -231,18 +236,25 @@ def _prepare_run(model: BuiltModel, tel: "Telemetry", corner: str) -> _Run:
         crows = np.zeros(0, dtype=int)
         carc = np.zeros(0)
     segs = [(s.start, s.stop, np.ascontiguousarray(np.diff(t[s]))) for s in tel.segment_slices()]
-    # the first reading, denoised: a straight line through the readings of the first 0.2 s
-    early = t[rows] <= t[rows[0]] + 0.2
-    if early.sum() >= 3:
-        coef = np.polyfit(t[rows][early] - t[0], meas[early], 1)
-        tread0 = float(np.polyval(coef, 0.0))
-    else:
-        tread0 = float(meas[0])
+    tread0 = _first_reading(t, rows, meas, t[0])
+    restarts = []
+    for a, b, _ in segs[1:]:
+        inside = (rows >= a) & (rows < b)
+        restarts.append(_first_reading(t, rows[inside], meas[inside], t[a]) if inside.any() else None)
     # the carcass starts near the tread's early mean: a neutral guess; the fit refines it
     window = meas[t[rows] < t[rows[0]] + 30.0]
     guess = float(carc[0]) if carc.size else float(np.mean(window))
     dist = tel.channel("distance") if tel.has("distance") else np.full(len(t), np.nan)
-    return _Run(U, t, segs, rows, meas, crows, carc, tread0, guess, tel.lap_index(), dist)
+    return _Run(U, t, segs, rows, meas, crows, carc, tread0, guess, tel.lap_index(), dist, restarts)
+
+
+def _first_reading(t: np.ndarray, rows: np.ndarray, meas: np.ndarray, at: float) -> float:
+    """The tread reading at time ``at``, denoised: a straight line through the readings of the first 0.2 s."""
+    early = t[rows] <= t[rows[0]] + 0.2
+    if early.sum() >= 3:
+        coef = np.polyfit(t[rows][early] - at, meas[early], 1)
+        return float(np.polyval(coef, 0.0))
+    return float(meas[0])
 
 
 class _CornerProblem:
@@ -327,7 +339,21 @@ class _CornerProblem:
             Y = np.empty(N)
             SX = np.empty((N, m.nx, m.ntheta)) if with_jac else None
             DY = np.empty((N, m.ntheta)) if with_jac else None
-            for a, b, dt in run.dt_segments:
+            for si, (a, b, dt) in enumerate(run.dt_segments):
+                if si > 0 and self.opt.restart_tread_after_cut and run.restart_readings[si - 1] is not None:
+                    # the carcass (minutes) is carried across the cut; the tread (seconds) restarts
+                    # from the first readings after it, through the sensor model
+                    T0, dp, dc = m.tread0_from_reading(run.restart_readings[si - 1], x[1], run.U[a], p, self.c)
+                    x = x.copy()
+                    x[0] = float(T0)
+                    x[2:] = float(T0)
+                    if with_jac:
+                        S = S.copy()
+                        row = np.zeros(m.ntheta)
+                        row[:m.np] = np.asarray(dp).ravel()
+                        row += float(dc) * S[1]
+                        S[0] = row
+                        S[2:] = row
                 Ua = np.ascontiguousarray(run.U[a:b])
                 if with_jac:
                     Xs, Ss, Ys, DYs = m._kernels.simulate_sens(Ua, dt, p, self.c, x, S)

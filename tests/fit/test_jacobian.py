@@ -33,3 +33,34 @@ def test_fit_jacobian_matches_central_differences(synth_cache, extra, estimate_t
         fd = (prob.evaluate(tp, with_jac=False)[0] - prob.evaluate(tm, with_jac=False)[0]) / (2 * h)
         scale = np.abs(fd).max()
         assert np.abs(J[:, j] - fd).max() <= 1e-5 * scale + 1e-9, name
+
+
+def test_jacobian_exact_across_a_cut(synth_cache, tmp_path):
+    import warnings
+
+    from tyrefit.io import write_mcap
+    from tyrefit.synth.generator import quantized
+
+    _, syn = synth_cache(1, seed=7)
+    frame = quantized(syn.frame)
+    hole = (frame["time"] > 30.0) & (frame["time"] < 32.0)
+    frame.loc[hole, [c for c in frame.columns if c.startswith(("fx_", "fz_"))]] = np.nan
+    path = tmp_path / "gap.mcap"
+    write_mcap(frame, path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the gap warning is tested elsewhere
+        tel = tio.load(path)
+    assert len(tel.meta.segments) == 2
+    built = ThermalModel().add(effects.get("sensor_offset")).build()
+    params = built.default_parameters("FL")
+    params.set("sensor_offset", value=1.0)
+    prob = _CornerProblem(built, "FL", [_prepare_run(built, tel, "FL")], params, FitOptions())
+    theta = prob.start()
+    r, J, _ = prob.evaluate(theta)
+    for j, name in enumerate(prob.names):
+        h = 1e-6 * max(1.0, abs(theta[j]))
+        tp, tm = theta.copy(), theta.copy()
+        tp[j] += h
+        tm[j] -= h
+        fd = (prob.evaluate(tp, with_jac=False)[0] - prob.evaluate(tm, with_jac=False)[0]) / (2 * h)
+        assert np.abs(J[:, j] - fd).max() <= 1e-5 * np.abs(fd).max() + 1e-9, name

@@ -61,3 +61,29 @@ def test_robust_loss_resists_sensor_spikes(synth_cache):
     err_plain = abs(plain.value("p1") / truth["p1"] - 1)
     err_robust = abs(robust.value("p1") / truth["p1"] - 1)
     assert err_robust < 0.02 and err_robust < 0.5 * err_plain
+
+
+def test_fit_carries_the_state_across_a_cut_gap(synth_cache, tmp_path):
+    """A 3 s hole in the force channels cuts the recording in two segments; the fit carries the
+    thermal state across the cut and still recovers the parameters."""
+    from tyrefit.exceptions import TelemetryWarning
+    from tyrefit.io import write_mcap
+    from tyrefit.synth.generator import quantized
+
+    _, syn = synth_cache(2, seed=45)
+    frame = quantized(syn.frame)
+    hole = (frame["time"] > 100.0) & (frame["time"] < 103.0)
+    for col in [c for c in frame.columns if c.startswith(("fx_", "fy_", "fz_", "slip_", "wheel_vx_"))] + ["speed"]:
+        frame.loc[hole, col] = np.nan
+    path = tmp_path / "gap.mcap"
+    write_mcap(frame, path)
+    with pytest.warns(TelemetryWarning, match="gap"):
+        tel = tio.load(path)
+    assert len(tel.meta.segments) == 2
+    res = fit(tel, corners=["FL", "RR"])
+    for c in ("FL", "RR"):
+        truth = syn.truth["parameters"][c]
+        assert res[c].value("p1") == pytest.approx(truth["p1"], rel=0.02)
+        assert res[c].value("p3") == pytest.approx(truth["p3"], rel=0.05)
+        # 3 s of unmodelled evolution leave a short transient after the cut: RMSE stays near the noise
+        assert res[c].rmse < 0.6

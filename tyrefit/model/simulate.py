@@ -179,4 +179,23 @@ def simulate(tel: "Telemetry", corner: str, params: Parameters | Mapping[str, fl
     t0 = first_reading(tel, corner) if tread0 is None else float(tread0)
     c0 = t0 if carcass0 is None else float(carcass0)
     U = model_inputs(m, tel, corner)
-    return simulate_arrays(m, corner, tel.time, U, params, m.initial_state(t0, c0), segments=tel.meta.segments)
+    segs = tel.meta.segments or [(0, len(tel.data))]
+    if len(segs) == 1:
+        return simulate_arrays(m, corner, tel.time, U, params, m.initial_state(t0, c0), segments=segs)
+    # at a cut: carry the carcass, restart the tread from the first reading after the gap (as the fitter)
+    p = m.param_vector(params)
+    mask = tel.mask("tread_temp", corner)
+    meas = tel.channel("tread_temp", corner)
+    parts = []
+    x = m.initial_state(t0, c0)
+    for i, (a, b) in enumerate(segs):
+        if i > 0:
+            rows = np.flatnonzero(mask[a:b])
+            if rows.size:
+                T0 = float(m.tread0_from_reading(meas[a + rows[0]], x[1], U[a], p, m.constants(corner))[0])
+                x = m.initial_state(T0, x[1])
+        part = simulate_arrays(m, corner, tel.time[a:b], U[a:b], params, x)
+        parts.append(part)
+        x = part.states[-1]
+    return Simulation(m, corner, tel.time, np.vstack([q.states for q in parts]),
+                      np.concatenate([q.output for q in parts]), U, p)
