@@ -13,6 +13,8 @@ from tests.test_samples import MYSTERY_EFFECT
 REPO = Path(__file__).resolve().parents[1]
 
 
+# justified exception to warnings-as-errors: jupyter_client/zmq raise DeprecationWarnings of their own
+# (datetime.utcnow, event-loop policies) while starting the kernel; tyrefit's code runs in the kernel
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def test_find_the_missing_effect_notebook(monkeypatch):
     monkeypatch.setenv("TYREFIT_FAST", "1")
