@@ -1,0 +1,210 @@
+"""Pit-stop strategy: stint-time curves per compound, and the stints that minimise the race time.
+
+1. For each compound, the optimal stint of ``L`` laps on new tyres (from the
+   given initial tyre state, with wear) is solved for every ``L`` in
+   ``lengths`` (default 1..R); its driving time is ``T_c(L)``.  Lengths not
+   solved are interpolated linearly.
+2. A race of ``R`` laps is split into stints ``L_1 + ... + L_m = R`` with
+   compounds ``c_i``; its time is ``sum T_ci(L_i) + (m - 1) * pit_loss``.
+   Every split with up to ``max_stops`` stops is enumerated (for two stops
+   and R = 66 that is about 2000 splits per compound pair: trivial next to
+   the stint solves), and the best one for each number of stops is kept.
+   Optionally at least two different compounds must be used (the F1 rule).
+3. The choice is recomputed for a range of pit losses (sensitivity).
+
+The stints are solved independently (each ends the race or the stint at the
+line, with a flying start): the cost of the car's speed through the pit lane
+is in ``pit_loss``.  :func:`brute_force_pit_lap` checks the choice by
+re-solving the whole race as one problem for every pit lap of a one-stop race.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Optional, Sequence
+
+import numpy as np
+import pandas as pd
+
+from ..model.grip import Compound, load_compound
+from ..params import ParamsFile
+from ..synth.track import Track
+from .errors import RaceError
+from .solve import RaceOptions, RaceSolution, solve_race
+
+__all__ = ["StintCurve", "Plan", "stint_curves", "plans", "best_plan", "pit_loss_sensitivity",
+           "brute_force_pit_lap", "strategy_figure"]
+
+
+@dataclass(frozen=True)
+class StintCurve:
+    """Driving time of an optimal stint versus its length, for one compound."""
+
+    compound: str
+    lengths: np.ndarray        #: stint lengths solved [laps]
+    times: np.ndarray          #: driving time of each [s]
+    lap_times: list            #: per-length arrays of lap times [s]
+
+    def time(self, laps: int) -> float:
+        """Stint time for ``laps`` laps (interpolated between the solved lengths; inf beyond them)."""
+        if laps < self.lengths.min() or laps > self.lengths.max():
+            return math.inf
+        return float(np.interp(laps, self.lengths, self.times))
+
+    def mean_lap(self) -> np.ndarray:
+        return self.times / self.lengths
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A race plan: stints (compound, laps) in order, the pit laps, and the race time."""
+
+    stints: tuple[tuple[str, int], ...]
+    race_time: float
+    pit_loss: float
+
+    @property
+    def stops(self) -> int:
+        return len(self.stints) - 1
+
+    @property
+    def pit_laps(self) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.cumsum([n for _, n in self.stints])[:-1])
+
+    def describe(self) -> str:
+        parts = " + ".join(f"{n} {c}" for c, n in self.stints)
+        pits = ", ".join(str(p) for p in self.pit_laps) or "none"
+        return f"{parts} (pit after lap {pits}): {self.race_time:.3f} s"
+
+
+def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound] = ("supersoft", "medium"),
+                 *, options: RaceOptions = RaceOptions(), lengths: Sequence[int] | None = None,
+                 track: Track | None = None, progress: Optional[Callable[[str], None]] = None) -> dict[str, StintCurve]:
+    """Solve the optimal stint for each length and compound (wear on; the other options from ``options``)."""
+    if not (isinstance(race_laps, int) and race_laps >= 1):
+        raise RaceError(f"the race needs a whole number of laps >= 1, got {race_laps!r}")
+    Ls = sorted({int(v) for v in (lengths if lengths is not None else range(1, race_laps + 1))})
+    if not Ls or Ls[0] < 1 or Ls[-1] > race_laps:
+        raise RaceError(f"stint lengths must be within 1..{race_laps}, got {list(lengths or [])}")
+    out: dict[str, StintCurve] = {}
+    for comp in compounds:
+        c = load_compound(comp) if isinstance(comp, str) else comp
+        times, laps_t = [], []
+        warm: RaceSolution | None = None
+        for L in Ls:
+            if progress:
+                progress(f"{c.name}: stint of {L} lap(s)")
+            sol = solve_race(pf, replace(options, laps=L, wear=True, periodic=False, pit_laps=()), compound=c,
+                             track=track, warm=warm)
+            warm = warm or sol
+            times.append(sol.total_time)
+            laps_t.append(sol.lap_times)
+        out[c.name] = StintCurve(c.name, np.array(Ls, float), np.array(times), laps_t)
+    return out
+
+
+def _compositions(total: int, parts: int):
+    """All ordered splits of ``total`` laps into ``parts`` stints of >= 1 lap."""
+    for cuts in itertools.combinations(range(1, total), parts - 1):
+        bounds = (0, *cuts, total)
+        yield tuple(b - a for a, b in zip(bounds[:-1], bounds[1:]))
+
+
+def plans(curves: dict[str, StintCurve], race_laps: int, pit_loss: float, *, max_stops: int = 2,
+          two_compounds: bool = False) -> list[Plan]:
+    """Every plan with up to ``max_stops`` stops, fastest first."""
+    if pit_loss < 0 or not math.isfinite(pit_loss):
+        raise RaceError(f"the pit loss must be a number of seconds >= 0, got {pit_loss!r}")
+    names = list(curves)
+    out = []
+    for stops in range(0, max_stops + 1):
+        for split in _compositions(race_laps, stops + 1):
+            for comps in itertools.product(names, repeat=stops + 1):
+                if two_compounds and len(set(comps)) < 2:
+                    continue
+                t = sum(curves[c].time(n) for c, n in zip(comps, split)) + stops * pit_loss
+                if math.isfinite(t):
+                    out.append(Plan(tuple(zip(comps, split)), t, pit_loss))
+    if not out:
+        raise RaceError("no plan is possible with these stint lengths (solve longer stints or allow more stops)")
+    return sorted(out, key=lambda p: p.race_time)
+
+
+def best_plan(curves, race_laps, pit_loss, *, max_stops: int = 2, two_compounds: bool = False,
+              stops: int | None = None) -> Plan:
+    """The fastest plan (with exactly ``stops`` stops if given)."""
+    cands = plans(curves, race_laps, pit_loss, max_stops=max_stops if stops is None else stops,
+                  two_compounds=two_compounds)
+    if stops is not None:
+        cands = [p for p in cands if p.stops == stops]
+        if not cands:
+            raise RaceError(f"no plan with {stops} stop(s)")
+    return cands[0]
+
+
+def pit_loss_sensitivity(curves, race_laps, losses: Sequence[float], *, max_stops: int = 2,
+                         two_compounds: bool = False) -> pd.DataFrame:
+    """Best plan (and best one-stop / two-stop plan) for each pit loss."""
+    rows = []
+    for loss in losses:
+        allp = plans(curves, race_laps, float(loss), max_stops=max_stops, two_compounds=two_compounds)
+        best = allp[0]
+        row = {"pit_loss_s": float(loss), "best": best.describe(), "stops": best.stops,
+               "pit_laps": " ".join(map(str, best.pit_laps)), "race_time_s": best.race_time}
+        for k in range(max_stops + 1):
+            pk = [p for p in allp if p.stops == k]
+            row[f"best_{k}_stop_s"] = pk[0].race_time if pk else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def one_stop_table(curves, race_laps: int, pit_loss: float, compound: str) -> pd.DataFrame:
+    """Race time of a one-stop race on one compound for every pit lap."""
+    c = curves[compound]
+    rows = [{"pit_lap": p, "race_time_s": c.time(p) + c.time(race_laps - p) + pit_loss}
+            for p in range(1, race_laps)]
+    return pd.DataFrame(rows)
+
+
+def brute_force_pit_lap(pf: ParamsFile, race_laps: int, pit_loss: float, *, compound: str | Compound = "supersoft",
+                        options: RaceOptions = RaceOptions(), track: Track | None = None,
+                        progress: Optional[Callable[[str], None]] = None) -> pd.DataFrame:
+    """Solve the whole one-stop race as one problem for every pit lap; race time per pit lap."""
+    c = load_compound(compound) if isinstance(compound, str) else compound
+    rows, warm = [], None
+    for p in range(1, race_laps):
+        if progress:
+            progress(f"whole race, pit after lap {p}")
+        sol = solve_race(pf, replace(options, laps=race_laps, wear=True, periodic=False, pit_laps=(p,),
+                                     pit_loss=float(pit_loss)), compound=c, track=track, warm=warm)
+        warm = warm or sol
+        rows.append({"pit_lap": p, "race_time_s": sol.race_time, "driving_time_s": sol.total_time})
+    return pd.DataFrame(rows)
+
+
+def strategy_figure(curves: dict[str, StintCurve], race_laps: int, pit_loss: float,
+                    sensitivity: pd.DataFrame | None = None):
+    """Stint time curves (mean lap time vs stint length), one-stop race time vs pit lap, pit-loss sensitivity."""
+    from matplotlib.figure import Figure
+
+    n = 3 if sensitivity is not None else 2
+    fig = Figure(figsize=(5 * n, 4), layout="constrained")
+    axes = fig.subplots(1, n)
+    for name, c in curves.items():
+        axes[0].plot(c.lengths, c.mean_lap(), "o-", label=name)
+        if race_laps > 1:
+            t = one_stop_table(curves, race_laps, pit_loss, name)
+            axes[1].plot(t["pit_lap"], t["race_time_s"], "o-", label=f"{name}, one stop")
+    axes[0].set(xlabel="stint length [laps]", ylabel="mean lap time of the stint [s]", title="stint curves")
+    axes[1].set(xlabel="pit after lap", ylabel="race time [s]", title=f"one stop, pit loss {pit_loss:g} s")
+    axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=8)
+    if sensitivity is not None:
+        ax = axes[2]
+        for col in [c for c in sensitivity.columns if c.startswith("best_") and c.endswith("_stop_s")]:
+            ax.plot(sensitivity["pit_loss_s"], sensitivity[col], "o-", label=col[5:-2].replace("_", " "))
+        ax.set(xlabel="pit loss [s]", ylabel="race time [s]", title="sensitivity to the pit loss")
+        ax.legend(fontsize=8)
+    return fig
