@@ -1,4 +1,8 @@
-"""Write notebooks/find_the_missing_effect.ipynb (the source of truth for the notebook's cells)."""
+"""Write notebooks/find_the_missing_effect.ipynb (the source of truth for the notebook's cells).
+
+    python scripts/make_notebook.py            # write and execute (outputs kept, for readers)
+    python scripts/make_notebook.py --no-run   # write the cells only
+"""
 
 from pathlib import Path
 
@@ -22,6 +26,7 @@ Set the environment variable `TYREFIT_FAST=1` for a quicker run (two corners, no
 suite runs it that way.
 """)
 code("""
+%matplotlib inline
 import os
 from pathlib import Path
 
@@ -131,5 +136,9 @@ nb = nbf.v4.new_notebook()
 nb["cells"] = cells
 nb["metadata"]["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
 out = Path(__file__).resolve().parents[1] / "notebooks" / "find_the_missing_effect.ipynb"
+if "--no-run" not in __import__("sys").argv:
+    from nbclient import NotebookClient
+
+    NotebookClient(nb, timeout=900, kernel_name="python3", resources={"metadata": {"path": str(out.parent)}}).execute()
 nbf.write(nb, out)
 print("wrote", out)
