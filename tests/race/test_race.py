@@ -76,7 +76,7 @@ def test_artificial_wear_slows_the_car(pf):
 
 def test_nominal_wear_lap_times_keep_rising(pf):
     """A stint with wear: after the fastest lap the lap times rise every lap, and do not level off."""
-    sol = solve_race(pf, RaceOptions(laps=6, ds=GRID, wear=True, wear_scale=3.0, ipopt=FAST))
+    sol = solve_race(pf, RaceOptions(laps=6, ds=GRID, wear=True, ipopt=FAST))
     lt = sol.lap_times
     best = int(np.argmin(lt))
     assert best <= 2

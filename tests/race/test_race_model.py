@@ -48,7 +48,7 @@ def _dtread(model: RaceModel) -> float:
     x = np.zeros(model.nx)
     x[0], x[1] = 50.0, 10.0
     x[2:10] = 80.0
-    _, dx = f(x, -2e4, [0.01, 1000.0, 1.0])
+    _, dx = f(x, -2e4, [0.01, 1000.0, 1.0, 1.0])
     return float(np.asarray(dx).ravel()[6])  # carcass FL
 
 

@@ -21,10 +21,13 @@ peak, then falls at a roughly constant rate, and faster towards the end of the
 tyre's life::
 
     g(w)   = 1 - cure_drop exp(-w / cure_mm) - slope_per_mm w - end_drop (w / life_mm)^end_power
-    f_w(w) = g(w) / max_w g
+    f_w(w) = smax(g(w) / max_w g, wear_floor)
 
 normalised so that its peak is exactly 1 (the peak and its wear ``w_peak`` are
-computed once when the compound is made).  Wear ``w`` is in mm of tread lost
+computed once when the compound is made) and bounded below by ``wear_floor``
+(a worn-out tyre keeps some grip; ``smax(a, b) = (a + b + sqrt((a - b)^2 +
+0.01^2)) / 2``, so the grip never turns negative however far the optimiser's
+iterates wear the tyre).  Wear ``w`` is in mm of tread lost
 (see :mod:`tyrefit.model.wear`); negative wear is clamped smoothly to 0 in the
 power term.
 
@@ -72,6 +75,10 @@ def _exp(x):
     return ca.exp(x) if _is_casadi(x) else np.exp(x)
 
 
+def _sqrt(x):
+    return ca.sqrt(x) if _is_casadi(x) else np.sqrt(x)
+
+
 @dataclass(frozen=True)
 class GripModel:
     """Parameters of the grip surface (see the module docstring for the formulas).
@@ -94,6 +101,8 @@ class GripModel:
         steady loss of grip with wear.
     end_drop [-], life_mm [mm], end_power [-]:
         extra loss ``end_drop`` reached at ``life_mm``, growing as ``w^end_power``.
+    wear_floor [-]:
+        wear factor of a worn-out tyre (smooth lower bound).
     """
 
     peak: float = 1.0
@@ -109,6 +118,7 @@ class GripModel:
     end_drop: float = 0.1
     life_mm: float = 3.0
     end_power: float = 4.0
+    wear_floor: float = 0.5
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
@@ -121,6 +131,7 @@ class GripModel:
             "cure_drop": 0 <= self.cure_drop < 0.5, "cure_mm": self.cure_mm > 0,
             "slope_per_mm": self.slope_per_mm >= 0, "end_drop": 0 <= self.end_drop < 1,
             "life_mm": self.life_mm > 0, "end_power": self.end_power >= 1,
+            "wear_floor": 0 <= self.wear_floor < 1,
         }
         wrong = [k for k, ok in checks.items() if not ok]
         if wrong:
@@ -153,8 +164,10 @@ class GripModel:
         return self._wear_peak[0]
 
     def wear_factor(self, wear):
-        """f_w(w), peak 1 (Fig. 4); ``wear`` in mm."""
-        return self._raw_wear(wear) / self._wear_peak[1]
+        """f_w(w), peak 1, floor ``wear_floor`` (Fig. 4); ``wear`` in mm."""
+        f = self._raw_wear(wear) / self._wear_peak[1]
+        d = f - self.wear_floor
+        return 0.5 * (f + self.wear_floor + _sqrt(d * d + 1e-4))
 
     def factor(self, t_tread, wear):
         """The grip factor ``peak * f_T(T) * f_w(w)`` (Fig. 5); floats, arrays or CasADi symbols."""

@@ -50,7 +50,7 @@ def _step_function(model) -> ca.Function:
     nx = model.nx
     x = ca.SX.sym("x", nx)
     F0, F1 = ca.SX.sym("F0"), ca.SX.sym("F1")
-    q0, qm, q1 = ca.SX.sym("q0", 3), ca.SX.sym("qm", 3), ca.SX.sym("q1", 3)
+    q0, qm, q1 = ca.SX.sym("q0", 4), ca.SX.sym("qm", 4), ca.SX.sym("q1", 4)
     h = ca.SX.sym("h")
     f = model.diagnostics_function
     Fm = 0.5 * (F0 + F1)
@@ -72,10 +72,10 @@ def simulate_controls(model, grid: Grid, x_start: np.ndarray, force: np.ndarray,
     them), one RK4 step per grid interval; at the nodes in ``resets`` the tyre states (all but
     speed and time) restart from ``x_start`` (new tyres)."""
     step = _step_function(model)
-    q = grid.node_params()
+    q = grid.node_params(model.wear_scale)
     h = grid.ds
     s_mid = grid.s[:-1] + 0.5 * h
-    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2:, :-1]])
     bounds = [0, *sorted(resets), grid.K]
     X = np.empty((model.nx, grid.K + 1))
     x = np.asarray(x_start, float).copy()
@@ -99,10 +99,10 @@ def resimulate(solution, factor: int = 5) -> CheckResult:
     fine = Grid(grid.track, grid.n * factor, grid.laps)
     h = fine.ds
     F_fine = np.interp(fine.s, grid.s, solution.force)
-    q = fine.node_params()
+    q = fine.node_params(model.wear_scale)
     # midpoints: curvature and distance at s + h/2, lap of the step's start
     s_mid = fine.s[:-1] + 0.5 * h
-    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2:, :-1]])
     step = _step_function(model)
     sim = step.mapaccum("sim", fine.K)
     X = np.asarray(sim(solution.x[:, 0], F_fine[None, :-1], F_fine[None, 1:], q[:, :-1], q_mid, q[:, 1:], h))

@@ -67,9 +67,13 @@ class RaceModel:
     """
 
     def __init__(self, pf: ParamsFile, compound: Compound, *, car: Car | None = None, wear: bool = True,
-                 ambient_temp: float = 25.0, track_temp: float = 35.0) -> None:
+                 ambient_temp: float = 25.0, track_temp: float = 35.0, wear_scale: float = 1.0) -> None:
         self.pf = pf
         self.compound = compound
+        #: total factor on the wear rate (the compound's own ``wear_scale`` times this); it enters
+        #: the problem as a node parameter, so changing it does not rebuild the compiled problem
+        self.wear_scale = float(wear_scale) * compound.wear.wear_scale
+        self._unit_wear = compound.wear.scaled(1.0)
         self.car = car if car is not None else Car()
         self.smooth_car = SmoothCar(self.car)
         self.wear = bool(wear)
@@ -117,7 +121,7 @@ class RaceModel:
         tread = [x[2 + i] for i in range(4)]
         carc = [x[6 + i] for i in range(4)]
         wear = [x[10 + i] for i in range(4)] if self.wear else [None] * 4
-        kappa, dist, lap = q[0], q[1], q[2]
+        kappa, dist, lap, wear_scale = q[0], q[1], q[2], q[3]
         g = self.compound.grip
         grip = [g.factor(tread[i], wear[i]) if self.wear else g.peak * g.temperature_factor(tread[i])
                 for i in range(4)]
@@ -137,7 +141,7 @@ class RaceModel:
             q_frict = self.built.flows(xm, u, self.params[c], self.constants[c])[self.friction_index]
             qfr.append(q_frict)
             if self.wear:
-                dwear.append(self.compound.wear.rate(tread[i], q_frict) / v)
+                dwear.append(wear_scale * self._unit_wear.rate(tread[i], q_frict) / v)
         drag = self.smooth_car.drag(v)
         dv = (F - drag) / (self.car.mass * v)
         dxds = ca.vertcat(dv, 1.0 / v, *dtread, *dcarc, *dwear)
@@ -150,7 +154,7 @@ class RaceModel:
         """Scaled node function ``(xs, us, q) -> (dxs/ds, h)``, SX."""
         xs = ca.SX.sym("xs", self.nx)
         us = ca.SX.sym("us")
-        q = ca.SX.sym("q", 3)
+        q = ca.SX.sym("q", 4)
         dx, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
         return ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
 
@@ -159,7 +163,7 @@ class RaceModel:
         """Scaled ``(xs, us, q) -> h`` only (for the extra check between nodes)."""
         xs = ca.SX.sym("xs", self.nx)
         us = ca.SX.sym("us")
-        q = ca.SX.sym("q", 3)
+        q = ca.SX.sym("q", 4)
         _, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
         return ca.Function("path", [xs, us, q], [h], ["xs", "us", "q"], ["h"])
 
@@ -169,7 +173,7 @@ class RaceModel:
         wheel_vx, share, grip, q_frict; 4 columns each, stacked) and dx/ds."""
         x = ca.SX.sym("x", self.nx)
         F = ca.SX.sym("F")
-        q = ca.SX.sym("q", 3)
+        q = ca.SX.sym("q", 4)
         dx, h, ex = self._expressions(x, F, q)
         rows = [ca.vertcat(*ex[k]) for k in self.diagnostic_names]
         return ca.Function("diag", [x, F, q], [ca.vertcat(*rows), dx])

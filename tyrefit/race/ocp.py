@@ -27,6 +27,7 @@ Boundary conditions
 
 from __future__ import annotations
 
+import os
 import time as _time
 from dataclasses import dataclass, field
 from typing import Callable, Optional
@@ -95,9 +96,9 @@ class Grid:
         """Track curvature at the nodes [1/m]."""
         return self.track.curvature_at(self.s)
 
-    def node_params(self) -> np.ndarray:
-        """(3, K+1): curvature, distance into the lap, lap number."""
-        return np.vstack([self.kappa, self.distance, self.lap.astype(float)])
+    def node_params(self, wear_scale: float = 1.0) -> np.ndarray:
+        """(4, K+1): curvature, distance into the lap, lap number, wear scale."""
+        return np.vstack([self.kappa, self.distance, self.lap.astype(float), np.full(self.K + 1, wear_scale)])
 
     def refined(self, factor: int) -> "Grid":
         return Grid(self.track, self.n * int(factor), self.laps)
@@ -106,8 +107,17 @@ class Grid:
         return Grid(self.track, self.n, int(laps))
 
 
+def _default_opt_level() -> str:
+    """``$TYREFIT_RACE_OPT`` (e.g. ``-O0`` for quick compiles in tests), default ``-O1``."""
+    return os.environ.get("TYREFIT_RACE_OPT", "-O1")
+
+
 @dataclass(frozen=True)
 class IpoptSettings:
+    """IPOPT and build settings: tolerances, iteration limit, control-rate weight [s per (kN/m)^2 m],
+    threads of the mapped node function, whether to compile (and at which optimisation level),
+    midpoint checks of the path constraints, barrier parameter of warm starts."""
+
     tol: float = 1e-6
     acceptable_tol: float = 1e-4
     max_iter: int = 1500
@@ -115,7 +125,7 @@ class IpoptSettings:
     threads: int = 2
     print_level: int = 0
     compile: bool = True
-    opt_level: str = "-O1"
+    opt_level: str = field(default_factory=_default_opt_level)
     midpoints: bool = False
     warm_mu: float = 1e-3
 
@@ -180,13 +190,13 @@ class _Progress(ca.Callback):
         return [0]
 
 
-def _parameters(grid: Grid, midpoints: bool) -> np.ndarray:
-    q = grid.node_params()
+def _parameters(grid: Grid, midpoints: bool, wear_scale: float) -> np.ndarray:
+    q = grid.node_params(wear_scale)
     out = [q.T.ravel()]
     if midpoints:
         h = grid.ds
         s_mid = grid.s[:-1] + 0.5 * h
-        qm = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2, :-1]])
+        qm = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2:, :-1]])
         out.append(qm.T.ravel())
     return np.concatenate(out)
 
@@ -216,7 +226,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     Wsym = ca.MX.sym("w", nv * (K + 1))
     W = ca.reshape(Wsym, nv, K + 1)
     X, U = W[:nx, :], W[nx, :]
-    Q = ca.MX.sym("q", 3, K + 1)
+    Q = ca.MX.sym("q", 4, K + 1)
     node = model.node_function
     mapped = node.map(K + 1, "thread", settings.threads) if settings.threads > 1 else node.map(K + 1)
     Fs, H = mapped(X, U, Q)
@@ -248,7 +258,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     ubg = [np.zeros(nd), np.zeros(H.shape[0] * (K + 1))]
     if settings.midpoints:
         # friction circles and power also midway between nodes (mean state and control, curvature there)
-        Qm = ca.MX.sym("qm", 3, K)
+        Qm = ca.MX.sym("qm", 4, K)
         pmap = model.path_function.map(K, "thread", settings.threads) if settings.threads > 1 \
             else model.path_function.map(K)
         Hm = pmap(0.5 * (X[:, 1:] + X[:, :-1]), 0.5 * (U[1:] + U[:-1]), Qm)
@@ -317,7 +327,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     pen_fn = ca.Function("pen", [Wsym], [penalty])
     stats_extra = {"compiled": compiled}
     build_s = _time.perf_counter() - t_build
-    args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints),
+    args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints, model.wear_scale),
                                                                          mask, x_new, [1.0 if periodic else 0.0],
                                                                          x_new[temps]]),
                 lbx=lbx.T.ravel(), ubx=ubx.T.ravel(), lbg=lbg_a, ubg=ubg_a)

@@ -28,7 +28,7 @@ def temperature_figure(sol) -> Figure:
         ax.set_xlabel("race distance [km]")
     axes[0].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"{sol.grid.laps} laps, {sol.model.compound.name}, "
-                 f"{'wear x' + format(sol.model.compound.wear.wear_scale, 'g') if sol.model.wear else 'no wear'}")
+                 f"{'wear x' + format(sol.model.wear_scale, 'g') if sol.model.wear else 'no wear'}")
     return fig
 
 

@@ -246,10 +246,8 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     """
     t0 = _time.perf_counter()
     comp = load_compound(compound) if isinstance(compound, str) else compound
-    if options.wear_scale != 1.0:
-        comp = comp.with_wear_scale(options.wear_scale * comp.wear.wear_scale)
     model = RaceModel(pf, comp, car=car, wear=options.wear, ambient_temp=options.ambient_temp,
-                      track_temp=options.track_temp)
+                      track_temp=options.track_temp, wear_scale=options.wear_scale)
     track = track if track is not None else Track.catalunya()
     final_lap = Grid.for_step(track, options.ds, 1)
     x0 = _initial_state(model, options)
@@ -298,6 +296,6 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
 
 def _diagnostics(model: RaceModel, grid: Grid, x: np.ndarray, force: np.ndarray) -> dict:
     fn = model.diagnostics_function.map(x.shape[1])
-    rows, _ = fn(x, force[None, :], grid.node_params())
+    rows, _ = fn(x, force[None, :], grid.node_params(model.wear_scale))
     rows = np.asarray(rows)
     return {name: rows[4 * i:4 * i + 4] for i, name in enumerate(model.diagnostic_names)}

@@ -16,6 +16,7 @@ grip:
     end_drop: 0.06
     life_mm: 14.0
     end_power: 4
+    wear_floor: 0.5
 wear:
   w_p1: 0.05
   w_p2: 1.6

@@ -16,6 +16,7 @@ grip:
     end_drop: 0.06       # extra loss reached at life_mm [-]
     life_mm: 8.0         # [mm]
     end_power: 4         # [-]
+    wear_floor: 0.5      # wear factor of a worn-out tyre [-]
 wear:                    # Table A.3 (w_g1, w_b1 in mm/(degC^2 s))
   w_p1: 0.09
   w_p2: 1.6

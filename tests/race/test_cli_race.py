@@ -1,0 +1,64 @@
+"""tyrefit race / tyrefit strategy: outputs, progress-free runs, and clear errors (exit code 2)."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from tyrefit.cli import main
+
+
+@pytest.fixture(autouse=True)
+def quick_compile(monkeypatch):
+    monkeypatch.setenv("TYREFIT_RACE_OPT", "-O0")
+
+
+def _run(args):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    return exc.value.code
+
+
+def test_race_command_writes_results(fitted_params, tmp_path, capsys):
+    out = tmp_path / "race"
+    main(["race", "--params", str(fitted_params), "--laps", "2", "--grid", "50", "--no-wear", "--check", "2",
+          "-o", str(out)])
+    text = capsys.readouterr().out
+    assert "fastest lap" in text and "81.08" in text and "friction-ellipse" in text
+    for name in ("laps.csv", "race.yaml", "traces.csv", "temperatures.png", "lap_times.png", "speed.png", "wear.png"):
+        assert (out / name).is_file(), name
+    doc = yaml.safe_load((out / "race.yaml").read_text())
+    assert doc["race"]["wear"] is False and len(doc["laps"]) == 2 and "check" in doc
+
+
+def test_strategy_command(fitted_params, tmp_path, capsys):
+    out = tmp_path / "strat"
+    main(["strategy", "--params", str(fitted_params), "--race-laps", "2", "--compound", "supersoft",
+          "--grid", "50", "--wear-scale", "4", "--max-stops", "1", "--pit-loss", "5", "-o", str(out)])
+    text = capsys.readouterr().out
+    assert "best:" in text and "sensitivity" in text
+    for name in ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png"):
+        assert (out / name).is_file(), name
+    doc = yaml.safe_load((out / "strategy.yaml").read_text())
+    assert sum(n for _, n in doc["best"]["stints"]) == 2
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--compound", "hypersoft"], "unknown compound 'hypersoft'"),
+    (["--laps", "0"], "laps must be"),
+    (["--grid", "0.01"], "grid step"),
+    (["--wear-scale", "-2"], "wear scale"),
+])
+def test_race_bad_input(fitted_params, tmp_path, capsys, extra, message):
+    code = _run(["race", "--params", str(fitted_params), "-o", str(tmp_path / "x"), *extra])
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_race_bad_params_file(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("schema: {name: something-else, version: 1}\n")
+    assert _run(["race", "--params", str(bad), "-o", str(tmp_path / "x")]) == 2
+    assert "not a tyrefit parameter file" in capsys.readouterr().err
+    assert _run(["race", "--params", str(tmp_path / "missing.yaml"), "-o", str(tmp_path / "x")]) == 2
+    assert "not found" in capsys.readouterr().err

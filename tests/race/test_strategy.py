@@ -1,0 +1,64 @@
+"""Pit-stop strategy: plan enumeration on known curves, and agreement with the brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tyrefit.race import RaceError, RaceOptions
+from tyrefit.race import strategy as S
+
+from .conftest import FAST
+
+
+def _curve(name, base, deg):
+    L = np.arange(1, 21)
+    # first lap slow (cold tyres), then degradation growing quadratically with the stint length
+    times = np.array([1.0 + base * n + deg * n * n for n in L])
+    return S.StintCurve(name, L.astype(float), times, [np.diff(times)] * len(L))
+
+
+def test_plans_pick_the_fastest_split():
+    curves = {"soft": _curve("soft", 80.0, 0.05), "hard": _curve("hard", 80.5, 0.01)}
+    best = S.best_plan(curves, 20, pit_loss=10.0)
+    allp = S.plans(curves, 20, 10.0)
+    # brute enumeration by hand
+    manual = min(
+        [curves[c].time(20) for c in curves]
+        + [curves[a].time(p) + curves[b].time(20 - p) + 10.0 for a in curves for b in curves for p in range(1, 20)]
+        + [curves[a].time(p) + curves[b].time(q - p) + curves[c].time(20 - q) + 20.0
+           for a in curves for b in curves for c in curves for p in range(1, 19) for q in range(p + 1, 20)])
+    assert best.race_time == pytest.approx(manual)
+    assert allp[0] == best and all(a.race_time <= b.race_time for a, b in zip(allp, allp[1:]))
+    assert sum(n for _, n in best.stints) == 20 and best.pit_laps == tuple(np.cumsum([n for _, n in best.stints])[:-1])
+
+
+def test_pit_loss_moves_the_choice():
+    curves = {"soft": _curve("soft", 80.0, 0.08)}
+    sens = S.pit_loss_sensitivity(curves, 20, [0.0, 5.0, 20.0, 100.0])
+    stops = sens["stops"].tolist()
+    assert stops[0] == 2 and stops[-1] == 0 and stops == sorted(stops, reverse=True)
+    assert S.best_plan(curves, 20, 5.0, stops=1).pit_laps == (10,)
+
+
+def test_two_compound_rule_and_errors():
+    curves = {"soft": _curve("soft", 80.0, 0.05), "hard": _curve("hard", 80.5, 0.01)}
+    p = S.best_plan(curves, 20, 10.0, two_compounds=True)
+    assert len({c for c, _ in p.stints}) == 2
+    with pytest.raises(RaceError, match="pit loss"):
+        S.plans(curves, 20, -1.0)
+
+
+def test_strategy_agrees_with_brute_force(pf):
+    """A 4-lap race, one stop: stint curves and whole-race re-solves pick the same pit lap."""
+    R, loss = 4, 2.0
+    opts = RaceOptions(laps=1, ds=50.0, wear=True, wear_scale=4.0, ipopt=FAST)
+    curves = S.stint_curves(pf, R, ["supersoft"], options=opts, lengths=range(1, R))
+    plan = S.best_plan(curves, R, loss, stops=1)
+    brute = S.brute_force_pit_lap(pf, R, loss, compound="supersoft", options=opts)
+    assert int(brute.loc[brute["race_time_s"].idxmin(), "pit_lap"]) == plan.pit_laps[0]
+    one = S.one_stop_table(curves, R, loss, "supersoft")
+    # the two estimates of each one-stop race agree closely (the stints are nearly independent)
+    assert np.max(np.abs(one["race_time_s"].to_numpy() - brute["race_time_s"].to_numpy())) < 0.5
+    fig = S.strategy_figure(curves, R, loss, S.pit_loss_sensitivity(curves, R, [0.0, loss], max_stops=1))
+    assert len(fig.axes) >= 3
