@@ -55,7 +55,7 @@ def test_results_files(no_wear_race, tmp_path):
 
 def test_fine_grid_check_at_5m(pf):
     """Re-simulating on a 5x finer grid: lap time within 0.05 s, friction circles within 3 %."""
-    sol = solve_race(pf, RaceOptions(laps=1, ds=5.0, wear=False, ipopt=FAST))
+    sol = solve_race(pf, RaceOptions(laps=1, ds=5.0, wear=False, periodic=True, ipopt=FAST))
     chk = resimulate(sol, 5)
     assert np.max(np.abs(chk.lap_time_diff)) < 0.05
     assert chk.ellipse_violation < 0.03

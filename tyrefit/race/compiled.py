@@ -1,5 +1,11 @@
 """Compile the NLP's functions to C once and cache the shared library on disk.
 
+(Large problems -- above ``IpoptSettings.node_jit_above`` nodes -- compile only the
+node function instead, just in time: the whole NLP's C source grows with the number
+of nodes, about 15 kB per node for its sparsity patterns, and gcc needs about 85 s
+for 15 laps at 5 m, against 15 s for the node function and its derivatives.  The
+solve is about 20 % slower per iteration that way.)
+
 IPOPT spends nearly all its time evaluating the constraint Jacobian and the
 Hessian of the Lagrangian; in the CasADi virtual machine that is about 0.3 ms
 per node and iteration.  :func:`nlp_solver` generates C code for all NLP

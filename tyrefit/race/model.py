@@ -74,6 +74,7 @@ class RaceModel:
         #: the problem as a node parameter, so changing it does not rebuild the compiled problem
         self.wear_scale = float(wear_scale) * compound.wear.wear_scale
         self._unit_wear = compound.wear.scaled(1.0)
+        self._jit: dict = {}
         self.car = car if car is not None else Car()
         self.smooth_car = SmoothCar(self.car)
         self.wear = bool(wear)
@@ -157,6 +158,19 @@ class RaceModel:
         q = ca.SX.sym("q", 4)
         dx, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
         return ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
+
+    def jit_node_function(self, opt_level: str = "-O1") -> ca.Function:
+        """The node function compiled just in time (its derivatives too, when CasADi asks for them);
+        for large problems, where compiling the whole NLP would take long (see :mod:`.compiled`)."""
+        key = ("jit", opt_level)
+        if key not in self._jit:
+            f = self.node_function
+            xs, us, q = ca.SX.sym("xs", self.nx), ca.SX.sym("us"), ca.SX.sym("q", 4)
+            fs, h = f(xs, us, q)
+            self._jit[key] = ca.Function("node_jit", [xs, us, q], [fs, h], ["xs", "us", "q"], ["fs", "h"],
+                                         {"jit": True, "compiler": "shell",
+                                          "jit_options": {"flags": [opt_level], "verbose": False}})
+        return self._jit[key]
 
     @cached_property
     def path_function(self) -> ca.Function:

@@ -119,15 +119,31 @@ class IpoptSettings:
     midpoint checks of the path constraints, barrier parameter of warm starts."""
 
     tol: float = 1e-6
-    acceptable_tol: float = 1e-4
+    acceptable_tol: float = 1e-5
     max_iter: int = 1500
     rate_weight: float = 1e-5
     threads: int = 2
     print_level: int = 0
-    compile: bool = True
+    compile: bool | str = "auto"
     opt_level: str = field(default_factory=_default_opt_level)
     midpoints: bool = False
     warm_mu: float = 1e-3
+    #: above this many nodes "auto" compiles only the node function (just in time), not the NLP
+    node_jit_above: int = 3000
+
+    def compile_mode(self, nodes: int) -> str:
+        """``"nlp"`` (whole NLP compiled and cached on disk), ``"node"`` (node function JIT-compiled:
+        the NLP's size does not enter the compiled code) or ``"none"`` (CasADi virtual machine)."""
+        from ..model.compile import find_compiler
+
+        c = self.compile
+        if c is False or c == "none" or find_compiler() is None:
+            return "none"
+        if c is True or c == "nlp":
+            return "nlp"
+        if c == "node":
+            return "node"
+        return "node" if nodes > self.node_jit_above else "nlp"
 
 
 @dataclass
@@ -227,7 +243,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     W = ca.reshape(Wsym, nv, K + 1)
     X, U = W[:nx, :], W[nx, :]
     Q = ca.MX.sym("q", 4, K + 1)
-    node = model.node_function
+    mode = settings.compile_mode(K + 1)
+    node = model.jit_node_function(settings.opt_level) if mode == "node" else model.node_function
     mapped = node.map(K + 1, "thread", settings.threads) if settings.threads > 1 else node.map(K + 1)
     Fs, H = mapped(X, U, Q)
     ds = grid.ds
@@ -238,7 +255,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     dU = (U[1:] - U[:-1]) * (F_SCALE / 1000.0) / ds
     penalty = settings.rate_weight * ds * ca.sumsqr(dU)
     time_end = X[i_t, K] * xs[i_t]
-    j_scale = 85.0 * grid.laps
+    j_scale = 1.0  # objective in seconds: per-node gradients of order 0.1, so the tolerances mean something
     J = (time_end + penalty) / j_scale
 
     temps = [model.index(f"{k}_{c}") for k in ("tread", "carcass") for c in CORNERS]
@@ -305,7 +322,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
 
     opts = {
         "ipopt.tol": settings.tol, "ipopt.acceptable_tol": settings.acceptable_tol,
-        "ipopt.acceptable_iter": 10, "ipopt.max_iter": settings.max_iter,
+        "ipopt.acceptable_iter": 15, "ipopt.max_iter": settings.max_iter,
         "ipopt.print_level": settings.print_level, "print_time": False,
         "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
         "ipopt.sb": "yes",
@@ -322,10 +339,10 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
-    solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=settings.compile,
+    solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=mode == "nlp",
                                    opt_level=settings.opt_level)
     pen_fn = ca.Function("pen", [Wsym], [penalty])
-    stats_extra = {"compiled": compiled}
+    stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode}
     build_s = _time.perf_counter() - t_build
     args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints, model.wear_scale),
                                                                          mask, x_new, [1.0 if periodic else 0.0],
