@@ -6,9 +6,9 @@ Cases (each in a fresh child process, so that peak RSS -- ``VmHWM`` of
 ``lap``       one periodic lap at the final grid (5 m): stages 1-2 only;
 ``race``      15 laps from 60 degC without wear at 5 m (the paper's section 3.1),
               printed side by side with the paper's numbers;
-``wearout``   one lap from the periodic state with the wear scaled so that the
-              tyre would be worn out within the lap, against the same lap without
-              wear (the paper's Fig. 7);
+``wearout``   one lap from 60 degC on new tyres: without wear, with nominal wear, and
+              with the wear scaled so that the tyre would be worn out within the lap
+              (the paper's Fig. 7);
 ``stint``     a long stint with nominal wear (the paper's Figs. 8-9).
 
 Every case re-simulates its solution on a 5x finer grid.  Times are wall-clock
@@ -72,24 +72,20 @@ def child(case: str, params_path: str, grid: float, laps: int, stint_laps: int, 
     elif case == "stint":
         sol = solve_race(pf, RaceOptions(laps=stint_laps, ds=grid, wear=True))
     elif case == "wearout":
-        base = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=False, periodic=True))
-        x = base.x[:, 0]
-        m = base.model
-        start = {k: {c: float(x[m.index(f"{k}_{c}")]) for c in ("FL", "FR", "RL", "RR")} for k in ("tread", "carcass")}
-        # nominal wear on this lap, from a nominal-wear solve: scale so that it reaches the life of the tyre
-        nominal = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=True, tread0=start["tread"],
-                                             carcass0=start["carcass"]), warm=base)
+        # one lap from the standard start (60 degC, new tyres): without wear, with nominal wear, and with
+        # the wear scaled so that the nominal lap's wear (of the most worn tyre) would reach the tyre's life
+        no_wear = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=False))
+        nominal = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=True))
         wear_lap = max(nominal.state(f"wear_{c}")[-1] for c in ("FL", "FR", "RL", "RR"))
-        life = nominal.model.compound.grip.life_mm
-        scale = float(life / wear_lap)
-        sol = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=True, wear_scale=scale, tread0=start["tread"],
-                                         carcass0=start["carcass"]), warm=base)
-        res.update({"nominal_lap_s": float(nominal.lap_times[0]), "no_wear_lap_s": float(base.lap_times[0]),
+        scale = float(nominal.model.compound.grip.life_mm / wear_lap)
+        sol = solve_race(pf, RaceOptions(laps=1, ds=grid, wear=True, wear_scale=scale), warm=nominal)
+        res.update({"nominal_lap_s": float(nominal.lap_times[0]), "no_wear_lap_s": float(no_wear.lap_times[0]),
                     "wear_scale": scale, "nominal_wear_mm": float(wear_lap),
                     "scaled_wear_end_mm": {c: float(sol.state(f"wear_{c}")[-1]) for c in ("FL", "FR", "RL", "RR")},
-                    "mean_speed_no_wear_kmh": float(3.6 * base.speed.mean()),
+                    "mean_speed_no_wear_kmh": float(3.6 * no_wear.speed.mean()),
+                    "mean_speed_nominal_kmh": float(3.6 * nominal.speed.mean()),
                     "mean_speed_scaled_kmh": float(3.6 * sol.speed.mean()),
-                    "top_speed_no_wear_kmh": float(3.6 * base.speed.max()),
+                    "top_speed_no_wear_kmh": float(3.6 * no_wear.speed.max()),
                     "top_speed_scaled_kmh": float(3.6 * sol.speed.max())})
     else:
         raise SystemExit(f"unknown case {case}")
@@ -128,8 +124,8 @@ def _print(res: dict) -> None:
               f"after about {p['plateau_after_laps']} laps")
     elif res["case"] == "wearout":
         print(f"   no wear {res['no_wear_lap_s']:.3f} s, nominal wear {res['nominal_lap_s']:.3f} s, wear x"
-              f"{res['wear_scale']:.1f} {res['lap_times_s'][0]:.3f} s; mean speed {res['mean_speed_no_wear_kmh']:.1f} -> "
-              f"{res['mean_speed_scaled_kmh']:.1f} km/h; wear at the end of the lap "
+              f"{res['wear_scale']:.1f} {res['lap_times_s'][0]:.3f} s; mean speed {res['mean_speed_no_wear_kmh']:.1f} / "
+              f"{res['mean_speed_nominal_kmh']:.1f} / {res['mean_speed_scaled_kmh']:.1f} km/h; wear at the end of the lap "
               + ", ".join(f"{c} {v:.2f}" for c, v in res["scaled_wear_end_mm"].items()) + " mm")
     else:
         print(f"   lap times {res['lap_times_s']}\n   delta     {res['delta_s']}")

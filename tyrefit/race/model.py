@@ -28,6 +28,10 @@ Path constraints (``h <= 0``): the share of each wheel's friction circle
 minus 1 (the circle radius is ``grip(T_tread, w) mu(Fz) Fz``) and the power
 ``F v / P - 1``.
 
+Node parameters ``q`` (known at every node, not optimised): curvature [1/m],
+distance into the lap [m], lap number, and the factor on the wear rate (a
+parameter, so that one compiled problem serves every wear scale).
+
 Scaling: the optimiser works on ``x / X_SCALE`` and ``F / F_SCALE`` (all of
 order 1) and on ``d(x/X_SCALE)/ds`` per metre.
 """
