@@ -63,8 +63,8 @@ class FitOptions:
     #: at a cut (a gap in the inputs longer than 0.2 s, see docs/telemetry.md) carry the carcass
     #: state across and restart the tread from the first readings after the gap; False carries both
     restart_tread_after_cut: bool = True
-    #: solver tolerances (scipy ftol, xtol, gtol)
-    tol: float = 1e-10
+    #: solver tolerances (scipy ftol, xtol, gtol; 1e-8 is scipy's default)
+    tol: float = 1e-8
     threads: int | None = None
 
 

@@ -318,11 +318,17 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     ranked = [_with_identifiability(c) for c in ranked]
     confirmed = []
     n_refit = 0
+    best_refit = math.inf
     for cand in ranked:
-        if n_refit < refit_top and cand.identifiable and cand.p_value_corrected < th.report_alpha:
+        # a candidate whose predicted error is 20 % above an error a refit already reached cannot
+        # take the lead at first order: it is not refitted (saves the slowest part of diagnose)
+        worth = cand.predicted_rmse_C < 1.2 * best_refit
+        if n_refit < refit_top and worth and cand.identifiable and cand.p_value_corrected < th.report_alpha:
             refit = _refit(tel, base, corner, cand, by_name[cand.name], None)
             cand = _replace(cand, refit=refit)
             n_refit += 1
+            if "rmse_C" in refit:
+                best_refit = min(best_refit, refit["rmse_C"])
         confirmed.append(cand)
     # the refitted candidates, best refit first, lead the ranking
     refitted = sorted([c for c in confirmed if c.refit and "rmse_C" in c.refit], key=lambda c: c.refit["rmse_C"])
