@@ -9,6 +9,18 @@ from tyrefit.fit import FitOptions, _CornerProblem, _prepare_run
 from tyrefit.model import ThermalModel, effects
 
 
+def _assert_jacobian_matches_central_differences(prob):
+    theta = prob.start()
+    r, J, _ = prob.evaluate(theta)
+    for j, name in enumerate(prob.names):
+        h = 1e-6 * max(1.0, abs(theta[j]))
+        tp, tm = theta.copy(), theta.copy()
+        tp[j] += h
+        tm[j] -= h
+        fd = (prob.evaluate(tp, with_jac=False)[0] - prob.evaluate(tm, with_jac=False)[0]) / (2 * h)
+        assert np.abs(J[:, j] - fd).max() <= 1e-5 * np.abs(fd).max() + 1e-9, name
+
+
 @pytest.mark.parametrize("extra", [None, "sensor_offset", "sensor_lag"])
 @pytest.mark.parametrize("estimate_tread0", [False, True])
 def test_fit_jacobian_matches_central_differences(synth_cache, extra, estimate_tread0):
@@ -23,16 +35,7 @@ def test_fit_jacobian_matches_central_differences(synth_cache, extra, estimate_t
         params.set("tau_sensor", value=0.3)
     opts = FitOptions(estimate_tread0=estimate_tread0)
     prob = _CornerProblem(built, "RL", [_prepare_run(built, tel, "RL")], params, opts)
-    theta = prob.start()
-    r, J, _ = prob.evaluate(theta)
-    for j, name in enumerate(prob.names):
-        h = 1e-6 * max(1.0, abs(theta[j]))
-        tp, tm = theta.copy(), theta.copy()
-        tp[j] += h
-        tm[j] -= h
-        fd = (prob.evaluate(tp, with_jac=False)[0] - prob.evaluate(tm, with_jac=False)[0]) / (2 * h)
-        scale = np.abs(fd).max()
-        assert np.abs(J[:, j] - fd).max() <= 1e-5 * scale + 1e-9, name
+    _assert_jacobian_matches_central_differences(prob)
 
 
 def test_jacobian_exact_across_a_cut(synth_cache, tmp_path):
@@ -55,12 +58,4 @@ def test_jacobian_exact_across_a_cut(synth_cache, tmp_path):
     params = built.default_parameters("FL")
     params.set("sensor_offset", value=1.0)
     prob = _CornerProblem(built, "FL", [_prepare_run(built, tel, "FL")], params, FitOptions())
-    theta = prob.start()
-    r, J, _ = prob.evaluate(theta)
-    for j, name in enumerate(prob.names):
-        h = 1e-6 * max(1.0, abs(theta[j]))
-        tp, tm = theta.copy(), theta.copy()
-        tp[j] += h
-        tm[j] -= h
-        fd = (prob.evaluate(tp, with_jac=False)[0] - prob.evaluate(tm, with_jac=False)[0]) / (2 * h)
-        assert np.abs(J[:, j] - fd).max() <= 1e-5 * np.abs(fd).max() + 1e-9, name
+    _assert_jacobian_matches_central_differences(prob)
