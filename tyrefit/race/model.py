@@ -38,6 +38,8 @@ order 1) and on ``d(x/X_SCALE)/ds`` per metre.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from functools import cached_property
 
 import casadi as ca
@@ -173,7 +175,9 @@ class RaceModel:
             fs, h = f(xs, us, q)
             self._jit[key] = ca.Function("node_jit", [xs, us, q], [fs, h], ["xs", "us", "q"], ["fs", "h"],
                                          {"jit": True, "compiler": "shell",
-                                          "jit_options": {"flags": [opt_level], "verbose": False}})
+                                          "jit_options": {"flags": [opt_level], "verbose": False,
+                                                          # scratch files in the temp folder, not the cwd
+                                                          "directory": tempfile.gettempdir() + os.sep}})
         return self._jit[key]
 
     @cached_property
