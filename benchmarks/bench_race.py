@@ -15,7 +15,8 @@ Every case re-simulates its solution on a 5x finer grid.  Times are wall-clock
 (the machine may be shared) and CPU; ``cold`` means the compiled problem was not
 in the cache (``$TYREFIT_CACHE``), ``warm`` that it was.
 
-The parameter file is fitted on a generated 2-lap stint (seed 0), like the tests.
+The parameter file is fitted on the bundled telemetry (``telemetry/stint_5laps.mcap``) unless
+``--params`` is given.
 
 Run:  python benchmarks/bench_race.py [--cases lap,race,wearout,stint] [--grid 5] [--laps 15]
       [--stint-laps 15] [--params fitted.yaml] [--cold] [--json out.json]
@@ -45,15 +46,16 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+#: the bundled 5-lap stint the parameters are fitted on (issue 6: "parameters fitted on the bundled telemetry")
+BUNDLED = Path(__file__).resolve().parents[1] / "telemetry" / "stint_5laps.mcap"
+
+
 def make_params(path: Path) -> None:
     from tyrefit import params
     from tyrefit.fit import fit
     from tyrefit.io import load
-    from tyrefit.synth.generator import generate
 
-    stint = path.with_suffix(".mcap")
-    generate(2, seed=0).write(stint)
-    params.write(fit(load(stint)), path)
+    params.write(fit(load(BUNDLED)), path)
 
 
 def child(case: str, params_path: str, grid: float, laps: int, stint_laps: int, out: str | None) -> dict:

@@ -99,3 +99,19 @@ def test_unknown_compound_is_a_clear_error(pf):
 
     with pytest.raises(CompoundError, match="unknown compound"):
         solve_race(pf, RaceOptions(laps=1, ds=GRID), compound="hypersoft")
+
+
+def test_stall_rule_stops_near_the_converged_race(pf):
+    """Stopping once the race time has stalled gives the race time of the fully converged solve to a few ms,
+    with the dynamics still satisfied (checked independently by re-simulation)."""
+    from dataclasses import replace
+
+    full = solve_race(pf, RaceOptions(laps=3, ds=GRID, wear=False, ipopt=replace(FAST, stall_iter=0)))
+    quick = solve_race(pf, RaceOptions(laps=3, ds=GRID, wear=False, ipopt=FAST))
+    assert full.final.status == "Solve_Succeeded"
+    assert quick.final.status in ("Objective_Stalled", "Solve_Succeeded")
+    assert quick.final.iterations <= full.final.iterations
+    assert quick.total_time == pytest.approx(full.total_time, abs=3 * 2.5e-4 * 6 + 1e-3)
+    np.testing.assert_allclose(quick.lap_times, full.lap_times, atol=5e-3)
+    chk = resimulate(quick, 5)
+    assert np.max(np.abs(chk.lap_time_diff)) < 0.05

@@ -128,6 +128,13 @@ class IpoptSettings:
     opt_level: str = field(default_factory=_default_opt_level)
     midpoints: bool = False
     warm_mu: float = 1e-3
+    #: stop early once the objective has stalled: over the last ``stall_iter`` iterations it moved
+    #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled);
+    #: IPOPT's own tolerance is reached much later, after many iterations that change the race time
+    #: by a few milliseconds (``stall_iter=0`` switches this off)
+    stall_iter: int = 6
+    stall_tol: float = 2.5e-4
+    stall_viol: float = 1e-5
     #: above this many nodes "auto" compiles only the node function (just in time), not the NLP
     node_jit_above: int = 3000
 
@@ -165,15 +172,25 @@ class NlpResult:
     stats: dict = field(default_factory=dict)
 
 
-class _Progress(ca.Callback):
-    """IPOPT iteration callback that reports (iteration, objective, constraint violation)."""
+#: the stall rule never stops IPOPT before this many iterations
+_STALL_MIN_ITER = 10
 
-    def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray, fn: Callable) -> None:
+
+class _Progress(ca.Callback):
+    """IPOPT iteration callback: reports (iteration, objective, constraint violation) to ``fn`` and
+    asks IPOPT to stop once the objective has stalled (see :class:`IpoptSettings`)."""
+
+    def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray, fn: Optional[Callable],
+                 stall_iter: int = 0, stall_tol: float = 0.0, stall_viol: float = 0.0) -> None:
         ca.Callback.__init__(self)
         self._nx, self._ng = nx, ng
         self._lbg, self._ubg = lbg, ubg
         self._fn = fn
+        self._stall = (int(stall_iter), float(stall_tol), float(stall_viol))
+        self._history: list[float] = []
         self.iteration = 0
+        #: the iteration at which the stall rule stopped IPOPT (None: it did not)
+        self.stalled_at: int | None = None
         self.construct("race_progress", {})
 
     def get_n_in(self):
@@ -201,8 +218,17 @@ class _Progress(ca.Callback):
     def eval(self, arg):
         g = np.asarray(arg[2]).ravel() if self._ng else np.zeros(0)
         viol = float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0))
-        self._fn(self.iteration, float(arg[1]), viol)
+        f = float(arg[1])
+        if self._fn is not None:
+            self._fn(self.iteration, f, viol)
         self.iteration += 1
+        n, tol, vtol = self._stall
+        self._history.append(f)
+        if n > 0 and viol <= vtol and self.iteration >= _STALL_MIN_ITER and len(self._history) > n:
+            recent = np.array(self._history[-(n + 1):])
+            if recent.max() - recent.min() <= tol:
+                self.stalled_at = self.iteration - 1
+                return [1]  # non-zero: IPOPT stops with User_Requested_Stop and returns this iterate
         return [0]
 
 
@@ -334,8 +360,9 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     elif warm:
         opts.update({"ipopt.mu_init": settings.warm_mu, "ipopt.bound_push": 1e-4, "ipopt.bound_frac": 1e-4})
     cb = None
-    if progress is not None:
-        cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress)
+    if progress is not None or settings.stall_iter > 0:
+        cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress, settings.stall_iter,
+                       settings.stall_tol * grid.laps, settings.stall_viol)
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
@@ -358,6 +385,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     Wopt = np.asarray(sol["x"]).ravel().reshape(K + 1, nv).T
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+    if cb is not None and cb.stalled_at is not None and status == "User_Requested_Stop":
+        status, success = "Objective_Stalled", True
     iters = int(stats.get("iter_count", cb.iteration if cb else -1))
     if status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"):
         raise InfeasibleError(
