@@ -13,7 +13,12 @@ from tyrefit.model.wear import TABLE_A3, WearModel
 def test_wear_rate_hand_computed():
     w = TABLE_A3
     # abrasion at Q = Q_ref is w_p1; graining 20 degC below t_tp: w_g1 * 20^2 (+ the smoothing, < 1e-6)
-    assert w.abrasion(150e3) == pytest.approx(0.09, rel=1e-6)
+    assert w.abrasion(150e3) == pytest.approx(0.09, abs=0.09 * 1e-2 ** 1.6)
+    # the smoothed abrasion stays within w_p1 delta^w_p2 (delta = 1e-2) of the power law of eq. 15
+    q = np.linspace(0.0, 300e3, 3001)
+    exact = 0.09 * (q / 150e3) ** 1.6
+    assert np.max(np.abs(w.abrasion(q) - exact)) <= 0.09 * 1e-2 ** 1.6 * (1 + 1e-9)
+    assert np.max(np.abs(w.abrasion(q) - exact)) > 0.5 * 0.09 * 1e-2 ** 1.6
     assert w.graining(80.0) == pytest.approx(0.4e-5 * 400, rel=3e-3)  # pos(20) = 20.0125
     assert w.blistering(80.0) < 1e-8
     assert w.blistering(110.0) == pytest.approx(0.8e-5 * 100, rel=6e-3)  # pos(10) = 10.025

@@ -23,9 +23,14 @@ for the optimiser.
 
 The abrasion power law has an unbounded second derivative at ``Q_frict = 0``
 (``x^0.6`` for w_p2 = 1.6 has a singular derivative): ``Q_frict / Q_ref`` is
-replaced by ``sqrt(x^2 + delta^2)`` with ``delta = 1e-4`` (Q = 15 W) and the
+replaced by ``sqrt(x^2 + delta^2)`` with ``delta = 1e-2`` (Q = 1.5 kW) and the
 constant ``w_p1 delta^w_p2`` is subtracted, so the rate is exactly 0 for no
-sliding and differs from eq. 15 by less than 4e-8 mm/s.
+sliding and differs from eq. 15 by less than ``w_p1 delta^w_p2 = 5.7e-5 mm/s``
+(0.005 mm over a lap, against 0.3-0.7 mm of wear per lap).  A narrower
+smoothing (``delta = 1e-4``, 15 W) makes the curvature on the straights, where
+Q_frict is near 0, 40 times larger, and IPOPT then needs Hessian
+regularisation at every iteration: an 8-lap stint at 25 m had not converged
+after 190 iterations, against 110 with ``delta = 1e-2``.
 
 Units (Table A.3 prints ``mm/(degC s)`` for w_g1 and w_b1; with the exponent 2
 they must be ``mm/(degC^2 s)``, which is how they are used here)::
@@ -100,7 +105,7 @@ class WearModel:
     wear_scale: float = 1.0
 
     #: smoothing of Q_frict / Q_ref at 0 (see the module docstring)
-    DELTA = 1e-4
+    DELTA = 1e-2
 
     def __post_init__(self) -> None:
         bad = [f.name for f in fields(self)
