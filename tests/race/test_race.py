@@ -75,14 +75,15 @@ def test_artificial_wear_slows_the_car(pf):
 
 
 def test_nominal_wear_lap_times_keep_rising(pf):
-    """A stint with wear: after the fastest lap the lap times rise every lap, and do not level off."""
+    """A stint with wear: after the fastest lap the lap times rise every lap, faster and faster (no plateau;
+    the paper's Fig. 9)."""
     sol = solve_race(pf, RaceOptions(laps=6, ds=GRID, wear=True, ipopt=FAST))
     lt = sol.lap_times
     best = int(np.argmin(lt))
     assert best <= 2
     rise = np.diff(lt[best:])
     assert np.all(rise > 0), lt
-    assert rise[-1] > 0.5 * rise[0], lt   # no plateau
+    assert rise[-1] > rise[0], lt   # the rise grows as the tyre wears: no plateau
 
 
 @pytest.mark.parametrize("kw, match", [

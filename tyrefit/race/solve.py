@@ -214,24 +214,56 @@ def _tile_stints(model: RaceModel, W_lap: np.ndarray, lap_grid: Grid, laps: int,
     return out
 
 
-def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.ndarray, resets) -> np.ndarray:
+def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.ndarray, resets,
+                     passes: int = 0) -> np.ndarray:
     """The tiled guess with its tyre states replaced by a simulation from the initial state under the
-    tiled control (so the guess satisfies the tyre dynamics; only the friction circles of the cold
-    first lap are violated).  Falls back to the tiled states if the simulation leaves the bounds."""
+    tiled control (so the guess satisfies the tyre dynamics), and each lap slowed to the grip its
+    tyres have: a cold first lap or worn tyres late in a stint would otherwise start IPOPT far
+    outside the friction circles (up to 30 % on a 15-lap stint with wear).  Per lap, speed is
+    scaled by ``c`` and the control by ``c^2`` with ``c^2 = margin / (largest share of a friction
+    circle in the lap)`` -- for the quasi-static car, forces and downforce all scale with ``v^2`` --
+    and the tyre states are simulated again (``passes`` times).  Falls back to the tiled guess if
+    a simulation leaves the bounds."""
     from .check import simulate_controls
 
     sc = model.x_scale
-    start = x0.copy()
-    start[0] = guess[0, 0] * sc[0]
-    start[1] = 0.0
-    X = simulate_controls(model, grid, start, guess[-1] * F_SCALE, resets)
-    tyre = slice(2, model.nx)
-    T = X[2:10]
-    if not (np.all(np.isfinite(X)) and T.min() > -20.0 and T.max() < 300.0):
-        return guess
     out = guess.copy()
-    out[tyre] = X[tyre] / sc[tyre, None]
+    n, laps = grid.n, grid.laps
+    it = model.index("t")
+    tyre = slice(2, model.nx)
+    diag = model.diagnostics_function.map(grid.K + 1)
+    i_share = list(model.diagnostic_names).index("share")
+    q = grid.node_params(model.wear_scale)
+    for p in range(passes + 1):
+        start = x0.copy()
+        start[0] = out[0, 0] * sc[0]
+        start[1] = 0.0
+        X = simulate_controls(model, grid, start, out[-1] * F_SCALE, resets)
+        T = X[2:10]
+        if not (np.all(np.isfinite(X)) and T.min() > -20.0 and T.max() < 300.0):
+            return guess if p == 0 else out
+        out[tyre] = X[tyre] / sc[tyre, None]
+        if p == passes:
+            break
+        x = out[:-1] * sc[:, None]
+        rows, _ = diag(x, out[-1][None, :] * F_SCALE, q)
+        share = np.asarray(rows)[4 * i_share:4 * i_share + 4].max(axis=0)
+        c2 = np.ones(grid.K + 1)
+        for j in range(laps):
+            sl = slice(j * n, (j + 1) * n + (1 if j == laps - 1 else 0))
+            c2[sl] = min(1.0, _GUESS_MARGIN / max(float(share[sl].max()), 1e-9))
+        if np.all(c2 >= 1.0):
+            break
+        out[0] *= np.sqrt(c2)
+        out[-1] *= c2
+        v = out[0] * sc[0]
+        dt = grid.ds * 0.5 * (1.0 / v[1:] + 1.0 / v[:-1])
+        out[it] = np.concatenate([[0.0], np.cumsum(dt)]) / sc[it]
     return out
+
+
+#: share of the friction circle the per-lap slowed guess aims at
+_GUESS_MARGIN = 0.99
 
 
 def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
@@ -280,7 +312,11 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     else:
         grid = Grid(track, final_lap.n, options.laps)
         guess = _tile_stints(model, W_lap, final_lap, options.laps, options.pit_laps, x0)
-        guess = _simulated_guess(model, grid, guess, x0, tuple(p * grid.n for p in options.pit_laps))
+        # slowing each lap to its tyres' grip pays off with wear (late laps on worn tyres: an 8-lap stint
+        # at 25 m takes 67 instead of 110 iterations); without wear only the cold first lap is off and the
+        # tiled speeds are the better start (15 laps at 10 m: 45 against 113 iterations)
+        guess = _simulated_guess(model, grid, guess, x0, tuple(p * grid.n for p in options.pit_laps),
+                                 passes=2 if model.wear else 0)
         final = solve_nlp(model, grid, guess, x0=x0, periodic=False, settings=options.ipopt,
                           progress=cb(f"{options.laps} laps"), label=f"{options.laps} laps", warm=True,
                           resets=tuple(p * grid.n for p in options.pit_laps), pit_loss=options.pit_loss)
