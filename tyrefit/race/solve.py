@@ -231,9 +231,7 @@ def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.nda
     n, laps = grid.n, grid.laps
     it = model.index("t")
     tyre = slice(2, model.nx)
-    diag = model.diagnostics_function.map(grid.K + 1)
     i_share = list(model.diagnostic_names).index("share")
-    q = grid.node_params(model.wear_scale)
     for p in range(passes + 1):
         start = x0.copy()
         start[0] = out[0, 0] * sc[0]
@@ -246,7 +244,8 @@ def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.nda
         if p == passes:
             break
         x = out[:-1] * sc[:, None]
-        rows, _ = diag(x, out[-1][None, :] * F_SCALE, q)
+        rows, _ = model.diagnostics_function.map(grid.K + 1)(x, out[-1][None, :] * F_SCALE,
+                                                             grid.node_params(model.wear_scale))
         share = np.asarray(rows)[4 * i_share:4 * i_share + 4].max(axis=0)
         c2 = np.ones(grid.K + 1)
         for j in range(laps):
