@@ -132,6 +132,10 @@ class IpoptSettings:
     #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled);
     #: IPOPT's own tolerance is reached much later, after many iterations that change the race time
     #: by a few milliseconds (``stall_iter=0`` switches this off)
+    #: IPOPT's barrier strategy for races with wear: on stints of 12 laps the adaptive strategy
+    #: drives the barrier parameter to 1e-9 long before the multipliers settle and then creeps
+    #: (still 25 s off after 360 iterations); the monotone one solves the stint in 160
+    wear_mu_strategy: str = "monotone"
     stall_iter: int = 6
     stall_tol: float = 2.5e-4
     stall_viol: float = 1e-5
@@ -247,7 +251,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
               periodic: bool = False, settings: IpoptSettings = IpoptSettings(),
               lam: tuple[np.ndarray, np.ndarray] | None = None,
               progress: Optional[Callable[[int, float, float], None]] = None, label: str = "",
-              warm: bool = False, resets: tuple[int, ...] = (), pit_loss: float = 0.0) -> NlpResult:
+              warm: bool = False, resets: tuple[int, ...] = (), pit_loss: float = 0.0,
+              mu_strategy: str = "adaptive") -> NlpResult:
     """Build and solve one NLP on ``grid``.
 
     ``guess``: scaled variables (nx+1, K+1) (states then control per node).
@@ -258,7 +263,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     interval before such a node the tyre states jump to their values in ``x0`` instead of
     following the ODE (speed and time stay continuous); ``pit_loss`` [s] per reset is added
     to the reported objective.  The resets are parameters of the compiled problem, so every
-    choice of pit laps reuses one compiled library.
+    choice of pit laps reuses one compiled library.  ``mu_strategy``: IPOPT's barrier strategy
+    (``"adaptive"`` or ``"monotone"``).
     """
     t_build = _time.perf_counter()
     nx, K = model.nx, grid.K
@@ -350,7 +356,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         "ipopt.tol": settings.tol, "ipopt.acceptable_tol": settings.acceptable_tol,
         "ipopt.acceptable_iter": 15, "ipopt.max_iter": settings.max_iter,
         "ipopt.print_level": settings.print_level, "print_time": False,
-        "ipopt.mu_strategy": "adaptive", "ipopt.linear_solver": "mumps",
+        "ipopt.mu_strategy": mu_strategy, "ipopt.linear_solver": "mumps",
         "ipopt.sb": "yes",
         "ipopt.print_timing_statistics": "yes" if settings.print_level >= 5 else "no",
     }

@@ -318,7 +318,8 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
                                  passes=2 if model.wear else 0)
         final = solve_nlp(model, grid, guess, x0=x0, periodic=False, settings=options.ipopt,
                           progress=cb(f"{options.laps} laps"), label=f"{options.laps} laps", warm=True,
-                          resets=tuple(p * grid.n for p in options.pit_laps), pit_loss=options.pit_loss)
+                          resets=tuple(p * grid.n for p in options.pit_laps), pit_loss=options.pit_loss,
+                          mu_strategy=options.ipopt.wear_mu_strategy if model.wear else "adaptive")
         stages.append(final)
     if not final.success:
         raise RaceError(f"IPOPT did not solve the race problem ({final.status} after {final.iterations} "
