@@ -129,9 +129,12 @@ class IpoptSettings:
     midpoints: bool = False
     warm_mu: float = 1e-3
     #: stop early once the objective has stalled: over the last ``stall_iter`` iterations it moved
-    #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled);
-    #: IPOPT's own tolerance is reached much later, after many iterations that change the race time
-    #: by a few milliseconds (``stall_iter=0`` switches this off)
+    #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled)
+    #: and the duality gap of the inequalities and bounds (sum of multiplier x distance to the
+    #: bound, what the barrier still costs) is below ``stall_tol`` per lap too -- without that guard
+    #: the rule also fires on the plateau of one barrier subproblem (monotone strategy, mu = 1e-4: 5
+    #: laps at 5 m stopped 0.08 s per lap slow); IPOPT's own tolerance is reached much later, after
+    #: many iterations that change the race time by a few milliseconds (``stall_iter=0``: off)
     #: IPOPT's barrier strategy for races with wear: on stints of 12 laps the adaptive strategy
     #: drives the barrier parameter to 1e-9 long before the multipliers settle and then creeps
     #: (still 25 s off after 360 iterations); the monotone one solves the stint in 160
@@ -185,10 +188,15 @@ class _Progress(ca.Callback):
     asks IPOPT to stop once the objective has stalled (see :class:`IpoptSettings`)."""
 
     def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray, fn: Optional[Callable],
-                 stall_iter: int = 0, stall_tol: float = 0.0, stall_viol: float = 0.0) -> None:
+                 stall_iter: int = 0, stall_tol: float = 0.0, stall_viol: float = 0.0,
+                 lbx: np.ndarray | None = None, ubx: np.ndarray | None = None) -> None:
         ca.Callback.__init__(self)
         self._nx, self._ng = nx, ng
         self._lbg, self._ubg = lbg, ubg
+        self._lbx = np.full(nx, -np.inf) if lbx is None else np.asarray(lbx, float)
+        self._ubx = np.full(nx, np.inf) if ubx is None else np.asarray(ubx, float)
+        #: the duality gap at the last iteration [objective units] (see :meth:`duality_gap`)
+        self.gap = float("nan")
         self._fn = fn
         self._stall = (int(stall_iter), float(stall_tol), float(stall_viol))
         self._history: list[float] = []
@@ -219,16 +227,33 @@ class _Progress(ca.Callback):
             return ca.Sparsity.dense(self._ng)
         return ca.Sparsity(0, 0)
 
+    @staticmethod
+    def _gap(value, lam, lb, ub) -> float:
+        """Sum over the finite, non-fixed bounds of |multiplier| x distance to its bound (the
+        multiplier's sign says which bound it belongs to: negative lower, positive upper)."""
+        free = lb < ub
+        lo = free & np.isfinite(lb) & (lam < 0)
+        hi = free & np.isfinite(ub) & (lam > 0)
+        return float(np.sum(-lam[lo] * (value[lo] - lb[lo])) + np.sum(lam[hi] * (ub[hi] - value[hi])))
+
+    def duality_gap(self, x, g, lam_x, lam_g) -> float:
+        return self._gap(x, lam_x, self._lbx, self._ubx) + self._gap(g, lam_g, self._lbg, self._ubg)
+
     def eval(self, arg):
         g = np.asarray(arg[2]).ravel() if self._ng else np.zeros(0)
         viol = float(np.max(np.maximum(self._lbg - g, g - self._ubg), initial=0.0))
         f = float(arg[1])
+        x = np.asarray(arg[0]).ravel()
+        lam_x = np.asarray(arg[3]).ravel()
+        lam_g = np.asarray(arg[4]).ravel() if self._ng else np.zeros(0)
+        self.gap = self.duality_gap(x, g, lam_x, lam_g)
         if self._fn is not None:
             self._fn(self.iteration, f, viol)
         self.iteration += 1
         n, tol, vtol = self._stall
         self._history.append(f)
-        if n > 0 and viol <= vtol and self.iteration >= _STALL_MIN_ITER and len(self._history) > n:
+        if n > 0 and viol <= vtol and self.gap <= tol and self.iteration >= _STALL_MIN_ITER \
+                and len(self._history) > n:
             recent = np.array(self._history[-(n + 1):])
             if recent.max() - recent.min() <= tol:
                 self.stalled_at = self.iteration - 1
@@ -368,7 +393,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     cb = None
     if progress is not None or settings.stall_iter > 0:
         cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress, settings.stall_iter,
-                       settings.stall_tol * grid.laps, settings.stall_viol)
+                       settings.stall_tol * grid.laps, settings.stall_viol, lbx.T.ravel(), ubx.T.ravel())
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
@@ -393,6 +418,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
     if cb is not None and cb.stalled_at is not None and status == "User_Requested_Stop":
         status, success = "Objective_Stalled", True
+    if cb is not None:
+        stats_extra["duality_gap"] = cb.gap
     iters = int(stats.get("iter_count", cb.iteration if cb else -1))
     if status in ("Infeasible_Problem_Detected", "Restoration_Failed", "Local_Infeasibility"):
         raise InfeasibleError(
