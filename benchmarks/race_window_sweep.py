@@ -5,8 +5,9 @@ as the carcasses heat) needs treads that a hot carcass pushes *above* the grip w
 parameters fitted on the bundled telemetry, the optimal laps keep the treads at 60-83 degC on lap
 average, below the supersoft's 90-105 degC window, so a hotter carcass only helps.  This script
 shows that the optimiser reproduces the paper's mechanism once the window sits where this car's
-tyres operate: it shifts the supersoft's window down in steps (everything else unchanged) and, as a
-second lever, runs the real window on a hotter day.
+tyres operate: it shifts the supersoft's window down in steps (everything else unchanged) and, as
+other levers, runs the real window on a hotter day and with a quarter more of the frictional power
+going into the treads (the fitted p1 of every corner times 1.25, capped at 1).
 
 Each case: ``--laps`` laps (default 8) from 60 degC, no wear, on a ``--grid`` m grid (default 10 m).
 
@@ -27,11 +28,12 @@ import yaml
 BUNDLED = Path(__file__).resolve().parents[1] / "telemetry" / "stint_5laps.mcap"
 COMPOUND = Path(__file__).resolve().parents[1] / "tyrefit" / "data" / "compounds" / "supersoft.yaml"
 
-#: (label, window shift [degC], ambient [degC], track [degC])
-CASES = [("supersoft 90-105, Table A.4 day (25/35 degC)", 0.0, 25.0, 35.0),
-         ("window -10 degC (80-95)", -10.0, 25.0, 35.0),
-         ("window -20 degC (70-85)", -20.0, 25.0, 35.0),
-         ("supersoft 90-105, hot day (30/50 degC)", 0.0, 30.0, 50.0)]
+#: (label, window shift [degC], ambient [degC], track [degC], factor on the fitted p1)
+CASES = [("supersoft 90-105, Table A.4 day (25/35 degC)", 0.0, 25.0, 35.0, 1.0),
+         ("window -10 degC (80-95)", -10.0, 25.0, 35.0, 1.0),
+         ("window -20 degC (70-85)", -20.0, 25.0, 35.0, 1.0),
+         ("supersoft 90-105, hot day (30/50 degC)", 0.0, 30.0, 50.0, 1.0),
+         ("supersoft 90-105, hotter treads (fitted p1 x 1.25)", 0.0, 25.0, 35.0, 1.25)]
 
 
 def main() -> None:
@@ -55,20 +57,28 @@ def main() -> None:
     pf = params.load(path)
     base = yaml.safe_load(COMPOUND.read_text())
     out = []
-    for label, shift, amb, trk in CASES:
+    hot = {}
+    for label, shift, amb, trk, k in CASES:
+        if k != 1.0 and k not in hot:
+            pdoc = yaml.safe_load(path.read_text())
+            for block in pdoc["corners"].values():
+                block["parameters"]["p1"]["value"] = min(1.0, block["parameters"]["p1"]["value"] * k)
+            hot[k] = tmp / f"params_p1x{k:g}.yaml"
+            hot[k].write_text(yaml.safe_dump(pdoc, sort_keys=False))
+        case_pf = params.load(hot[k]) if k != 1.0 else pf
         doc = yaml.safe_load(COMPOUND.read_text())
         doc["grip"]["window_C"] = [w + shift for w in base["grip"]["window_C"]]
         doc["name"] = f"supersoft{shift:+.0f}"
         cfile = tmp / f"{doc['name']}.yaml"
         cfile.write_text(yaml.safe_dump(doc))
         t0 = time.perf_counter()
-        sol = solve_race(pf, RaceOptions(laps=a.laps, ds=a.grid, wear=False, ambient_temp=amb, track_temp=trk),
+        sol = solve_race(case_pf, RaceOptions(laps=a.laps, ds=a.grid, wear=False, ambient_temp=amb, track_temp=trk),
                          compound=load_compound(cfile))
         lt = sol.lap_times
         n = sol.grid.n
         means = {c: [round(float(sol.state(f"tread_{c}")[k * n:(k + 1) * n].mean()), 1) for k in range(a.laps)]
                  for c in ("FL", "FR", "RL", "RR")}
-        row = {"case": label, "window_C": doc["grip"]["window_C"], "ambient_C": amb, "track_C": trk,
+        row = {"case": label, "window_C": doc["grip"]["window_C"], "ambient_C": amb, "track_C": trk, "p1_factor": k,
                "lap_times_s": [round(float(v), 3) for v in lt], "delta_s": [round(float(v - lt.min()), 3) for v in lt],
                "fastest_lap": int(np.argmin(lt)) + 1, "tread_lap_mean_C": means,
                "wall_s": round(time.perf_counter() - t0, 1)}

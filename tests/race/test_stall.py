@@ -31,7 +31,7 @@ def test_duality_gap_by_hand():
 
 def test_stall_rule_waits_for_a_small_duality_gap():
     """A flat objective on a barrier plateau (large gap) must not stop IPOPT; once the gap is small it does."""
-    cb = _callback(stall_iter=3, stall_tol=1e-3, stall_viol=1e-5)
+    cb = _callback(stall_iter=3, stall_tol=1e-3, stall_viol=1e-5, stall_gap=1e-3)
     out = [_iterate(cb, 100.0, 0.1, lam_x0=-1e-5)[0] for _ in range(15)]
     assert out == [0] * 15 and cb.stalled_at is None
     out = [_iterate(cb, 100.0, 1e-4, lam_x0=-1e-5)[0] for _ in range(2)]

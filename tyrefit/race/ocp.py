@@ -131,10 +131,12 @@ class IpoptSettings:
     #: stop early once the objective has stalled: over the last ``stall_iter`` iterations it moved
     #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled)
     #: and the duality gap of the inequalities and bounds (sum of multiplier x distance to the
-    #: bound, what the barrier still costs) is below ``stall_tol`` per lap too -- without that guard
-    #: the rule also fires on the plateau of one barrier subproblem (monotone strategy, mu = 1e-4: 5
-    #: laps at 5 m stopped 0.08 s per lap slow); IPOPT's own tolerance is reached much later, after
-    #: many iterations that change the race time by a few milliseconds (``stall_iter=0``: off)
+    #: bound, about what the barrier still costs) is below ``stall_gap`` seconds per lap -- without
+    #: that guard the rule also fires on the plateau of one barrier subproblem (monotone strategy at
+    #: mu = 1e-4: 5 laps at 5 m stopped 0.08 s per lap slow, at a gap of 5.4 s; adaptive, 15 laps at
+    #: 10 m: a plateau at a gap of 0.3-0.5 s, 24 ms above the optimum, while the stall that follows
+    #: comes at 0.05 s); IPOPT's own tolerance is reached much later, after many iterations that
+    #: change the race time by a few milliseconds (``stall_iter=0``: off)
     #: IPOPT's barrier strategy for races with wear: on stints of 12 laps the adaptive strategy
     #: drives the barrier parameter to 1e-9 long before the multipliers settle and then creeps
     #: (still 25 s off after 360 iterations); the monotone one solves the stint in 160
@@ -142,6 +144,7 @@ class IpoptSettings:
     stall_iter: int = 6
     stall_tol: float = 2.5e-4
     stall_viol: float = 1e-5
+    stall_gap: float = 1e-2
     #: above this many nodes "auto" compiles only the node function (just in time), not the NLP
     node_jit_above: int = 3000
 
@@ -189,7 +192,7 @@ class _Progress(ca.Callback):
 
     def __init__(self, nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray, fn: Optional[Callable],
                  stall_iter: int = 0, stall_tol: float = 0.0, stall_viol: float = 0.0,
-                 lbx: np.ndarray | None = None, ubx: np.ndarray | None = None) -> None:
+                 lbx: np.ndarray | None = None, ubx: np.ndarray | None = None, stall_gap: float = np.inf) -> None:
         ca.Callback.__init__(self)
         self._nx, self._ng = nx, ng
         self._lbg, self._ubg = lbg, ubg
@@ -199,6 +202,7 @@ class _Progress(ca.Callback):
         self.gap = float("nan")
         self._fn = fn
         self._stall = (int(stall_iter), float(stall_tol), float(stall_viol))
+        self._stall_gap = float(stall_gap)
         self._history: list[float] = []
         self.iteration = 0
         #: the iteration at which the stall rule stopped IPOPT (None: it did not)
@@ -252,7 +256,7 @@ class _Progress(ca.Callback):
         self.iteration += 1
         n, tol, vtol = self._stall
         self._history.append(f)
-        if n > 0 and viol <= vtol and self.gap <= tol and self.iteration >= _STALL_MIN_ITER \
+        if n > 0 and viol <= vtol and self.gap <= self._stall_gap and self.iteration >= _STALL_MIN_ITER \
                 and len(self._history) > n:
             recent = np.array(self._history[-(n + 1):])
             if recent.max() - recent.min() <= tol:
@@ -393,7 +397,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     cb = None
     if progress is not None or settings.stall_iter > 0:
         cb = _Progress(nv * (K + 1), g.shape[0], lbg_a, ubg_a, progress, settings.stall_iter,
-                       settings.stall_tol * grid.laps, settings.stall_viol, lbx.T.ravel(), ubx.T.ravel())
+                       settings.stall_tol * grid.laps, settings.stall_viol, lbx.T.ravel(), ubx.T.ravel(),
+                       settings.stall_gap * grid.laps)
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)

@@ -19,9 +19,11 @@ functions so that IPOPT can differentiate them twice.  Given speed ``v``
   ``F = 0``;
 * slips: the inverse of the tyre's combined Magic-Formula curve
   (:meth:`tyrefit.synth.tyre.Tyre.slips`) with its Newton iteration unrolled
-  (:data:`NEWTON_STEPS` steps from the same monotone start: from the fourth step on
+  (:data:`NEWTON_STEPS` steps from the same monotone start; from the fourth step on
   the error is at rounding level, 2e-16 in the normalised slip at force shares
-  up to 0.999; three steps leave 8e-9, two 2e-4) and the share of the friction circle saturated
+  up to 0.999, three steps leave 8e-9; four steps saved only 4 % of the function
+  evaluations and changed IPOPT's path: 15 laps at 5 m took 191 instead of 185
+  iterations) and the share of the friction circle saturated
   smoothly below ``RHO_SAT = 0.999`` (so iterates outside the circle keep a
   finite slip; at share 0.98 the change is 1e-4);
 * wheel speeds ``u_n = v (1 - kappa y_i)`` (the yaw-rate correction of each
@@ -45,7 +47,7 @@ from ..synth.vehicle import Car
 
 __all__ = ["SmoothCar", "NEWTON_STEPS", "RHO_SAT"]
 
-NEWTON_STEPS = 4
+NEWTON_STEPS = 6
 RHO_SAT = 0.999
 _RHO_EPS = 0.002
 _F_EPS = 1.0  # N, width of the smooth split between drive and brake
