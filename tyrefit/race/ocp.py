@@ -128,6 +128,10 @@ class IpoptSettings:
     opt_level: str = field(default_factory=_default_opt_level)
     midpoints: bool = False
     warm_mu: float = 1e-3
+    #: IPOPT's barrier strategy for races with wear: on stints of 12 laps the adaptive strategy
+    #: drives the barrier parameter to 1e-9 long before the multipliers settle and then creeps
+    #: (still 25 s off after 360 iterations); the monotone one solves the stint in 160
+    wear_mu_strategy: str = "monotone"
     #: stop early once the objective has stalled: over the last ``stall_iter`` iterations it moved
     #: less than ``stall_tol`` seconds per lap while the constraints held to ``stall_viol`` (scaled)
     #: and the duality gap of the inequalities and bounds (sum of multiplier x distance to the
@@ -137,10 +141,6 @@ class IpoptSettings:
     #: 10 m: a plateau at a gap of 0.3-0.5 s, 24 ms above the optimum, while the stall that follows
     #: comes at 0.05 s); IPOPT's own tolerance is reached much later, after many iterations that
     #: change the race time by a few milliseconds (``stall_iter=0``: off)
-    #: IPOPT's barrier strategy for races with wear: on stints of 12 laps the adaptive strategy
-    #: drives the barrier parameter to 1e-9 long before the multipliers settle and then creeps
-    #: (still 25 s off after 360 iterations); the monotone one solves the stint in 160
-    wear_mu_strategy: str = "monotone"
     stall_iter: int = 6
     stall_tol: float = 2.5e-4
     stall_viol: float = 1e-5
