@@ -100,7 +100,7 @@ def main() -> None:
     force = r.W[-1] * F_SCALE
     rows, _ = model.diagnostics_function.map(lap.K + 1)(x, force[None, :], lap.node_params(model.wear_scale))
     share = np.asarray(rows)[4 * 6:4 * 7]
-    print(f"\nnodes with the most negative curvature (whole node, scaled variables):")
+    print("\nnodes with the most negative curvature (whole node, scaled variables):")
     print(f"{'s [m]':>7s} {'min eig':>9s} {'v [m/s]':>8s} {'F [N]':>8s}  share FL FR RL RR     tread FL FR RL RR [degC]")
     for k in np.argsort(worst)[:a.top]:
         print(f"{lap.s[k]:7.0f} {worst[k]:9.2f} {x[0, k]:8.1f} {force[k]:8.0f}  "
