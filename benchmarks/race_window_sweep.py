@@ -7,7 +7,7 @@ average, below the supersoft's 90-105 degC window, so a hotter carcass only help
 shows that the optimiser reproduces the paper's mechanism once the window sits where this car's
 tyres operate: it shifts the supersoft's window down in steps (everything else unchanged) and, as
 other levers, runs the real window on a hotter day and with a quarter more of the frictional power
-going into the treads (the fitted p1 of every corner times 1.25, capped at 1).
+going into the treads (the fitted p1 of every corner times 1.25 or 1.5, capped at 1).
 
 Each case: ``--laps`` laps (default 8) from 60 degC, no wear, on a ``--grid`` m grid (default 10 m).
 
@@ -33,7 +33,8 @@ CASES = [("supersoft 90-105, Table A.4 day (25/35 degC)", 0.0, 25.0, 35.0, 1.0),
          ("window -10 degC (80-95)", -10.0, 25.0, 35.0, 1.0),
          ("window -20 degC (70-85)", -20.0, 25.0, 35.0, 1.0),
          ("supersoft 90-105, hot day (30/50 degC)", 0.0, 30.0, 50.0, 1.0),
-         ("supersoft 90-105, hotter treads (fitted p1 x 1.25)", 0.0, 25.0, 35.0, 1.25)]
+         ("supersoft 90-105, hotter treads (fitted p1 x 1.25)", 0.0, 25.0, 35.0, 1.25),
+         ("supersoft 90-105, hotter treads (fitted p1 x 1.5)", 0.0, 25.0, 35.0, 1.5)]
 
 
 def main() -> None:
