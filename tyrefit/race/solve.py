@@ -214,6 +214,10 @@ def _tile_stints(model: RaceModel, W_lap: np.ndarray, lap_grid: Grid, laps: int,
     return out
 
 
+#: share of the friction circle the per-lap slowed guess aims at
+_GUESS_MARGIN = 0.99
+
+
 def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.ndarray, resets,
                      passes: int = 0) -> np.ndarray:
     """The tiled guess with its tyre states replaced by a simulation from the initial state under the
@@ -259,10 +263,6 @@ def _simulated_guess(model: RaceModel, grid: Grid, guess: np.ndarray, x0: np.nda
         dt = grid.ds * 0.5 * (1.0 / v[1:] + 1.0 / v[:-1])
         out[it] = np.concatenate([[0.0], np.cumsum(dt)]) / sc[it]
     return out
-
-
-#: share of the friction circle the per-lap slowed guess aims at
-_GUESS_MARGIN = 0.99
 
 
 def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
@@ -314,11 +314,11 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
         # slowing each lap to its tyres' grip pays off with wear (late laps on worn tyres: an 8-lap stint
         # at 25 m takes 67 instead of 110 iterations); without wear only the cold first lap is off and the
         # tiled speeds are the better start (15 laps at 10 m: 45 against 113 iterations)
-        guess = _simulated_guess(model, grid, guess, x0, tuple(p * grid.n for p in options.pit_laps),
-                                 passes=2 if model.wear else 0)
+        resets = tuple(p * grid.n for p in options.pit_laps)
+        guess = _simulated_guess(model, grid, guess, x0, resets, passes=2 if model.wear else 0)
         final = solve_nlp(model, grid, guess, x0=x0, periodic=False, settings=options.ipopt,
                           progress=cb(f"{options.laps} laps"), label=f"{options.laps} laps", warm=True,
-                          resets=tuple(p * grid.n for p in options.pit_laps), pit_loss=options.pit_loss,
+                          resets=resets, pit_loss=options.pit_loss,
                           mu_strategy=options.ipopt.wear_mu_strategy if model.wear else "adaptive")
         stages.append(final)
     if not final.success:
