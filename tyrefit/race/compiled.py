@@ -35,7 +35,7 @@ import casadi as ca
 from ..exceptions import TyrefitWarning
 from ..model.compile import cache_dir, find_compiler
 
-__all__ = ["nlp_solver"]
+__all__ = ["compiled_function", "nlp_solver"]
 
 _FLAGS = ["-fPIC", "-shared"]
 
@@ -77,3 +77,31 @@ def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = 
                 return ca.nlpsol("race", "ipopt", nlp, opts), False
             os.replace(so_tmp, target)
     return ca.nlpsol("race", "ipopt", str(target), opts), True
+
+
+def compiled_function(fn: ca.Function, *, opt_level: str = "-O1") -> ca.Function:
+    """``fn`` generated as C, compiled and loaded back (``casadi.external``), cached on disk like
+    the NLP; ``fn`` itself when there is no C compiler or the compile fails (with a warning)."""
+    flags = [opt_level, *_FLAGS]
+    cc = find_compiler()
+    if cc is None:
+        return fn
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
+        c_file = Path(tmp, f"{fn.name()}.c")
+        gen = ca.CodeGenerator(c_file.name, {"with_header": False})
+        gen.add(fn)
+        gen.generate(tmp + os.sep)
+        src = c_file.read_text()
+        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
+        target = folder / f"tyrefit_{fn.name()}_{key}.so"
+        if not target.exists():
+            so_tmp = Path(tmp, f"{fn.name()}.so")
+            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                warnings.warn(f"compiling {fn.name()} with {cc} failed, using the CasADi VM instead: "
+                              f"{proc.stderr.strip()[:300]}", TyrefitWarning, stacklevel=2)
+                return fn
+            os.replace(so_tmp, target)
+    return ca.external(fn.name(), str(target))

@@ -38,6 +38,7 @@ import numpy as np
 from ..io.schema import CORNERS
 from ..synth.track import Track
 from .errors import InfeasibleError, RaceError
+from .hessian import ConvexifiedHessian
 from .compiled import nlp_solver
 from .model import F_SCALE, RaceModel
 
@@ -147,6 +148,22 @@ class IpoptSettings:
     stall_gap: float = 1e-2
     #: above this many nodes "auto" compiles only the node function (just in time), not the NLP
     node_jit_above: int = 3000
+    #: IPOPT's sparse linear solver: MUMPS (bundled).  SPRAL is bundled too but was 4x slower here
+    #: (one lap at 5 m); "ma27"/"ma57" need a separately installed HSL library
+    linear_solver: str = "mumps"
+    #: Hessian of the Lagrangian given to IPOPT: "convexified" -- every node block made positive
+    #: definite by reflecting its negative eigenvalues (:mod:`tyrefit.race.hessian`; 15 laps at 5 m:
+    #: 46 instead of 144 iterations) -- or "exact" (IPOPT regularises it when it has the wrong
+    #: inertia).  With ``midpoints`` the path constraints couple neighbouring nodes and the exact
+    #: Hessian is used.  ``hessian_floor``: smallest eigenvalue of a block, relative to its largest
+    hessian: str = "convexified"
+    hessian_floor: float = 1e-8
+
+    def __post_init__(self) -> None:
+        if self.hessian not in ("convexified", "exact"):
+            raise RaceError(f'hessian must be "convexified" or "exact", got {self.hessian!r}')
+        if not (np.isfinite(self.hessian_floor) and 0.0 < self.hessian_floor < 1.0):
+            raise RaceError(f"hessian_floor must be between 0 and 1, got {self.hessian_floor!r}")
 
     def compile_mode(self, nodes: int) -> str:
         """``"nlp"`` (whole NLP compiled and cached on disk), ``"node"`` (node function JIT-compiled:
@@ -385,7 +402,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         "ipopt.tol": settings.tol, "ipopt.acceptable_tol": settings.acceptable_tol,
         "ipopt.acceptable_iter": 15, "ipopt.max_iter": settings.max_iter,
         "ipopt.print_level": settings.print_level, "print_time": False,
-        "ipopt.mu_strategy": mu_strategy, "ipopt.linear_solver": "mumps",
+        "ipopt.mu_strategy": mu_strategy, "ipopt.linear_solver": settings.linear_solver,
         "ipopt.sb": "yes",
         "ipopt.print_timing_statistics": "yes" if settings.print_level >= 5 else "no",
     }
@@ -402,10 +419,23 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         opts["iteration_callback"] = cb
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
+    hess = None
+    if settings.hessian == "convexified" and not settings.midpoints:
+        # the exact node blocks, each made positive definite (see .hessian); the defect rows of a
+        # pit stop's jump are linear
+        mask = np.ones(K)
+        mask[[k - 1 for k in resets]] = 0.0
+        a = F_SCALE / 1000.0 / ds
+        hess = ConvexifiedHessian(model.node_hessian(None if mode == "none" else settings.opt_level), nx,
+                                  H.shape[0], K, ds, grid.node_params(model.wear_scale),
+                                  1.0 - tyre @ (1.0 - mask[None, :]), 2.0 * settings.rate_weight * ds * a * a,
+                                  pars.shape[0], g.shape[0], threads=settings.threads, floor=settings.hessian_floor)
+        opts["hess_lag"] = hess
     solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=mode == "nlp",
                                    opt_level=settings.opt_level)
     pen_fn = ca.Function("pen", [Wsym], [penalty])
-    stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode}
+    stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode,
+                   "hessian": "convexified" if hess is not None else "exact"}
     build_s = _time.perf_counter() - t_build
     args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints, model.wear_scale),
                                                                          mask, x_new, [1.0 if periodic else 0.0],
@@ -415,7 +445,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     if lam is not None:
         args["lam_x0"], args["lam_g0"] = lam
     t0 = _time.perf_counter()
-    sol = solver(**args)
+    sol = solver(**args)  # (``hess`` -- a Python callback inside the solver -- lives until here)
     seconds = _time.perf_counter() - t0
     stats = solver.stats()
     Wopt = np.asarray(sol["x"]).ravel().reshape(K + 1, nv).T

@@ -1,0 +1,112 @@
+"""The convexified Hessian handed to IPOPT: its blocks are the exact Hessian's, convexified by hand's rule."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tyrefit.model.grip import load_compound
+from tyrefit.race import ocp
+from tyrefit.race.errors import RaceError
+from tyrefit.race.hessian import ConvexifiedHessian
+from tyrefit.race.model import RaceModel
+from tyrefit.race.ocp import Grid, IpoptSettings, solve_nlp
+from tyrefit.race.solve import RaceOptions, _first_guess, _initial_state
+from tyrefit.synth.track import Track
+
+from .conftest import FAST
+
+
+class _Recorder:
+    """Stands in for ``nlp_solver``: keeps the NLP, its options and the call's arguments."""
+
+    def __init__(self):
+        self.seen = {}
+
+    def __call__(self, nlp, opts, *, compile=True, opt_level="-O1"):
+        self.seen["nlp"], self.seen["opts"] = nlp, opts
+        solver = ca.nlpsol("rec", "ipopt", nlp, {**{k: v for k, v in opts.items() if k != "iteration_callback"},
+                                                  "ipopt.max_iter": 0, "ipopt.print_level": 0})
+        seen = self.seen
+
+        class _Solver:
+            def __call__(self, **kw):
+                seen["args"] = kw
+                return solver(**kw)
+
+            def stats(self):
+                return solver.stats()
+
+        return _Solver(), False
+
+
+@pytest.mark.parametrize("resets", [(), (40,)])
+def test_blocks_are_the_exact_hessian_of_the_lagrangian(pf, monkeypatch, resets):
+    """With random multipliers, the callback's blocks plus the control-rate band equal CasADi's own
+    Hessian of lam_f * f + lam_g . g of the assembled NLP -- also across a pit stop's jump rows."""
+    model = RaceModel(pf, load_compound("supersoft"), wear=True)
+    grid = Grid(Track.catalunya(), 40, 2)
+    x0 = _initial_state(model, RaceOptions(laps=2))
+    guess = _first_guess(model, grid, x0)
+    rec = _Recorder()
+    monkeypatch.setattr(ocp, "nlp_solver", rec)
+    solve_nlp(model, grid, guess, x0=x0, settings=replace(FAST, stall_iter=0, compile="none"), resets=resets)
+    nlp, hess, args = rec.seen["nlp"], rec.seen["opts"]["hess_lag"], rec.seen["args"]
+    assert isinstance(hess, ConvexifiedHessian)
+    x, p = nlp["x"], nlp["p"]
+    lf, lg = ca.MX.sym("lf"), ca.MX.sym("lg", nlp["g"].shape[0])
+    exact = ca.Function("h", [x, p, lf, lg], [ca.hessian(lf * nlp["f"] + ca.dot(lg, nlp["g"]), x)[0]])
+    rng = np.random.default_rng(3)
+    xv = np.asarray(args["x0"]).ravel() * (1.0 + 0.01 * rng.standard_normal(x.shape[0]))
+    lam_g = rng.standard_normal(nlp["g"].shape[0])
+    H = np.asarray(ca.DM(exact(xv, args["p"], 0.7, lam_g)).full())
+    # the exact blocks, the band of the control-rate penalty added, no convexification
+    B = hess.blocks(xv, lam_g)
+    nv = hess.nv
+    mine = np.zeros_like(H)
+    for k in range(grid.K + 1):
+        mine[k * nv:(k + 1) * nv, k * nv:(k + 1) * nv] = B[k]
+    iu = np.arange(grid.K + 1) * nv + model.nx
+    c = hess.rate * 0.7
+    band = np.diag(np.r_[c, np.full(grid.K - 1, 2 * c), c]) - c * (np.eye(grid.K + 1, k=1) + np.eye(grid.K + 1, k=-1))
+    mine[np.ix_(iu, iu)] += band
+    assert np.abs(H).max() > 1.0  # the comparison is not between zeros
+    np.testing.assert_allclose(mine, H, rtol=1e-9, atol=1e-9 * np.abs(H).max())
+
+
+def test_convexify_reflects_negative_eigenvalues():
+    """A block with eigenvalues (-2, 3, 0) in a rotated basis comes back with (2, 3, floor); a
+    positive definite block is returned unchanged."""
+    cb = ConvexifiedHessian.__new__(ConvexifiedHessian)  # only the arithmetic, no CasADi function
+    cb.floor = 1e-6
+    theta = 0.3
+    R = np.array([[np.cos(theta), -np.sin(theta), 0], [np.sin(theta), np.cos(theta), 0], [0, 0, 1]])
+    A = R @ np.diag([-2.0, 3.0, 0.0]) @ R.T
+    P = np.array([[4.0, 1.0, 0.0], [1.0, 3.0, 0.5], [0.0, 0.5, 2.0]])
+    out = cb.convexify(np.stack([A, P]))
+    np.testing.assert_allclose(out[0], R @ np.diag([2.0, 3.0, 3e-6]) @ R.T, atol=1e-12)
+    np.testing.assert_allclose(out[1], P, atol=1e-12)
+    assert cb.regularised_blocks == 1
+
+
+def test_settings_check_the_hessian_choice():
+    with pytest.raises(RaceError, match='hessian must be "convexified" or "exact", got \'newton\''):
+        IpoptSettings(hessian="newton")
+    with pytest.raises(RaceError, match="hessian_floor must be between 0 and 1, got 0.0"):
+        IpoptSettings(hessian_floor=0.0)
+
+
+def test_convexified_and_exact_hessian_reach_the_same_lap(pf):
+    """Same NLP, two Hessians: both converge to a feasible lap within a few milliseconds of each other."""
+    from tyrefit.race import solve_race
+
+    times = {}
+    for h in ("convexified", "exact"):
+        sol = solve_race(pf, RaceOptions(laps=1, ds=25.0, wear=False, periodic=True, ipopt=replace(FAST, hessian=h)))
+        assert sol.final.stats["hessian"] == h
+        assert float(np.max(sol.wheels["share"])) < 1.0 + 1e-5
+        times[h] = float(sol.lap_times[0])
+    assert times["convexified"] == pytest.approx(times["exact"], abs=0.02)
