@@ -67,8 +67,10 @@ def test_blocks_are_the_exact_hessian_of_the_lagrangian(pf, monkeypatch, resets)
     B = hess.blocks(xv, lam_g)
     nv = hess.nv
     mine = np.zeros_like(H)
+    assert 1 not in hess.S  # the time state enters linearly
     for k in range(grid.K + 1):
-        mine[k * nv:(k + 1) * nv, k * nv:(k + 1) * nv] = B[k]
+        idx = k * nv + hess.S
+        mine[np.ix_(idx, idx)] = B[k]
     iu = np.arange(grid.K + 1) * nv + model.nx
     c = hess.rate * 0.7
     band = np.diag(np.r_[c, np.full(grid.K - 1, 2 * c), c]) - c * (np.eye(grid.K + 1, k=1) + np.eye(grid.K + 1, k=-1))
@@ -110,3 +112,23 @@ def test_convexified_and_exact_hessian_reach_the_same_lap(pf):
         assert float(np.max(sol.wheels["share"])) < 1.0 + 1e-5
         times[h] = float(sol.lap_times[0])
     assert times["convexified"] == pytest.approx(times["exact"], abs=0.02)
+
+
+def test_a_failing_compiler_falls_back_to_the_virtual_machine(monkeypatch, tmp_path):
+    """``compiled_function`` warns and returns the function itself when the compiler fails."""
+    from tyrefit.exceptions import TyrefitWarning
+    from tyrefit.race import compiled
+
+    x = ca.SX.sym("x")
+    fn = ca.Function("tf_square", [x], [x * x])
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
+    with pytest.warns(TyrefitWarning, match="compiling tf_square with false failed, using the CasADi VM instead"):
+        out = compiled.compiled_function(fn)
+    assert out is fn
+    assert not list(tmp_path.rglob("*.so"))
+    monkeypatch.undo()
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    lib = compiled.compiled_function(fn)  # with the real compiler: a cached library that computes the same
+    assert lib is not fn and float(lib(3.0)) == 9.0
+    assert len(list(tmp_path.rglob("tyrefit_tf_square_*.so"))) == 1

@@ -40,6 +40,24 @@ __all__ = ["compiled_function", "nlp_solver"]
 _FLAGS = ["-fPIC", "-shared"]
 
 
+def _cached_library(write_source, stem: str, cc: str, flags: list[str]) -> tuple[Path | None, str]:
+    """Compile the C file that ``write_source(folder) -> path`` writes into the cache, keyed by a
+    hash of its text; returns ``(library, "")``, or ``(None, compiler errors)``."""
+    folder = cache_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
+        c_file = write_source(Path(tmp))
+        key = hashlib.sha256((c_file.read_text() + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
+        target = folder / f"tyrefit_{stem}_{key}.so"
+        if not target.exists():
+            so_tmp = Path(tmp, f"{stem}.so")
+            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                return None, proc.stderr.strip()[:300]
+            os.replace(so_tmp, target)  # atomic: a concurrent run sees the whole library or none
+    return target, ""
+
+
 def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = "-O1") -> tuple[ca.Function, bool]:
     """An IPOPT ``nlpsol`` for ``nlp`` (x, p, f, g), compiled when a C compiler is available.
 
@@ -55,53 +73,40 @@ def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = 
                           "about 10-30x slower; install gcc or clang", TyrefitWarning, stacklevel=3)
         return ca.nlpsol("race", "ipopt", nlp, opts), False
     plain = ca.nlpsol("race", "ipopt", nlp, {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
+
+    def write(tmp: Path) -> Path:
         cwd = os.getcwd()
         try:
             os.chdir(tmp)
             plain.generate_dependencies("race_nlp.c")
         finally:
             os.chdir(cwd)
-        src = Path(tmp, "race_nlp.c").read_text()
-        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
-        target = folder / f"tyrefit_race_{key}.so"
-        if not target.exists():
-            so_tmp = Path(tmp) / "race_nlp.so"
-            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(Path(tmp) / "race_nlp.c"), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                warnings.warn(f"compiling the race problem with {cc} failed, using the CasADi VM instead: "
-                              f"{proc.stderr.strip()[:300]}", TyrefitWarning, stacklevel=3)
-                return ca.nlpsol("race", "ipopt", nlp, opts), False
-            os.replace(so_tmp, target)
+        return tmp / "race_nlp.c"
+
+    target, err = _cached_library(write, "race", cc, flags)
+    if target is None:
+        warnings.warn(f"compiling the race problem with {cc} failed, using the CasADi VM instead: {err}",
+                      TyrefitWarning, stacklevel=3)
+        return ca.nlpsol("race", "ipopt", nlp, opts), False
     return ca.nlpsol("race", "ipopt", str(target), opts), True
 
 
 def compiled_function(fn: ca.Function, *, opt_level: str = "-O1") -> ca.Function:
     """``fn`` generated as C, compiled and loaded back (``casadi.external``), cached on disk like
     the NLP; ``fn`` itself when there is no C compiler or the compile fails (with a warning)."""
-    flags = [opt_level, *_FLAGS]
     cc = find_compiler()
     if cc is None:
         return fn
-    folder = cache_dir()
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
-        c_file = Path(tmp, f"{fn.name()}.c")
-        gen = ca.CodeGenerator(c_file.name, {"with_header": False})
+
+    def write(tmp: Path) -> Path:
+        gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
         gen.add(fn)
-        gen.generate(tmp + os.sep)
-        src = c_file.read_text()
-        key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
-        target = folder / f"tyrefit_{fn.name()}_{key}.so"
-        if not target.exists():
-            so_tmp = Path(tmp, f"{fn.name()}.so")
-            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                warnings.warn(f"compiling {fn.name()} with {cc} failed, using the CasADi VM instead: "
-                              f"{proc.stderr.strip()[:300]}", TyrefitWarning, stacklevel=2)
-                return fn
-            os.replace(so_tmp, target)
+        gen.generate(str(tmp) + os.sep)
+        return tmp / f"{fn.name()}.c"
+
+    target, err = _cached_library(write, fn.name(), cc, [opt_level, *_FLAGS])
+    if target is None:
+        warnings.warn(f"compiling {fn.name()} with {cc} failed, using the CasADi VM instead: {err}",
+                      TyrefitWarning, stacklevel=2)
+        return fn
     return ca.external(fn.name(), str(target))

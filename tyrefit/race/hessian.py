@@ -35,17 +35,22 @@ import numpy as np
 __all__ = ["ConvexifiedHessian", "node_hessian_function"]
 
 
-def node_hessian_function(model) -> ca.Function:
-    """``(xs, us, q, wf, wh) -> vec(B)``: the dense Hessian, in the scaled node variables
-    ``(xs, us)``, of ``wf . fs(xs, us, q) + wh . h(xs, us, q)`` (``fs``: scaled ``dx/ds``,
-    ``h``: path constraints of :attr:`RaceModel.node_function`)."""
+def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
+    """``(xs, us, q, wf, wh) -> vec(B)`` and the variable indices ``S`` of ``B``: the Hessian, in
+    the scaled node variables ``z = (xs, us)``, of ``wf . fs(xs, us, q) + wh . h(xs, us, q)``
+    (``fs``: scaled ``dx/ds``, ``h``: path constraints of :attr:`RaceModel.node_function`),
+    restricted to the variables that enter it nonlinearly (``B`` is dense ``len(S) x len(S)``;
+    the time state, for one, enters linearly)."""
     nx = model.nx
     xs, us, q = ca.SX.sym("xs", nx), ca.SX.sym("us"), ca.SX.sym("q", 4)
     fs, h = model.node_function(xs, us, q)
     wf, wh = ca.SX.sym("wf", nx), ca.SX.sym("wh", h.shape[0])
     B, _ = ca.hessian(ca.dot(wf, fs) + ca.dot(wh, h), ca.vertcat(xs, us))
-    return ca.Function("race_node_hess", [xs, us, q, wf, wh], [ca.reshape(ca.densify(B), (nx + 1) ** 2, 1)],
-                       ["xs", "us", "q", "wf", "wh"], ["b"])
+    S = np.array(sorted(set(B.sparsity().row())), dtype=np.int64)
+    sub = ca.densify(B[S.tolist(), S.tolist()])
+    fn = ca.Function("race_node_hess", [xs, us, q, wf, wh], [ca.reshape(sub, S.size ** 2, 1)],
+                     ["xs", "us", "q", "wf", "wh"], ["b"])
+    return fn, S
 
 
 class ConvexifiedHessian(ca.Callback):
@@ -53,28 +58,33 @@ class ConvexifiedHessian(ca.Callback):
 
     Layout (that of :func:`tyrefit.race.ocp.solve_nlp`): variables ``(nx+1, K+1)`` column-major
     (node-major in ``x``); constraints start with the ``nx x K`` defects (interval-major) then
-    the ``nh x (K+1)`` path constraints (node-major); the rest is linear.  ``mrow`` (nx, K) is
-    1 where a defect row follows the ODE and 0 on a pit stop's jump rows (linear); ``q``
-    (4, K+1) the node parameters; ``rate`` the Hessian coefficient ``2 w ds a^2`` of the
-    control-rate penalty ``w ds sum((a dU)^2)``; ``node_hess`` a function like
-    :func:`node_hessian_function` (compiled or not).
+    the ``nh x (K+1)`` path constraints (node-major); the rest is linear.  ``node_hess, S``: as
+    returned by :func:`node_hessian_function` (compiled or not); ``mrow`` (nx, K) is 1 where a
+    defect row follows the ODE and 0 on a pit stop's jump rows (linear); ``q`` (4, K+1) the node
+    parameters; ``rate`` the Hessian coefficient ``2 w ds a^2`` of the control-rate penalty
+    ``w ds sum((a dU)^2)`` on the control (the last node variable).
     """
 
-    def __init__(self, node_hess: ca.Function, nx: int, nh: int, K: int, ds: float, q: np.ndarray,
-                 mrow: np.ndarray, rate: float, n_p: int, ng: int, *, threads: int = 1,
+    def __init__(self, node_hess: ca.Function, S: np.ndarray, nx: int, nh: int, K: int, ds: float,
+                 q: np.ndarray, mrow: np.ndarray, rate: float, n_p: int, ng: int, *, threads: int = 1,
                  floor: float = 1e-8) -> None:
         ca.Callback.__init__(self)
         self.nx, self.nh, self.K, self.ds = nx, nh, K, float(ds)
         self.nv = nv = nx + 1
+        self.S = S = np.asarray(S, dtype=np.int64)
+        m = S.size
         self.q, self.mrow, self.rate = np.asarray(q, float), np.asarray(mrow, float), float(rate)
         self.n, self.n_p, self.ng = nv * (K + 1), int(n_p), int(ng)
         self.floor = float(floor)
         self._map = node_hess.map(K + 1, "thread", threads) if threads > 1 else node_hess.map(K + 1)
-        iu, ju = np.triu_indices(nv)
+        if nx not in S:  # the control-rate band needs the control's diagonal
+            raise ValueError("the control must enter the node Hessian")
+        self._u = int(np.flatnonzero(S == nx)[0])
+        iu, ju = np.triu_indices(m)
         self._iu, self._ju = iu, ju
         base = np.arange(K + 1)[:, None] * nv
-        rows = np.concatenate([(base + iu).ravel(), np.arange(K) * nv + nx])
-        cols = np.concatenate([(base + ju).ravel(), np.arange(1, K + 1) * nv + nx])
+        rows = np.concatenate([(base + S[iu]).ravel(), np.arange(K) * nv + nx])
+        cols = np.concatenate([(base + S[ju]).ravel(), np.arange(1, K + 1) * nv + nx])
         self._sp = ca.Sparsity.triplet(self.n, self.n, rows.tolist(), cols.tolist())
         # position of each (row, col) above in the column-compressed nonzeros
         order = np.lexsort((rows, cols))
@@ -108,8 +118,9 @@ class ConvexifiedHessian(ca.Callback):
 
     # the numbers
     def blocks(self, x: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
-        """The exact node blocks ``(K+1, nv, nv)`` of the constraints' part of the Hessian."""
-        nx, nh, K, nv = self.nx, self.nh, self.K, self.nv
+        """The exact node blocks ``(K+1, m, m)`` (rows and columns ``S`` of each node's variables)
+        of the constraints' part of the Hessian."""
+        nx, nh, K, nv, m = self.nx, self.nh, self.K, self.nv, self.S.size
         W = x.reshape(K + 1, nv).T
         lam = lam_g[:nx * K].reshape(K, nx).T * self.mrow
         wf = np.zeros((nx, K + 1))
@@ -118,15 +129,22 @@ class ConvexifiedHessian(ca.Callback):
         wf *= -0.5 * self.ds
         wh = lam_g[nx * K:nx * K + nh * (K + 1)].reshape(K + 1, nh).T
         b = np.asarray(self._map(W[:nx], W[nx:], self.q, wf, wh))
-        B = b.T.reshape(K + 1, nv, nv)
+        B = b.T.reshape(K + 1, m, m)
         return 0.5 * (B + B.transpose(0, 2, 1))
 
     def convexify(self, B: np.ndarray) -> np.ndarray:
+        """Each block with its eigenvalues reflected to ``max(|lambda|, floor * max(1, max |lambda|))``
+        (positive definite blocks whose eigenvalues are all above the floor are returned as they are)."""
         w, V = np.linalg.eigh(B)
+        big = np.maximum(np.abs(w).max(axis=1), 1.0)
+        bad = w.min(axis=1) < self.floor * big
         self.regularised_blocks = int(np.count_nonzero(w.min(axis=1) < 0.0))
-        big = np.maximum(np.abs(w).max(axis=1, keepdims=True), 1.0)
-        w = np.maximum(np.abs(w), self.floor * big)
-        return np.einsum("kij,kj,klj->kil", V, w, V)
+        out = B.copy()
+        if bad.any():
+            wb = np.maximum(np.abs(w[bad]), self.floor * big[bad, None])
+            Vb = V[bad]
+            out[bad] = (Vb * wb[:, None, :]) @ Vb.transpose(0, 2, 1)
+        return out
 
     def values(self, x: np.ndarray, lam_f: float, lam_g: np.ndarray) -> np.ndarray:
         """Nonzeros of the convexified upper triangle, in the order of the output sparsity."""
@@ -134,7 +152,7 @@ class ConvexifiedHessian(ca.Callback):
         c = self.rate * lam_f
         diag = np.full(self.K + 1, 2.0 * c)
         diag[0] = diag[-1] = c
-        B[:, self.nx, self.nx] += diag
+        B[:, self._u, self._u] += diag
         vals = np.concatenate([B[:, self._iu, self._ju].ravel(), np.full(self.K, -c)])
         out = np.empty_like(vals)
         out[self._pos] = vals

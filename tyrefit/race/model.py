@@ -180,16 +180,17 @@ class RaceModel:
                                                           "directory": tempfile.gettempdir() + os.sep}})
         return self._jit[key]
 
-    def node_hessian(self, opt_level: str | None = "-O1") -> ca.Function:
-        """The node blocks of the Lagrangian's Hessian (:func:`tyrefit.race.hessian.node_hessian_function`),
-        compiled and cached on disk (``opt_level=None``: in the CasADi virtual machine)."""
+    def node_hessian(self, opt_level: str | None = "-O1") -> tuple[ca.Function, np.ndarray]:
+        """The node blocks of the Lagrangian's Hessian and their variables
+        (:func:`tyrefit.race.hessian.node_hessian_function`), the function compiled and cached on
+        disk (``opt_level=None``: in the CasADi virtual machine)."""
         key = ("hess", opt_level)
         if key not in self._jit:
             from .compiled import compiled_function
             from .hessian import node_hessian_function
 
-            f = node_hessian_function(self)
-            self._jit[key] = f if opt_level is None else compiled_function(f, opt_level=opt_level)
+            f, S = node_hessian_function(self)
+            self._jit[key] = (f if opt_level is None else compiled_function(f, opt_level=opt_level), S)
         return self._jit[key]
 
     @cached_property
