@@ -114,21 +114,36 @@ def test_convexified_and_exact_hessian_reach_the_same_lap(pf):
     assert times["convexified"] == pytest.approx(times["exact"], abs=0.02)
 
 
-def test_a_failing_compiler_falls_back_to_the_virtual_machine(monkeypatch, tmp_path):
-    """``compiled_function`` warns and returns the function itself when the compiler fails."""
+def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_falls_back(pf, monkeypatch,
+                                                                                          tmp_path):
+    """The C loop over the nodes (two threads) computes what CasADi's own map computes; when the
+    compiler fails, a warning says so and the map is used."""
+    import tyrefit.model.compile as mc
     from tyrefit.exceptions import TyrefitWarning
-    from tyrefit.race import compiled
+    from tyrefit.race.hessian import node_blocks, node_hessian_function
 
-    x = ca.SX.sym("x")
-    fn = ca.Function("tf_square", [x], [x * x])
+    model = RaceModel(pf, load_compound("supersoft"), wear=True)
+    fn, S = node_hessian_function(model)
+    nx, n = model.nx, 7
+    rng = np.random.default_rng(5)
+    X = 0.8 + 0.1 * rng.random((n, nx))
+    U = 0.1 * rng.standard_normal(n)
+    Q = np.column_stack([0.01 * rng.standard_normal(n), 100.0 * np.arange(n), np.ones(n), np.ones(n)])
+    WF, WH = rng.standard_normal((n, nx)), rng.standard_normal((n, 5))
     monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
-    monkeypatch.setattr(compiled, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
-    with pytest.warns(TyrefitWarning, match="compiling tf_square with false failed, using the CasADi VM instead"):
-        out = compiled.compiled_function(fn)
-    assert out is fn
-    assert not list(tmp_path.rglob("*.so"))
-    monkeypatch.undo()
-    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
-    lib = compiled.compiled_function(fn)  # with the real compiler: a cached library that computes the same
-    assert lib is not fn and float(lib(3.0)) == 9.0
-    assert len(list(tmp_path.rglob("tyrefit_tf_square_*.so"))) == 1
+    fast = node_blocks(fn, S, nx, 5, threads=2)
+    assert fast.lib is not None and len(list(tmp_path.rglob("tyrefit_race_node_hess_*.so"))) == 1
+    vm = node_blocks(fn, S, nx, 5, opt_level=None)
+    B = fast(X, U, Q, WF, WH)
+    assert B.shape == (n, S.size, S.size) and np.abs(B).max() > 1e-3
+    np.testing.assert_allclose(B, vm(X, U, Q, WF, WH), rtol=1e-12, atol=1e-12 * np.abs(B).max())
+    # node 3 by itself, straight from the CasADi function
+    b3 = np.asarray(fn(X[3], U[3], Q[3], WF[3], WH[3])).reshape(S.size, S.size, order="F")
+    np.testing.assert_allclose(B[3], b3, rtol=1e-12, atol=1e-12 * np.abs(b3).max())
+
+    monkeypatch.setattr(mc, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
+    with pytest.warns(TyrefitWarning, match="compiling the race Hessian's node blocks with false failed, "
+                                            "using the CasADi VM instead"):
+        slow = node_blocks(fn, S, nx, 5, opt_level="-O0")
+    assert slow.lib is None
+    np.testing.assert_allclose(slow(X, U, Q, WF, WH), B, rtol=1e-12, atol=1e-12 * np.abs(B).max())

@@ -35,7 +35,7 @@ import casadi as ca
 from ..exceptions import TyrefitWarning
 from ..model.compile import cache_dir, find_compiler
 
-__all__ = ["compiled_function", "nlp_solver"]
+__all__ = ["nlp_solver"]
 
 _FLAGS = ["-fPIC", "-shared"]
 
@@ -89,24 +89,3 @@ def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = 
                       TyrefitWarning, stacklevel=3)
         return ca.nlpsol("race", "ipopt", nlp, opts), False
     return ca.nlpsol("race", "ipopt", str(target), opts), True
-
-
-def compiled_function(fn: ca.Function, *, opt_level: str = "-O1") -> ca.Function:
-    """``fn`` generated as C, compiled and loaded back (``casadi.external``), cached on disk like
-    the NLP; ``fn`` itself when there is no C compiler or the compile fails (with a warning)."""
-    cc = find_compiler()
-    if cc is None:
-        return fn
-
-    def write(tmp: Path) -> Path:
-        gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
-        gen.add(fn)
-        gen.generate(str(tmp) + os.sep)
-        return tmp / f"{fn.name()}.c"
-
-    target, err = _cached_library(write, fn.name(), cc, [opt_level, *_FLAGS])
-    if target is None:
-        warnings.warn(f"compiling {fn.name()} with {cc} failed, using the CasADi VM instead: {err}",
-                      TyrefitWarning, stacklevel=2)
-        return fn
-    return ca.external(fn.name(), str(target))

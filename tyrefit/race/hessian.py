@@ -29,10 +29,41 @@ node, compiled and cached like the NLP); the eigen-decompositions are batched in
 
 from __future__ import annotations
 
+import ctypes
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 
-__all__ = ["ConvexifiedHessian", "node_hessian_function"]
+from ..exceptions import TyrefitWarning
+
+__all__ = ["ConvexifiedHessian", "node_blocks", "node_hessian_function"]
+
+#: C loop over the nodes: node k's inputs at X + k*NX, U + k, Q + 4k, WF + k*NX, WH + k*NH (row-major
+#: (K+1, n) arrays), its dense m x m block (column-major) at B + k*M*M
+_DRIVER = r"""
+#include <stdlib.h>
+int tf_blocks(long long k0, long long k1, const double* X, const double* U, const double* Q,
+              const double* WF, const double* WH, double* B) {
+  long long n_arg, n_res, n_iw, n_w, k; int flag = 0;
+  race_node_hess_work(&n_arg, &n_res, &n_iw, &n_w);
+  const double** arg = (const double**) malloc(sizeof(double*) * (n_arg + 1));
+  double** res = (double**) malloc(sizeof(double*) * (n_res + 1));
+  long long* iw = (long long*) malloc(sizeof(long long) * (n_iw + 1));
+  double* w = (double*) malloc(sizeof(double) * (n_w + 1));
+  if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return 1; }
+  for (k = k0; k < k1; ++k) {
+    arg[0] = X + k * TF_NX; arg[1] = U + k; arg[2] = Q + 4 * k; arg[3] = WF + k * TF_NX; arg[4] = WH + k * TF_NH;
+    res[0] = B + k * TF_M * TF_M;
+    flag |= race_node_hess(arg, res, iw, w, 0);
+  }
+  free(arg); free(res); free(iw); free(w);
+  return flag;
+}
+"""
 
 
 def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
@@ -53,6 +84,71 @@ def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
     return fn, S
 
 
+class node_blocks:  # noqa: N801 -- used like a function
+    """``node_blocks(fn, S, nx, nh)(X, U, Q, WF, WH) -> B (K+1, m, m)``: ``fn`` (see
+    :func:`node_hessian_function`) evaluated at every node.  A C loop compiled and cached on disk
+    and called through ctypes (which releases the GIL, so ``threads`` halves of the nodes run in
+    parallel) -- CasADi's own map spends more time converting its 10^5-10^6 numbers between NumPy
+    and CasADi than computing them.  Without a C compiler (or ``opt_level=None``) the mapped CasADi
+    function."""
+
+    def __init__(self, fn: ca.Function, S: np.ndarray, nx: int, nh: int, *, opt_level: str | None = "-O1",
+                 threads: int = 1) -> None:
+        from ..model.compile import find_compiler
+        from .compiled import _FLAGS, _cached_library
+
+        self.fn, self.m, self.nx, self.nh = fn, int(np.size(S)), nx, nh
+        self.threads = max(1, int(threads))
+        self.lib = None
+        self._maps: dict[int, ca.Function] = {}
+        cc = find_compiler() if opt_level is not None else None
+        if cc is None:
+            return
+
+        def write(tmp: Path) -> Path:
+            gen = ca.CodeGenerator("race_node_hess.c", {"with_header": False, "casadi_real": "double",
+                                                        "casadi_int": "long long int"})
+            gen.add(fn)
+            gen.generate(str(tmp) + os.sep)
+            c_file = tmp / "race_node_hess.c"
+            c_file.write_text(c_file.read_text() + f"\n#define TF_NX {nx}\n#define TF_NH {nh}\n#define TF_M {self.m}\n"
+                              + _DRIVER)
+            return c_file
+
+        target, err = _cached_library(write, "race_node_hess", cc, [opt_level, *_FLAGS])
+        if target is None:
+            warnings.warn(f"compiling the race Hessian's node blocks with {cc} failed, using the CasADi VM "
+                          f"instead: {err}", TyrefitWarning, stacklevel=2)
+            return
+        self.lib = ctypes.CDLL(str(target))
+        dp = ctypes.POINTER(ctypes.c_double)
+        self.lib.tf_blocks.argtypes = [ctypes.c_longlong, ctypes.c_longlong] + [dp] * 6
+        self.lib.tf_blocks.restype = ctypes.c_int
+
+    def __call__(self, X, U, Q, WF, WH) -> np.ndarray:
+        """Row-major node arrays (K+1, nx), (K+1,), (K+1, 4), (K+1, nx), (K+1, nh)."""
+        n = X.shape[0]
+        m = self.m
+        if self.lib is None:
+            if n not in self._maps:
+                self._maps[n] = self.fn.map(n, "thread", self.threads) if self.threads > 1 else self.fn.map(n)
+            b = self._maps[n](X.T, U[None, :], Q.T, WF.T, WH.T).full()
+            return b.T.reshape(n, m, m).transpose(0, 2, 1)
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (X, U, Q, WF, WH)]
+        B = np.empty((n, m, m))
+        ptrs = [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in (*arrays, B)]
+        cuts = np.linspace(0, n, self.threads + 1).astype(int)
+        if self.threads == 1:
+            flags = [self.lib.tf_blocks(0, n, *ptrs)]
+        else:
+            with ThreadPoolExecutor(self.threads) as pool:
+                flags = list(pool.map(lambda ab: self.lib.tf_blocks(int(ab[0]), int(ab[1]), *ptrs),
+                                      zip(cuts[:-1], cuts[1:])))
+        if any(flags):
+            raise RuntimeError("the compiled node-Hessian kernel reported an evaluation error")
+        return B.transpose(0, 2, 1)  # each block was written column-major
+
+
 class ConvexifiedHessian(ca.Callback):
     """IPOPT's ``hess_lag``: ``(x, p, lam_f, lam_g) -> triu(H)`` with every node block convexified.
 
@@ -65,9 +161,8 @@ class ConvexifiedHessian(ca.Callback):
     ``w ds sum((a dU)^2)`` on the control (the last node variable).
     """
 
-    def __init__(self, node_hess: ca.Function, S: np.ndarray, nx: int, nh: int, K: int, ds: float,
-                 q: np.ndarray, mrow: np.ndarray, rate: float, n_p: int, ng: int, *, threads: int = 1,
-                 floor: float = 1e-8) -> None:
+    def __init__(self, kernel: "node_blocks", S: np.ndarray, nx: int, nh: int, K: int, ds: float,
+                 q: np.ndarray, mrow: np.ndarray, rate: float, n_p: int, ng: int, *, floor: float = 1e-8) -> None:
         ca.Callback.__init__(self)
         self.nx, self.nh, self.K, self.ds = nx, nh, K, float(ds)
         self.nv = nv = nx + 1
@@ -76,7 +171,8 @@ class ConvexifiedHessian(ca.Callback):
         self.q, self.mrow, self.rate = np.asarray(q, float), np.asarray(mrow, float), float(rate)
         self.n, self.n_p, self.ng = nv * (K + 1), int(n_p), int(ng)
         self.floor = float(floor)
-        self._map = node_hess.map(K + 1, "thread", threads) if threads > 1 else node_hess.map(K + 1)
+        self._kernel = kernel
+        self._qT = np.ascontiguousarray(self.q.T)
         if nx not in S:  # the control-rate band needs the control's diagonal
             raise ValueError("the control must enter the node Hessian")
         self._u = int(np.flatnonzero(S == nx)[0])
@@ -116,26 +212,43 @@ class ConvexifiedHessian(ca.Callback):
         return [ca.DM(self._sp, self.values(np.asarray(args[0]).ravel(), float(args[2]),
                                             np.asarray(args[3]).ravel()))]
 
+    # zero-copy evaluation (what IPOPT calls): CasADi's own conversions of the 10^5-10^6 numbers
+    # between DM and NumPy would cost about as much as computing them
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg, res) -> int:
+        x = np.frombuffer(arg[0], dtype=np.float64)
+        lam_f = float(np.frombuffer(arg[2], dtype=np.float64)[0])
+        lam_g = np.frombuffer(arg[3], dtype=np.float64)
+        np.frombuffer(res[0], dtype=np.float64)[:] = self.values(x, lam_f, lam_g)
+        return 0
+
     # the numbers
     def blocks(self, x: np.ndarray, lam_g: np.ndarray) -> np.ndarray:
         """The exact node blocks ``(K+1, m, m)`` (rows and columns ``S`` of each node's variables)
         of the constraints' part of the Hessian."""
-        nx, nh, K, nv, m = self.nx, self.nh, self.K, self.nv, self.S.size
-        W = x.reshape(K + 1, nv).T
-        lam = lam_g[:nx * K].reshape(K, nx).T * self.mrow
-        wf = np.zeros((nx, K + 1))
-        wf[:, :-1] += lam
-        wf[:, 1:] += lam
+        nx, nh, K, nv = self.nx, self.nh, self.K, self.nv
+        W = x.reshape(K + 1, nv)  # node-major
+        lam = lam_g[:nx * K].reshape(K, nx) * self.mrow.T
+        wf = np.zeros((K + 1, nx))
+        wf[:-1] += lam
+        wf[1:] += lam
         wf *= -0.5 * self.ds
-        wh = lam_g[nx * K:nx * K + nh * (K + 1)].reshape(K + 1, nh).T
-        b = np.asarray(self._map(W[:nx], W[nx:], self.q, wf, wh))
-        B = b.T.reshape(K + 1, m, m)
+        wh = lam_g[nx * K:nx * K + nh * (K + 1)].reshape(K + 1, nh)
+        B = self._kernel(W[:, :nx], W[:, nx], self._qT, wf, wh)
         return 0.5 * (B + B.transpose(0, 2, 1))
 
     def convexify(self, B: np.ndarray) -> np.ndarray:
         """Each block with its eigenvalues reflected to ``max(|lambda|, floor * max(1, max |lambda|))``
         (positive definite blocks whose eigenvalues are all above the floor are returned as they are)."""
-        w, V = np.linalg.eigh(B)
+        threads = getattr(getattr(self, "_kernel", None), "threads", 1)
+        if threads > 1 and B.shape[0] >= 1000:  # LAPACK releases the GIL: halves in parallel
+            with ThreadPoolExecutor(threads) as pool:
+                parts = list(pool.map(np.linalg.eigh, np.array_split(B, threads)))
+            w, V = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+        else:
+            w, V = np.linalg.eigh(B)
         big = np.maximum(np.abs(w).max(axis=1), 1.0)
         bad = w.min(axis=1) < self.floor * big
         self.regularised_blocks = int(np.count_nonzero(w.min(axis=1) < 0.0))

@@ -180,17 +180,17 @@ class RaceModel:
                                                           "directory": tempfile.gettempdir() + os.sep}})
         return self._jit[key]
 
-    def node_hessian(self, opt_level: str | None = "-O1") -> tuple[ca.Function, np.ndarray]:
-        """The node blocks of the Lagrangian's Hessian and their variables
-        (:func:`tyrefit.race.hessian.node_hessian_function`), the function compiled and cached on
-        disk (``opt_level=None``: in the CasADi virtual machine)."""
-        key = ("hess", opt_level)
+    def node_hessian(self, opt_level: str | None = "-O1", threads: int = 1):
+        """``(kernel, S)``: the node blocks of the Lagrangian's Hessian and their variables
+        (:func:`tyrefit.race.hessian.node_hessian_function`), evaluated by a cached compiled loop
+        (``opt_level=None``: in the CasADi virtual machine; see :class:`tyrefit.race.hessian.node_blocks`)."""
+        key = ("hess", opt_level, threads)
         if key not in self._jit:
-            from .compiled import compiled_function
-            from .hessian import node_hessian_function
+            from .hessian import node_blocks, node_hessian_function
 
             f, S = node_hessian_function(self)
-            self._jit[key] = (f if opt_level is None else compiled_function(f, opt_level=opt_level), S)
+            nh = self.path_function.size1_out(0)
+            self._jit[key] = (node_blocks(f, S, self.nx, nh, opt_level=opt_level, threads=threads), S)
         return self._jit[key]
 
     @cached_property

@@ -426,10 +426,10 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
         mask = np.ones(K)
         mask[[k - 1 for k in resets]] = 0.0
         a = F_SCALE / 1000.0 / ds
-        hess = ConvexifiedHessian(*model.node_hessian(None if mode == "none" else settings.opt_level), nx,
-                                  H.shape[0], K, ds, grid.node_params(model.wear_scale),
+        hess = ConvexifiedHessian(*model.node_hessian(None if mode == "none" else settings.opt_level, settings.threads),
+                                  nx, H.shape[0], K, ds, grid.node_params(model.wear_scale),
                                   1.0 - tyre @ (1.0 - mask[None, :]), 2.0 * settings.rate_weight * ds * a * a,
-                                  pars.shape[0], g.shape[0], threads=settings.threads, floor=settings.hessian_floor)
+                                  pars.shape[0], g.shape[0], floor=settings.hessian_floor)
         opts["hess_lag"] = hess
     solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=mode == "nlp",
                                    opt_level=settings.opt_level)
