@@ -40,15 +40,22 @@ __all__ = ["nlp_solver"]
 _FLAGS = ["-fPIC", "-shared"]
 
 
-def _cached_library(write_source, stem: str, cc: str, flags: list[str]) -> tuple[Path | None, str]:
+def _cached_library(write_source, stem: str, cc: str, flags: list[str], key: str | None = None) -> tuple[Path | None, str]:
     """Compile the C file that ``write_source(folder) -> path`` writes into the cache, keyed by a
-    hash of its text; returns ``(library, "")``, or ``(None, compiler errors)``."""
+    hash of its text -- or of ``key``, a cheaper fingerprint of everything the source depends on
+    (then the source is not even generated when the library exists); returns ``(library, "")``,
+    or ``(None, compiler errors)``."""
     folder = cache_dir()
     folder.mkdir(parents=True, exist_ok=True)
+    tag = ca.__version__ + cc + " ".join(flags)
+    if key is not None:
+        target = folder / f"tyrefit_{stem}_k{hashlib.sha256((key + tag).encode()).hexdigest()[:20]}.so"
+        if target.exists():
+            return target, ""
     with tempfile.TemporaryDirectory(prefix="tyrefit-race-", dir=folder) as tmp:
         c_file = write_source(Path(tmp))
-        key = hashlib.sha256((c_file.read_text() + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
-        target = folder / f"tyrefit_{stem}_{key}.so"
+        if key is None:
+            target = folder / f"tyrefit_{stem}_{hashlib.sha256((c_file.read_text() + tag).encode()).hexdigest()[:20]}.so"
         if not target.exists():
             so_tmp = Path(tmp, f"{stem}.so")
             proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"], capture_output=True, text=True)
@@ -58,11 +65,14 @@ def _cached_library(write_source, stem: str, cc: str, flags: list[str]) -> tuple
     return target, ""
 
 
-def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = "-O1") -> tuple[ca.Function, bool]:
+def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = "-O1",
+               key: str | None = None) -> tuple[ca.Function, bool]:
     """An IPOPT ``nlpsol`` for ``nlp`` (x, p, f, g), compiled when a C compiler is available.
 
     ``opt_level``: the compiler's optimisation flag; ``-O0`` compiles about 4x faster
-    and runs about 1.3x slower than ``-O1`` (the test suite uses it).
+    and runs about 1.3x slower than ``-O1`` (the test suite uses it).  ``key``: a fingerprint
+    of everything the NLP's expressions depend on; with it a cached library is found without
+    generating the C source (about 1.5 s for a lap at 5 m).
     Returns ``(solver, compiled)``.
     """
     flags = [opt_level, *_FLAGS]
@@ -83,7 +93,7 @@ def nlp_solver(nlp: dict, opts: dict, *, compile: bool = True, opt_level: str = 
             os.chdir(cwd)
         return tmp / "race_nlp.c"
 
-    target, err = _cached_library(write, "race", cc, flags)
+    target, err = _cached_library(write, "race", cc, flags, key)
     if target is None:
         warnings.warn(f"compiling the race problem with {cc} failed, using the CasADi VM instead: {err}",
                       TyrefitWarning, stacklevel=3)

@@ -293,6 +293,25 @@ def _parameters(grid: Grid, midpoints: bool, wear_scale: float) -> np.ndarray:
     return np.concatenate(out)
 
 
+def problem_key(model: RaceModel, grid: Grid, settings: IpoptSettings) -> str:
+    """A fingerprint of everything the NLP's expressions depend on: the node function (the model,
+    its parameters, compound and car, serialised), the code that assembles the problem (this module
+    and the model's), and the sizes and constants built into it (nodes, step, control-rate weight,
+    midpoints, threads).  Everything else (curvature, bounds, initial state, pit stops) is a
+    parameter or a bound of the compiled problem."""
+    import hashlib
+    from pathlib import Path
+
+    from . import model as _model
+
+    h = hashlib.sha256(model.node_function.serialize().encode())
+    for path in (Path(__file__), Path(_model.__file__)):
+        h.update(path.read_bytes())
+    h.update(repr((model.nx, grid.K, float(grid.ds), settings.rate_weight, settings.midpoints,
+                   settings.threads)).encode())
+    return h.hexdigest()
+
+
 def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[np.ndarray] = None,
               periodic: bool = False, settings: IpoptSettings = IpoptSettings(),
               lam: tuple[np.ndarray, np.ndarray] | None = None,
@@ -432,7 +451,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
                                   pars.shape[0], g.shape[0], floor=settings.hessian_floor)
         opts["hess_lag"] = hess
     solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=mode == "nlp",
-                                   opt_level=settings.opt_level)
+                                   opt_level=settings.opt_level, key=problem_key(model, grid, settings))
     pen_fn = ca.Function("pen", [Wsym], [penalty])
     stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode,
                    "hessian": "convexified" if hess is not None else "exact"}
