@@ -26,7 +26,7 @@ class _Recorder:
     def __init__(self):
         self.seen = {}
 
-    def __call__(self, nlp, opts, *, compile=True, opt_level="-O1"):
+    def __call__(self, nlp, opts, *, compile=True, opt_level="-O1", key=None):
         self.seen["nlp"], self.seen["opts"] = nlp, opts
         solver = ca.nlpsol("rec", "ipopt", nlp, {**{k: v for k, v in opts.items() if k != "iteration_callback"},
                                                   "ipopt.max_iter": 0, "ipopt.print_level": 0})
