@@ -20,11 +20,14 @@ What
     Jacobian, the gradient and the convergence test are exact, so a converged point is a KKT
     point of the original problem; only the path to it changes.
 
-Measured (benchmarks/bench_race.py, docs/race.md): 15 laps at 5 m, race stage 144 -> 46
-iterations; one periodic lap at 5 m 64 + 98 -> 37 + 46.
+Measured (benchmarks/bench_race.py, docs/race.md), exact -> convexified: 15 laps at 5 m, race
+stage 144 -> 45 iterations (234-265 s -> 80 s in all); one periodic lap at 5 m 64 + 98 -> 37 + 46;
+a 15-lap stint with wear at 25 m 55 + 54 + 330 -> 25 + 42 + 64.  The converged laps are feasible
+and slightly faster (82.440 against 82.450 s at 5 m): a neighbouring local optimum.
 
 The node blocks come from one CasADi function (the Hessian of ``w_f . f + w_h . h`` for one
-node, compiled and cached like the NLP); the eigen-decompositions are batched in NumPy.
+node), evaluated by a compiled C loop cached like the NLP (:class:`node_blocks`); the
+eigen-decompositions are batched in NumPy.
 """
 
 from __future__ import annotations
