@@ -120,7 +120,7 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
     compiler fails, a warning says so and the map is used."""
     import tyrefit.model.compile as mc
     from tyrefit.exceptions import TyrefitWarning
-    from tyrefit.race.hessian import node_blocks, node_hessian_function
+    from tyrefit.race.hessian import NodeBlocks, node_hessian_function
 
     model = RaceModel(pf, load_compound("supersoft"), wear=True)
     fn, S = node_hessian_function(model)
@@ -131,9 +131,9 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
     Q = np.column_stack([0.01 * rng.standard_normal(n), 100.0 * np.arange(n), np.ones(n), np.ones(n)])
     WF, WH = rng.standard_normal((n, nx)), rng.standard_normal((n, 5))
     monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
-    fast = node_blocks(fn, S, nx, 5, threads=2)
+    fast = NodeBlocks(fn, S, nx, 5, threads=2)
     assert fast.lib is not None and len(list(tmp_path.rglob("tyrefit_race_node_hess_*.so"))) == 1
-    vm = node_blocks(fn, S, nx, 5, opt_level=None)
+    vm = NodeBlocks(fn, S, nx, 5, opt_level=None)
     B = fast(X, U, Q, WF, WH)
     assert B.shape == (n, S.size, S.size) and np.abs(B).max() > 1e-3
     np.testing.assert_allclose(B, vm(X, U, Q, WF, WH), rtol=1e-12, atol=1e-12 * np.abs(B).max())
@@ -144,6 +144,6 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
     monkeypatch.setattr(mc, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
     with pytest.warns(TyrefitWarning, match="compiling the race Hessian's node blocks with false failed, "
                                             "using the CasADi VM instead"):
-        slow = node_blocks(fn, S, nx, 5, opt_level="-O0")
+        slow = NodeBlocks(fn, S, nx, 5, opt_level="-O0")
     assert slow.lib is None
     np.testing.assert_allclose(slow(X, U, Q, WF, WH), B, rtol=1e-12, atol=1e-12 * np.abs(B).max())

@@ -26,7 +26,7 @@ a 15-lap stint with wear at 25 m 55 + 54 + 330 -> 25 + 42 + 64.  The converged l
 and slightly faster (82.440 against 82.450 s at 5 m): a neighbouring local optimum.
 
 The node blocks come from one CasADi function (the Hessian of ``w_f . f + w_h . h`` for one
-node), evaluated by a compiled C loop cached like the NLP (:class:`node_blocks`); the
+node), evaluated by a compiled C loop cached like the NLP (:class:`NodeBlocks`); the
 eigen-decompositions are batched in NumPy.
 """
 
@@ -43,7 +43,7 @@ import numpy as np
 
 from ..exceptions import TyrefitWarning
 
-__all__ = ["ConvexifiedHessian", "node_blocks", "node_hessian_function"]
+__all__ = ["ConvexifiedHessian", "NodeBlocks", "node_hessian_function"]
 
 #: C loop over the nodes: node k's inputs at X + k*NX, U + k, Q + 4k, WF + k*NX, WH + k*NH (row-major
 #: (K+1, n) arrays), its dense m x m block (column-major) at B + k*M*M
@@ -87,8 +87,8 @@ def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
     return fn, S
 
 
-class node_blocks:  # noqa: N801 -- used like a function
-    """``node_blocks(fn, S, nx, nh)(X, U, Q, WF, WH) -> B (K+1, m, m)``: ``fn`` (see
+class NodeBlocks:
+    """``NodeBlocks(fn, S, nx, nh)(X, U, Q, WF, WH) -> B (K+1, m, m)``: ``fn`` (see
     :func:`node_hessian_function`) evaluated at every node.  A C loop compiled and cached on disk
     and called through ctypes (which releases the GIL, so ``threads`` halves of the nodes run in
     parallel) -- CasADi's own map spends more time converting its 10^5-10^6 numbers between NumPy
@@ -164,7 +164,7 @@ class ConvexifiedHessian(ca.Callback):
     ``w ds sum((a dU)^2)`` on the control (the last node variable).
     """
 
-    def __init__(self, kernel: "node_blocks", S: np.ndarray, nx: int, nh: int, K: int, ds: float,
+    def __init__(self, kernel: "NodeBlocks", S: np.ndarray, nx: int, nh: int, K: int, ds: float,
                  q: np.ndarray, mrow: np.ndarray, rate: float, n_p: int, ng: int, *, floor: float = 1e-8) -> None:
         ca.Callback.__init__(self)
         self.nx, self.nh, self.K, self.ds = nx, nh, K, float(ds)

@@ -183,14 +183,14 @@ class RaceModel:
     def node_hessian(self, opt_level: str | None = "-O1", threads: int = 1):
         """``(kernel, S)``: the node blocks of the Lagrangian's Hessian and their variables
         (:func:`tyrefit.race.hessian.node_hessian_function`), evaluated by a cached compiled loop
-        (``opt_level=None``: in the CasADi virtual machine; see :class:`tyrefit.race.hessian.node_blocks`)."""
+        (``opt_level=None``: in the CasADi virtual machine; see :class:`tyrefit.race.hessian.NodeBlocks`)."""
         key = ("hess", opt_level, threads)
         if key not in self._jit:
-            from .hessian import node_blocks, node_hessian_function
+            from .hessian import NodeBlocks, node_hessian_function
 
             f, S = node_hessian_function(self)
             nh = self.path_function.size1_out(0)
-            self._jit[key] = (node_blocks(f, S, self.nx, nh, opt_level=opt_level, threads=threads), S)
+            self._jit[key] = (NodeBlocks(f, S, self.nx, nh, opt_level=opt_level, threads=threads), S)
         return self._jit[key]
 
     @cached_property

@@ -38,8 +38,8 @@ import numpy as np
 from ..io.schema import CORNERS
 from ..synth.track import Track
 from .errors import InfeasibleError, RaceError
-from .hessian import ConvexifiedHessian
 from .compiled import nlp_solver
+from .hessian import ConvexifiedHessian
 from .model import F_SCALE, RaceModel
 
 __all__ = ["Grid", "NlpResult", "solve_nlp", "IpoptSettings"]
@@ -441,9 +441,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     hess = None
     if settings.hessian == "convexified" and not settings.midpoints:
         # the exact node blocks, each made positive definite (see .hessian); the defect rows of a
-        # pit stop's jump are linear
-        mask = np.ones(K)
-        mask[[k - 1 for k in resets]] = 0.0
+        # pit stop's jump (mask 0) are linear
         a = F_SCALE / 1000.0 / ds
         hess = ConvexifiedHessian(*model.node_hessian(None if mode == "none" else settings.opt_level, settings.threads),
                                   nx, H.shape[0], K, ds, grid.node_params(model.wear_scale),
@@ -451,7 +449,8 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
                                   pars.shape[0], g.shape[0], floor=settings.hessian_floor)
         opts["hess_lag"] = hess
     solver, compiled = nlp_solver({"x": Wsym, "p": pars, "f": J, "g": g}, opts, compile=mode == "nlp",
-                                   opt_level=settings.opt_level, key=problem_key(model, grid, settings))
+                                   opt_level=settings.opt_level,
+                                   key=problem_key(model, grid, settings) if mode == "nlp" else None)
     pen_fn = ca.Function("pen", [Wsym], [penalty])
     stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode,
                    "hessian": "convexified" if hess is not None else "exact"}
