@@ -103,6 +103,7 @@ class NodeBlocks:
         self.fn, self.m, self.nx, self.nh = fn, int(np.size(S)), nx, nh
         self.threads = max(1, int(threads))
         self.lib = None
+        self._pool: ThreadPoolExecutor | None = None
         self._maps: dict[int, ca.Function] = {}
         cc = find_compiler() if opt_level is not None else None
         if cc is None:
@@ -128,6 +129,15 @@ class NodeBlocks:
         self.lib.tf_blocks.argtypes = [ctypes.c_longlong, ctypes.c_longlong] + [dp] * 6
         self.lib.tf_blocks.restype = ctypes.c_int
 
+    def parallel_map(self, fn, parts: list) -> list:
+        """``[fn(p) for p in parts]``, on ``threads`` threads of one pool kept for the solve (the
+        callers -- ctypes, LAPACK -- release the GIL)."""
+        if self.threads == 1 or len(parts) == 1:
+            return [fn(p) for p in parts]
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.threads)
+        return list(self._pool.map(fn, parts))
+
     def __call__(self, X, U, Q, WF, WH) -> np.ndarray:
         """Row-major node arrays (K+1, nx), (K+1,), (K+1, 4), (K+1, nx), (K+1, nh)."""
         n = X.shape[0]
@@ -141,12 +151,8 @@ class NodeBlocks:
         B = np.empty((n, m, m))
         ptrs = [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in (*arrays, B)]
         cuts = np.linspace(0, n, self.threads + 1).astype(int)
-        if self.threads == 1:
-            flags = [self.lib.tf_blocks(0, n, *ptrs)]
-        else:
-            with ThreadPoolExecutor(self.threads) as pool:
-                flags = list(pool.map(lambda ab: self.lib.tf_blocks(int(ab[0]), int(ab[1]), *ptrs),
-                                      zip(cuts[:-1], cuts[1:])))
+        flags = self.parallel_map(lambda ab: self.lib.tf_blocks(int(ab[0]), int(ab[1]), *ptrs),
+                                  list(zip(cuts[:-1], cuts[1:])))
         if any(flags):
             raise RuntimeError("the compiled node-Hessian kernel reported an evaluation error")
         return B.transpose(0, 2, 1)  # each block was written column-major
@@ -245,10 +251,9 @@ class ConvexifiedHessian(ca.Callback):
     def convexify(self, B: np.ndarray) -> np.ndarray:
         """Each block with its eigenvalues reflected to ``max(|lambda|, floor * max(1, max |lambda|))``
         (positive definite blocks whose eigenvalues are all above the floor are returned as they are)."""
-        threads = getattr(getattr(self, "_kernel", None), "threads", 1)
-        if threads > 1 and B.shape[0] >= 1000:  # LAPACK releases the GIL: halves in parallel
-            with ThreadPoolExecutor(threads) as pool:
-                parts = list(pool.map(np.linalg.eigh, np.array_split(B, threads)))
+        kernel = getattr(self, "_kernel", None)
+        if kernel is not None and kernel.threads > 1 and B.shape[0] >= 1000:  # halves in parallel
+            parts = kernel.parallel_map(np.linalg.eigh, np.array_split(B, kernel.threads))
             w, V = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
         else:
             w, V = np.linalg.eigh(B)
