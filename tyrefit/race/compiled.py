@@ -60,7 +60,7 @@ def _cached_library(write_source, stem: str, cc: str, flags: list[str], key: str
             so_tmp = Path(tmp, f"{stem}.so")
             proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"], capture_output=True, text=True)
             if proc.returncode != 0:
-                return None, proc.stderr.strip()[:300]
+                return None, proc.stderr.strip()[:300] or f"{cc} exited with status {proc.returncode}"
             os.replace(so_tmp, target)  # atomic: a concurrent run sees the whole library or none
     return target, ""
 

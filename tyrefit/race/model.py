@@ -40,11 +40,14 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from functools import cached_property
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from ..exceptions import TyrefitWarning
 from ..io.schema import CORNERS
 from ..model.grip import Compound
 from ..params import ParamsFile
@@ -165,12 +168,23 @@ class RaceModel:
         dx, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
         return ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
 
-    def jit_node_function(self, opt_level: str = "-O1") -> ca.Function:
-        """The node function compiled just in time (its derivatives too, when CasADi asks for them);
-        for large problems, where compiling the whole NLP would take long (see :mod:`.compiled`)."""
-        key = ("jit", opt_level)
-        if key not in self._jit:
-            f = self.node_function
+    def compiled_node_function(self, opt_level: str = "-O1", *, second_derivatives: bool = False) -> ca.Function:
+        """The node function, compiled, for large problems where compiling the whole NLP would take
+        long (see :mod:`.compiled`).
+
+        Without ``second_derivatives`` (the convexified Hessian needs none, see :mod:`.hessian`):
+        the node function and its Jacobian as one C library, cached on disk under a fingerprint of
+        the serialised node function and loaded as a CasADi ``external`` (CasADi derives the NLP's
+        constraint Jacobian from ``jac_node``).  About 1 s of gcc once per model, 0.3 s to load
+        afterwards, against 3-6 s of just-in-time compiling on every run.  With
+        ``second_derivatives`` (the exact Hessian): compiled just in time, its derivatives too when
+        CasADi asks for them (their C code is about 7x larger: 15 s of gcc).  Falls back to the
+        CasADi virtual machine, with a warning, when the compiler fails."""
+        key = ("node", opt_level, second_derivatives)
+        if key in self._jit:
+            return self._jit[key]
+        f = self.node_function
+        if second_derivatives:
             xs, us, q = ca.SX.sym("xs", self.nx), ca.SX.sym("us"), ca.SX.sym("q", 4)
             fs, h = f(xs, us, q)
             self._jit[key] = ca.Function("node_jit", [xs, us, q], [fs, h], ["xs", "us", "q"], ["fs", "h"],
@@ -178,6 +192,26 @@ class RaceModel:
                                           "jit_options": {"flags": [opt_level], "verbose": False,
                                                           # scratch files in the temp folder, not the cwd
                                                           "directory": tempfile.gettempdir() + os.sep}})
+            return self._jit[key]
+        from ..model.compile import find_compiler
+        from .compiled import _FLAGS, _cached_library
+
+        def write(tmp: Path) -> Path:
+            gen = ca.CodeGenerator("race_node.c", {"with_header": False})
+            gen.add(f)
+            gen.add(f.jacobian())  # "jac_node": what ca.external looks for
+            gen.generate(str(tmp) + os.sep)
+            return tmp / "race_node.c"
+
+        cc = find_compiler()
+        target, err = (None, "no C compiler found") if cc is None else _cached_library(
+            write, "race_node", cc, [opt_level, *_FLAGS], key="node+jac " + f.serialize())
+        if target is None:
+            warnings.warn(f"compiling the race model's node function failed, using the CasADi VM instead: {err}",
+                          TyrefitWarning, stacklevel=2)
+            self._jit[key] = f
+        else:
+            self._jit[key] = ca.external(f.name(), str(target))
         return self._jit[key]
 
     def node_hessian(self, opt_level: str | None = "-O1", threads: int = 1):

@@ -166,8 +166,10 @@ class IpoptSettings:
             raise RaceError(f"hessian_floor must be between 0 and 1, got {self.hessian_floor!r}")
 
     def compile_mode(self, nodes: int) -> str:
-        """``"nlp"`` (whole NLP compiled and cached on disk), ``"node"`` (node function JIT-compiled:
-        the NLP's size does not enter the compiled code) or ``"none"`` (CasADi virtual machine)."""
+        """``"nlp"`` (whole NLP compiled and cached on disk), ``"node"`` (only the node function and
+        its Jacobian compiled and cached -- just in time with the exact Hessian -- so the NLP's size
+        does not enter the compiled code; see :meth:`RaceModel.compiled_node_function`) or
+        ``"none"`` (CasADi virtual machine)."""
         from ..model.compile import find_compiler
 
         c = self.compile
@@ -341,7 +343,9 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     X, U = W[:nx, :], W[nx, :]
     Q = ca.MX.sym("q", 4, K + 1)
     mode = settings.compile_mode(K + 1)
-    node = model.jit_node_function(settings.opt_level) if mode == "node" else model.node_function
+    exact_hessian = settings.hessian == "exact" or settings.midpoints
+    node = (model.compiled_node_function(settings.opt_level, second_derivatives=exact_hessian) if mode == "node"
+            else model.node_function)
     mapped = node.map(K + 1, "thread", settings.threads) if settings.threads > 1 else node.map(K + 1)
     Fs, H = mapped(X, U, Q)
     ds = grid.ds
@@ -439,7 +443,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     pars = ca.vertcat(ca.vec(Q), ca.vec(Qm)) if settings.midpoints else ca.vec(Q)
     pars = ca.vertcat(pars, ca.vec(Mk), Xnew, mp, T0)
     hess = None
-    if settings.hessian == "convexified" and not settings.midpoints:
+    if not exact_hessian:
         # the exact node blocks, each made positive definite (see .hessian); the defect rows of a
         # pit stop's jump (mask 0) are linear
         a = F_SCALE / 1000.0 / ds
@@ -452,7 +456,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
                                    opt_level=settings.opt_level,
                                    key=problem_key(model, grid, settings) if mode == "nlp" else None)
     pen_fn = ca.Function("pen", [Wsym], [penalty])
-    stats_extra = {"compiled": compiled or mode == "node", "compile_mode": mode,
+    stats_extra = {"compiled": compiled or (mode == "node" and node is not model.node_function), "compile_mode": mode,
                    "hessian": "convexified" if hess is not None else "exact"}
     build_s = _time.perf_counter() - t_build
     args = dict(x0=np.asarray(guess, float).T.ravel(), p=np.concatenate([_parameters(grid, settings.midpoints, model.wear_scale),
