@@ -80,9 +80,25 @@ def test_node_library_matches_the_model_and_is_compiled_once(pf, monkeypatch, tm
 def test_a_race_solved_with_the_node_library_equals_the_compiled_nlp(pf):
     """Same problem, compiled two ways (the whole NLP, or only the node function and its Jacobian):
     the same race to within rounding."""
-    whole = solve_race(pf, RaceOptions(laps=3, ds=25.0, wear=False, ipopt=FAST))
-    node = solve_race(pf, RaceOptions(laps=3, ds=25.0, wear=False, ipopt=replace(FAST, compile="node")))
+    whole = solve_race(pf, RaceOptions(laps=3, ds=25.0, wear=False, ipopt=replace(FAST, compile="nlp")))
+    node = solve_race(pf, RaceOptions(laps=3, ds=25.0, wear=False, ipopt=FAST))  # "auto": node for 3 laps
     assert whole.final.stats["compile_mode"] == "nlp"
     assert node.final.stats["compile_mode"] == "node" and node.final.stats["compiled"]
+    assert [st.stats["compile_mode"] for st in node.stages[:2]] == ["nlp", "nlp"]  # the one-lap stages
     assert node.final.iterations == pytest.approx(whole.final.iterations, abs=2)
     np.testing.assert_allclose(node.lap_times, whole.lap_times, atol=1e-4)
+
+
+def test_auto_compiles_the_whole_nlp_only_for_one_lap(monkeypatch):
+    import tyrefit.model.compile as mc
+    from tyrefit.race import IpoptSettings
+
+    monkeypatch.setattr(mc, "find_compiler", lambda: "cc")
+    auto = IpoptSettings()
+    assert auto.compile_mode(916, 1) == "nlp"      # one lap at 5 m
+    assert auto.compile_mode(3001, 1) == "node"    # one lap on a very fine grid
+    assert auto.compile_mode(367, 2) == "node"     # two laps at 25 m: every race length would compile anew
+    assert IpoptSettings(compile="nlp").compile_mode(13726, 15) == "nlp"
+    assert IpoptSettings(compile="none").compile_mode(916, 1) == "none"
+    monkeypatch.setattr(mc, "find_compiler", lambda: None)
+    assert auto.compile_mode(916, 1) == "none"

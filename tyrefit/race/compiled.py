@@ -1,10 +1,12 @@
 """Compile the NLP's functions to C once and cache the shared library on disk.
 
-(Large problems -- above ``IpoptSettings.node_jit_above`` nodes -- compile only the
-node function instead, just in time: the whole NLP's C source grows with the number
-of nodes, about 15 kB per node for its sparsity patterns, and gcc needs about 85 s
-for 15 laps at 5 m, against 15 s for the node function and its derivatives.  The
-solve is about 20 % slower per iteration that way.)
+(Races of several laps -- and laps of more than ``IpoptSettings.node_jit_above``
+nodes -- compile only the node function and its Jacobian instead, into a library
+cached the same way (:meth:`RaceModel.compiled_node_function`): the whole NLP's C
+source grows with the number of nodes, about 15 kB per node for its sparsity
+patterns (gcc needs about 85 s for 15 laps at 5 m, against about 1 s for the node
+function and its Jacobian, once per model), and every number of laps would be
+compiled anew.)
 
 IPOPT spends nearly all its time evaluating the constraint Jacobian and the
 Hessian of the Lagrangian; in the CasADi virtual machine that is about 0.3 ms

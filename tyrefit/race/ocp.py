@@ -146,7 +146,11 @@ class IpoptSettings:
     stall_tol: float = 2.5e-4
     stall_viol: float = 1e-5
     stall_gap: float = 1e-2
-    #: above this many nodes "auto" compiles only the node function (just in time), not the NLP
+    #: "auto" compiles the whole NLP only for one-lap problems of at most this many nodes (the
+    #: periodic laps every race and stint starts from: one size per grid step); races of several
+    #: laps, whose sizes vary, compile only the node function and its Jacobian, once per model (3
+    #: laps at 10 m: 6.2 s of IPOPT against 5.8 s with the whole NLP compiled, which costs 17 s of
+    #: gcc and 10-50 MB of cache for every number of laps)
     node_jit_above: int = 3000
     #: IPOPT's sparse linear solver: MUMPS (bundled).  SPRAL is bundled too but was 4x slower here
     #: (one lap at 5 m); "ma27"/"ma57" need a separately installed HSL library
@@ -165,7 +169,7 @@ class IpoptSettings:
         if not (np.isfinite(self.hessian_floor) and 0.0 < self.hessian_floor < 1.0):
             raise RaceError(f"hessian_floor must be between 0 and 1, got {self.hessian_floor!r}")
 
-    def compile_mode(self, nodes: int) -> str:
+    def compile_mode(self, nodes: int, laps: int = 1) -> str:
         """``"nlp"`` (whole NLP compiled and cached on disk), ``"node"`` (only the node function and
         its Jacobian compiled and cached -- just in time with the exact Hessian -- so the NLP's size
         does not enter the compiled code; see :meth:`RaceModel.compiled_node_function`) or
@@ -179,7 +183,7 @@ class IpoptSettings:
             return "nlp"
         if c == "node":
             return "node"
-        return "node" if nodes > self.node_jit_above else "nlp"
+        return "nlp" if laps == 1 and nodes <= self.node_jit_above else "node"
 
 
 @dataclass
@@ -342,7 +346,7 @@ def solve_nlp(model: RaceModel, grid: Grid, guess: np.ndarray, *, x0: Optional[n
     W = ca.reshape(Wsym, nv, K + 1)
     X, U = W[:nx, :], W[nx, :]
     Q = ca.MX.sym("q", 4, K + 1)
-    mode = settings.compile_mode(K + 1)
+    mode = settings.compile_mode(K + 1, grid.laps)
     exact_hessian = settings.hessian == "exact" or settings.midpoints
     node = (model.compiled_node_function(settings.opt_level, second_derivatives=exact_hessian) if mode == "node"
             else model.node_function)
