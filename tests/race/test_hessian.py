@@ -101,17 +101,26 @@ def test_settings_check_the_hessian_choice():
         IpoptSettings(hessian_floor=0.0)
 
 
-def test_convexified_and_exact_hessian_reach_the_same_lap(pf):
-    """Same NLP, two Hessians: both converge to a feasible lap within a few milliseconds of each other."""
+def test_the_convexified_hessians_lap_is_a_stationary_point_for_the_exact_hessian(pf):
+    """Same NLP, two Hessians. Two cold solves may stop at different nearby local optima (which one
+    depends on the platform's floating point), so they are not compared. What must hold: the lap IPOPT
+    reaches with the convexified Hessian is feasible and is a KKT point of the NLP, so IPOPT with the
+    exact Hessian, started there with the same multipliers, stays there. Each solve stops by the stall
+    rule once its duality gap is below ``stall_gap`` seconds per lap, so the two lap times may differ by
+    at most ``stall_gap`` (plus the stall tolerance over ``stall_iter`` iterations)."""
     from tyrefit.race import solve_race
 
-    times = {}
-    for h in ("convexified", "exact"):
-        sol = solve_race(pf, RaceOptions(laps=1, ds=25.0, wear=False, periodic=True, ipopt=replace(FAST, hessian=h)))
-        assert sol.final.stats["hessian"] == h
-        assert float(np.max(sol.wheels["share"])) < 1.0 + 1e-5
-        times[h] = float(sol.lap_times[0])
-    assert times["convexified"] == pytest.approx(times["exact"], abs=0.02)
+    sol = solve_race(pf, RaceOptions(laps=1, ds=25.0, wear=False, periodic=True, ipopt=FAST))
+    conv = sol.final
+    assert conv.stats["hessian"] == "convexified" and conv.success
+    assert float(np.max(sol.wheels["share"])) < 1.0 + 1e-5
+    settings = replace(FAST, hessian="exact")
+    exact = solve_nlp(sol.model, conv.grid, conv.W, x0=_initial_state(sol.model, RaceOptions(laps=1, wear=False)),
+                      periodic=True, settings=settings, lam=(conv.lam_x, conv.lam_g), warm=True)
+    assert exact.stats["hessian"] == "exact" and exact.success
+    allowed = settings.stall_gap + settings.stall_iter * settings.stall_tol
+    assert exact.objective == pytest.approx(conv.objective, abs=allowed)
+    assert exact.iterations <= 10
 
 
 def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_falls_back(pf, monkeypatch,
