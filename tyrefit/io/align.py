@@ -7,15 +7,22 @@ Steps (each documented where it happens):
    :class:`UnitError`.  Temperatures whose median is above 200 °C look like
    Kelvin and are refused (declare ``unit: K``); a median below -60 °C after a
    declared conversion means the declaration is wrong.
+   **Plausibility** (:mod:`tyrefit.io.plausibility`, on SI values): infinite
+   values are dropped (warning per channel, then treated like NaN); tread
+   readings outside -40 … 250 °C are dropped with a warning, or refused when
+   most of a channel is outside; a speed never above 1 m/s is refused.
 2. **Required channels**: all of ``speed`` and, per corner, ``wheel_vx fx fy
    fz slip_angle slip_ratio tread_temp`` must be present
    (:class:`ChannelMissingError` names the missing ones, the closest names in
    the file and a channel-map entry to add).  A corner whose tread channel
    holds no reading at all is left out (``meta.unusable_corners`` + warning);
-   if no corner is left a :class:`TelemetryError` is raised.
+   so is a corner with Fz <= 0 on more than half of its readings.  If no
+   corner is left a :class:`TelemetryError` is raised.
 3. **Grid**: uniform, at the rate of the fastest required linear channel of
    the usable corners (or ``grid_rate``), from the latest start to the earliest
-   end of those channels.
+   end of those channels.  A median sample interval of that fastest channel
+   outside 0.1 ms … 1 s (time not in seconds) or a grid of more than
+   :data:`~tyrefit.io.plausibility.MAX_GRID_ROWS` rows is a :class:`TimestampError`.
 4. **Gaps** in linear input channels (NaN values or missing messages, i.e.
    consecutive values more than 1.5 sample periods apart): a gap of up to
    :data:`MAX_INTERP_GAP` = 0.2 s is interpolated linearly (warning naming the
@@ -36,9 +43,11 @@ Steps (each documented where it happens):
    not a gap.  If two readings fall on one row (channel faster than the grid)
    the nearest is kept (said in ``meta.info``).
 6. **Flags**: ``flags['fz_nonpositive_FL']`` marks rows with Fz <= 0 (kerb,
-   airborne) with one summary warning per corner; ``flags['gap_interpolated']``
+   airborne) with one summary warning per corner (none for a corner left out
+   for its Fz); ``flags['gap_interpolated']``
    marks rows filled across a short gap.
-7. **Laps** from the ``lap`` channel, or from ``distance`` wrapping back to 0.
+7. **Laps** from the ``lap`` channel, or from ``distance`` wrapping back to 0;
+   laps longer than 30 min are reported with a warning.
 8. **Constants**: ambient/track temperature the file lacks come from the
    arguments or default to 25 °C / 35 °C (``meta.constants``, noted in
    ``meta.info``).
@@ -52,6 +61,8 @@ import pandas as pd
 from ..exceptions import ChannelMissingError, TelemetryError, UnitError
 from .channel_map import ChannelMap
 from .csv import suggest
+from .plausibility import (check_grid_size, check_lap_durations, check_sample_interval, check_speed,
+                           check_tread_range, drop_infinite, fz_reason, fz_unusable, no_corner_usable)
 from .raw import Diagnostics, RawChannel, RawRecording, median_rate
 from .schema import CHANNELS, CORNERS, MODEL_INPUTS, canonical_columns, interpolation_of, split_column, unit_of
 from .telemetry import ChannelInfo, GapInfo, LapInfo, Telemetry, TelemetryMeta
@@ -236,6 +247,9 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         raise ValueError(f"grid_rate must be a positive number of Hz, got {grid_rate!r}")
     check_required(rec, cmap)
     chans = dict(rec.channels)
+    drop_infinite(chans, diag)
+    check_tread_range(chans, rec, diag)
+    check_speed(chans, rec)
     required = set(required_columns())
     for n in list(chans):
         if n not in required and not np.isfinite(chans[n].v).any():
@@ -257,6 +271,10 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
             f"{rec.source}: no corner is usable: no tread-temperature channel holds a reading "
             f"({'; '.join(unusable.values())}); check the channel map or the logger"
         )
+    fz_dead = fz_unusable(chans, [c for c in CORNERS if c not in unusable])
+    unusable.update({c: fz_reason(chans, c, share) for c, share in fz_dead.items()})
+    if len(unusable) == len(CORNERS):
+        raise no_corner_usable(rec, {c: unusable[c] for c in CORNERS}, fz_dead)
     for c, why in unusable.items():
         diag.warn(f"corner {c} left out: {why}")
     usable = [c for c in CORNERS if c not in unusable]
@@ -265,6 +283,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     cut_set = ["speed"] + [f"{b}_{c}" for c in usable for b in MODEL_INPUTS]
     cut_set += [n for n in ("ambient_temp", "track_temp") if n in chans]
     linear = [n for n in chans if interpolation_of(n) == "linear"]
+    check_sample_interval(chans, cut_set, rec, cmap)
 
     rate = float(grid_rate) if grid_rate else max(median_rate(chans[n].t[np.isfinite(chans[n].v)])
                                                    for n in cut_set if n in chans)
@@ -294,6 +313,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     if last_any - t1 > MAX_INTERP_GAP:
         diag.warn(f"{n_end} ends at t = {t1:.3f} s: the last {last_any - t1:.2f} s of the recording "
                   "are dropped because it has no value there")
+    check_grid_size(t0, t1, rate, rec)
     n_rows = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
     grid = t0 + np.arange(n_rows) / rate
 
@@ -411,7 +431,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         fz = df[n].to_numpy()
         bad = fz <= 0
         flags[f"fz_nonpositive_{c}"] = bad
-        if bad.any():
+        if bad.any() and c not in fz_dead:
             first = float(grid_kept[np.flatnonzero(bad)[0]])
             diag.warn(f"{n}: Fz <= 0 on {int(bad.sum())} row(s) ({100 * bad.mean():.2g} % of the data, first at "
                       f"t = {first:.3f} s): kerb or airborne; flagged in flags['fz_nonpositive_{c}']")
@@ -428,6 +448,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
             diag.note(f"laps found from the distance channel wrapping back to 0 ({len(laps)} laps)")
     else:
         laps = []
+    check_lap_durations(laps, diag)
 
     # -- constants
     constants: dict[str, float] = {}
