@@ -60,6 +60,15 @@ class FitSetupError(TyrefitError):
     """A fit was asked for wrongly (unknown parameter or corner, too few readings)."""
 
 
+class OutputError(TyrefitError):
+    """An output cannot be written (missing folder, read-only, a folder where a file is meant), or
+    would overwrite one of the command's inputs."""
+
+
+class UntrustedCodeError(ParamsFileError):
+    """A parameter file names a user term (Python code) that was not trusted, or whose file changed."""
+
+
 class FitError(TyrefitError):
     """A fit ran but did not converge (exit code 1 from the CLI)."""
 

@@ -17,17 +17,15 @@ and as extra key/value lines in a MoTeC header block; the loader returns it in
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
-from typing import IO, Any, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 import pandas as pd
 
+from ..outputs import atomic_open
 from .channel_map import ChannelMap, preset, resolve_channel_map
 from .mcap_writer import BulkChunkedWriter
 from .schema import CORNERS, canonical_columns, split_column, unit_of
@@ -38,32 +36,6 @@ COMPRESSIONS = ("zstd", "lz4", "none")
 
 
 # ----------------------------------------------------------------------------- helpers
-@contextlib.contextmanager
-def atomic_write(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
-    """Open a temporary file next to ``path``; on success rename it to ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        kwargs = {"newline": "", "encoding": "utf-8"} if "b" not in mode else {}
-        with os.fdopen(fd, mode, **kwargs) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def canonical_frame(frame: pd.DataFrame) -> pd.DataFrame:
     """``frame`` with a ``time`` column first and canonical columns in canonical order.
 
@@ -110,7 +82,7 @@ def write_csv(frame: pd.DataFrame, path: str | Path, *, metadata: Mapping[str, s
         if np.all(~np.isfinite(lap) | (lap == np.round(lap))):
             df["lap"] = pd.array([None if not np.isfinite(x) else int(x) for x in lap], dtype="Int64")
     path = Path(path)
-    with atomic_write(path) as fh:
+    with atomic_open(path) as fh:
         for k, v in (metadata or {}).items():
             fh.write(f"# {k}: {_one_line(v)}\n")
         fh.write(",".join(df.columns) + "\n")
@@ -190,7 +162,7 @@ def write_motec_csv(frame: pd.DataFrame, path: str | Path, *,
     def q(row: list[str]) -> str:
         return ",".join('"' + f.replace('"', '""') + '"' for f in row)
 
-    with atomic_write(path) as fh:
+    with atomic_open(path) as fh:
         for row in header:
             fh.write(q(row) + "\n")
         fh.write("\n\n")
@@ -350,7 +322,7 @@ def write_mcap(frame: pd.DataFrame, path: str | Path, *, encoding: str = "json",
     comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}[compression]
 
     profile = "ros2" if encoding == "ros2" else ""
-    with atomic_write(path, "wb") as fh:
+    with atomic_open(path, "wb") as fh:
         writer: Any
         if chunked:
             writer = BulkChunkedWriter(fh, compression=compression, chunk_size=chunk_size, indexed=indexed,

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from ..exceptions import TyrefitWarning
+from ..exceptions import OutputError, TyrefitWarning
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import BuiltModel
@@ -95,8 +95,21 @@ int tf_sim_sens(long long N, const double* U, const double* dt, const double* p,
 
 
 def cache_dir() -> Path:
-    root = os.environ.get("TYREFIT_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "tyrefit")
-    return Path(root) / "kernels"
+    """The folder of compiled libraries, created if needed (:class:`OutputError` if it cannot be)."""
+    env = os.environ.get("TYREFIT_CACHE")
+    root = Path(env or os.path.join(os.path.expanduser("~"), ".cache", "tyrefit"))
+    what = f"TYREFIT_CACHE={env}" if env else f"the cache folder {root}"
+    for folder in (root, root / "kernels"):
+        if folder.exists() and not folder.is_dir():
+            raise OutputError(f"{what}: {folder} is a file, not a folder; point TYREFIT_CACHE at a folder")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{what}: {folder} cannot be created ({exc.strerror or exc}); "
+                              "point TYREFIT_CACHE at a writable folder") from None
+    if not os.access(root / "kernels", os.W_OK | os.X_OK):
+        raise OutputError(f"{what}: {root / 'kernels'} is not writable; point TYREFIT_CACHE at a writable folder")
+    return root / "kernels"
 
 
 def find_compiler() -> str | None:

@@ -16,7 +16,7 @@ import pandas as pd
 import yaml
 
 from ..io.schema import CORNERS
-from ..params import atomic_write_text
+from ..outputs import atomic_write_text, output_folder
 
 __all__ = ["lap_table", "traces", "summary", "write_results", "PAPER"]
 
@@ -101,8 +101,7 @@ def _csv_text(df: pd.DataFrame) -> str:
 def write_results(sol, folder: str | Path, check=None, *, plots: bool = True,
                   params_path: str | None = None) -> list[Path]:
     """Write ``laps.csv``, ``race.yaml``, ``traces.csv`` and (``plots``) the figures into ``folder``."""
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = output_folder(folder, "race output folder")
     written = []
     atomic_write_text(folder / "laps.csv", _csv_text(lap_table(sol)))
     written.append(folder / "laps.csv")

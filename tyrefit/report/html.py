@@ -67,7 +67,7 @@ def _page(title: str, body: list[str], provenance: dict) -> str:
 
 
 def _write(path: str | Path, text: str) -> Path:
-    from ..params import atomic_write_text
+    from ..outputs import atomic_write_text
 
     atomic_write_text(path, text)
     return Path(path)

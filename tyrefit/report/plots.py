@@ -106,14 +106,11 @@ def _lap_colors(laps) -> dict:
 def save(fig: "Figure", path: str | Path, dpi: int = 110) -> Path:
     """Save a figure atomically (PNG by the suffix)."""
     import io
-    import os
-    import tempfile
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, format=path.suffix.lstrip(".") or "png", dpi=dpi)
-    from ..params import atomic_write_bytes
+    from ..outputs import atomic_write_bytes
 
     atomic_write_bytes(path, buf.getvalue())
     return path

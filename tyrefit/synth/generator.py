@@ -63,7 +63,7 @@ class Synthetic:
         the sensor noise; the CSV then holds exactly the values of the MCAP copy.
         """
         from ..io import write_csv, write_mcap
-        from ..params import atomic_write_text
+        from ..outputs import atomic_write_text
 
         path = Path(path)
         meta = {"generator": GENERATOR, "seed": str(self.truth["seed"]), "laps": str(self.truth["laps"]),
