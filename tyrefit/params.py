@@ -31,8 +31,8 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
+import stat
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -40,11 +40,13 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from . import __version__
-from .exceptions import ModelError, ParamsFileError
+from .exceptions import ModelError, ParamsFileError, UntrustedCodeError
 from .model import effects as _effects
+from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
 from .model.parameters import Parameters
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
+from .outputs import atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fit import FitResult
@@ -55,35 +57,12 @@ CORNER_NAMES = ("FL", "FR", "RL", "RR")
 
 
 # ------------------------------------------------------------------ writing
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write a text file atomically: a temporary file in the same folder, then rename."""
-    atomic_write_bytes(path, text.encode("utf-8"))
+def model_spec(model: ThermalModel | BuiltModel, *, base: str | os.PathLike | None = None) -> dict:
+    """The ``model`` block: name, version, terms, and the extra effects with their options.
 
-
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
-    """Write a file atomically: a temporary file in the same folder, fsync, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; give the file the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def model_spec(model: ThermalModel | BuiltModel) -> dict:
-    """The ``model`` block: name, version, terms, and the extra effects with their options."""
+    A user term is recorded by its file (relative to ``base``, the parameter file's folder,
+    when it lies below it), the class name and the file's sha256.
+    """
     m = model.model if isinstance(model, BuiltModel) else model
     extras = []
     for t in [t for t in m.terms if t.name not in BASELINE_TERM_NAMES] + m.sensors:
@@ -92,7 +71,16 @@ def model_spec(model: ThermalModel | BuiltModel) -> dict:
             entry["config"] = dict(t.config())
         src = getattr(t, "source", None)
         if src:
-            entry["source"] = src
+            file = Path(getattr(t, "source_file", src.rpartition(":")[0]))
+            attr = src.rpartition(":")[2]
+            rel = file
+            if base is not None:
+                try:
+                    rel = Path(os.path.relpath(file.resolve(), Path(base).resolve()))
+                except ValueError:  # another drive (Windows)
+                    rel = file.resolve()
+            entry["source"] = f"{rel.as_posix()}:{attr}"
+            entry["sha256"] = getattr(t, "source_sha256", None) or _effects.file_sha256(file)
         extras.append(entry)
     return {"name": MODEL_NAME, "version": MODEL_VERSION, "terms": [t.name for t in m.terms],
             "sensors": [s.name for s in m.sensors], "effects": extras}
@@ -119,7 +107,8 @@ def _num(v: float | None):
     return v
 
 
-def result_to_dict(result: "FitResult", *, command: str | None = None) -> dict:
+def result_to_dict(result: "FitResult", *, command: str | None = None,
+                   base: str | os.PathLike | None = None) -> dict:
     corners: dict[str, Any] = {}
     for c, f in result.corners.items():
         params = {}
@@ -145,7 +134,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None) -> dict:
         corners[c] = block
     return {
         "schema": _Flow({"name": SCHEMA_NAME, "version": SCHEMA_VERSION}),
-        "model": model_spec(result.model),
+        "model": model_spec(result.model, base=base),
         "corners": corners,
         "skipped": dict(result.skipped),
         "provenance": {
@@ -164,7 +153,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None) -> dict:
 
 def write(result: "FitResult", path: str | os.PathLike, *, command: str | None = None) -> Path:
     """Write a fit result as parameter YAML, atomically."""
-    text = yaml.dump(result_to_dict(result, command=command), Dumper=_Dumper, sort_keys=False,
+    text = yaml.dump(result_to_dict(result, command=command, base=Path(path).parent), Dumper=_Dumper, sort_keys=False,
                      default_flow_style=None, width=120)
     atomic_write_text(path, text)
     return Path(path)
@@ -190,10 +179,13 @@ class ParamsFile:
     corners: dict[str, CornerParams]
     provenance: dict
     raw: dict = field(repr=False)
+    #: the user terms the file names may be imported (their code runs)
+    trust_terms: bool = False
 
     def model(self) -> ThermalModel:
         """The thermal model the parameters belong to (same terms, effects and sensors)."""
-        return thermal_model_from_spec(self.model_block, where=self.path)
+        return thermal_model_from_spec(self.model_block, where=self.path, base=Path(self.path).parent,
+                                       trust_terms=self.trust_terms)
 
     def build(self) -> BuiltModel:
         return self.model().build()
@@ -219,32 +211,92 @@ class ParamsFile:
         return self.corners[corner]
 
 
-def thermal_model_from_spec(block: dict, *, where: str = "model") -> ThermalModel:
+def user_terms(block: dict) -> list[dict]:
+    """The entries of ``model.effects`` that name Python code (``source: file.py:Name``)."""
+    effects = block.get("effects") or []
+    return [e for e in effects if isinstance(e, dict) and e.get("source")]
+
+
+def thermal_model_from_spec(block: dict, *, where: str = "model", base: str | os.PathLike | None = None,
+                            trust_terms: bool = False) -> ThermalModel:
+    """Rebuild the model a ``model`` block describes.
+
+    A user term runs code, so it is imported only with ``trust_terms``; its file is then
+    taken relative to ``base`` (the parameter file's folder), never the current folder,
+    and must match the recorded sha256.
+    """
     terms = block.get("terms")
-    if not isinstance(terms, list) or not terms:
+    if not isinstance(terms, list) or not terms or not all(isinstance(t, str) for t in terms):
         raise ParamsFileError(f"{where}: model.terms must be a non-empty list of term names")
-    extras = {e["name"]: e for e in block.get("effects", []) if isinstance(e, dict) and "name" in e}
-    base = {t.name: t for t in baseline_terms()}
+    sensors = block.get("sensors") or []
+    if not isinstance(sensors, list) or not all(isinstance(t, str) for t in sensors):
+        raise ParamsFileError(f"{where}: model.sensors must be a list of sensor names")
+    effects = block.get("effects") or []
+    if not isinstance(effects, list):
+        raise ParamsFileError(f"{where}: model.effects must be a list of {{name: ..., config: ...}} entries")
+    extras = {e["name"]: e for e in effects if isinstance(e, dict) and "name" in e}
+    code = user_terms(block)
+    if code and not trust_terms:
+        e = code[0]
+        sha = e.get("sha256")
+        raise UntrustedCodeError(
+            f"{where}: model term {e.get('name')!r} is Python code in {e['source']} "
+            f"(sha256 {str(sha)[:16] + '…' if sha else 'not recorded'}); loading it runs that code. "
+            "If you trust the file, add --trust-terms (API: tyrefit.params.load(path, trust_terms=True))")
+    base_terms = {t.name: t for t in baseline_terms()}
     model_terms = []
     for name in terms:
-        if name in base:
-            model_terms.append(base[name])
+        if name in base_terms:
+            model_terms.append(base_terms[name])
             continue
-        model_terms.append(_make_effect(name, extras.get(name, {}), where))
-    sensors = [_make_effect(name, extras.get(name, {}), where) for name in block.get("sensors", [])]
+        model_terms.append(_make_effect(name, extras.get(name, {}), where, base))
+    sensor_objs = [_make_effect(name, extras.get(name, {}), where, base) for name in sensors]
     try:
-        return ThermalModel(model_terms).add(*sensors) if sensors else ThermalModel(model_terms)
+        return ThermalModel(model_terms).add(*sensor_objs) if sensor_objs else ThermalModel(model_terms)
     except ModelError as exc:
         raise ParamsFileError(f"{where}: {exc}") from None
 
 
-def _make_effect(name: str, entry: dict, where: str):
+def _make_effect(name: str, entry: dict, where: str, base: str | os.PathLike | None):
     try:
         if entry.get("source"):
-            return _effects.resolve(entry["source"])
-        return _effects.get(name, **(entry.get("config") or {}))
+            sha = entry.get("sha256")
+            if not isinstance(sha, str) or len(sha) != 64:
+                raise UntrustedCodeError(f"{where}: model term {name!r} ({entry['source']}) has no sha256 of its "
+                                         "file, so tyrefit cannot tell that the code is the one that was fitted; "
+                                         "refit to record it")
+            return _effects.resolve(str(entry["source"]), base=base, sha256=sha)
+        config = entry.get("config") or {}
+        if not isinstance(config, dict):
+            raise ParamsFileError(f"{where}: model.effects {name!r}: config must be a mapping")
+        return _effects.get(name, **config)
     except (ModelError, TypeError) as exc:
         raise ParamsFileError(f"{where}: model term {name!r} cannot be rebuilt: {exc}") from None
+
+
+def _number(value: Any, where: str, *, allow_none: bool = False) -> float | None:
+    """``value`` as a finite float, else ParamsFileError naming ``where``."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParamsFileError(f"{where}: not a number ({value!r})")
+    v = float(value)
+    if not math.isfinite(v):
+        if allow_none:
+            return None
+        raise ParamsFileError(f"{where}: not a finite number ({value!r})")
+    return v
+
+
+def _mapping(value: Any, where: str, what: str) -> dict:
+    if not isinstance(value, dict):
+        raise ParamsFileError(f"{where}: expected a mapping of {what}, got {type(value).__name__} ({_short(value)})")
+    return value
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _unit_factor(given: str, expected: str, where: str) -> float:
@@ -266,24 +318,61 @@ def _unit_factor(given: str, expected: str, where: str) -> float:
         raise ParamsFileError(f"{where}: unit {given!r} cannot be converted to {expected!r}") from None
 
 
-def load(path: str | os.PathLike) -> ParamsFile:
-    """Read and validate a parameter file (clear error for a wrong schema, missing key, unknown unit)."""
+#: the largest parameter file read [bytes]; real ones are a few kB
+MAX_FILE_BYTES = 16 * 1024 * 1024
+
+
+def read_yaml_file(path: str | os.PathLike, what: str, error: type[ParamsFileError] = ParamsFileError) -> Any:
+    """Parse a small YAML data file safely (no tags run code): ``error`` for a missing, special,
+    oversized, non-UTF-8 or malformed file."""
     p = Path(path)
-    if not p.is_file():
-        raise ParamsFileError(f"parameter file {str(p)!r} not found")
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        st = p.stat()
+    except FileNotFoundError:
+        raise error(f"{what} {str(p)!r} not found") from None
+    except OSError as exc:
+        raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise error(f"{what} {str(p)!r} is a folder, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{what} {str(p)!r} is not a regular file (a pipe or a device); give a file")
+    if st.st_size > MAX_FILE_BYTES:
+        raise error(f"{what} {str(p)!r} is {st.st_size / 2**20:.0f} MiB; files of more than "
+                    f"{MAX_FILE_BYTES // 2**20} MiB are refused")
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not a text (UTF-8) file: undecodable byte at offset {exc.start}; "
+                    f"give the YAML {what} written by tyrefit") from None
+    try:
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ParamsFileError(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        raise error(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    except RecursionError:
+        raise error(f"{p}: the YAML is nested too deeply") from None
+
+
+def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
+    """Read and validate a parameter file (clear error for a wrong schema, missing key, unknown unit).
+
+    Loading runs no code: a file whose model has a user term (Python code) is refused
+    unless ``trust_terms`` is true; see :func:`thermal_model_from_spec`.
+    """
+    p = Path(path)
+    data = read_yaml_file(p, "parameter file")
     where = str(p)
     if not isinstance(data, dict):
         raise ParamsFileError(f"{where}: expected a mapping with schema, model, corners; got {type(data).__name__}")
     schema = data.get("schema")
     if not isinstance(schema, dict) or schema.get("name") != SCHEMA_NAME:
         raise ParamsFileError(f"{where}: not a tyrefit parameter file (schema.name must be {SCHEMA_NAME!r}, "
-                              f"got {schema.get('name') if isinstance(schema, dict) else schema!r})")
+                              f"got {_short(schema.get('name') if isinstance(schema, dict) else schema)})")
     if schema.get("version") != SCHEMA_VERSION:
-        raise ParamsFileError(f"{where}: schema version {schema.get('version')!r} is not supported "
+        raise ParamsFileError(f"{where}: schema version {_short(schema.get('version'))} is not supported "
                               f"(this tyrefit reads version {SCHEMA_VERSION})")
     for key in ("model", "corners", "provenance"):
         if key not in data:
@@ -291,7 +380,9 @@ def load(path: str | os.PathLike) -> ParamsFile:
     model_block = data["model"]
     if not isinstance(model_block, dict) or model_block.get("name") != MODEL_NAME:
         raise ParamsFileError(f"{where}: model.name must be {MODEL_NAME!r}")
-    tm = thermal_model_from_spec(model_block, where=where)
+    provenance = data["provenance"] if data["provenance"] is not None else {}
+    _mapping(provenance, f"{where}: provenance", "provenance fields")
+    tm = thermal_model_from_spec(model_block, where=where, base=p.parent, trust_terms=trust_terms)
     if not isinstance(data["corners"], dict) or not data["corners"]:
         raise ParamsFileError(f"{where}: corners must map corner names (FL, FR, RL, RR) to parameter blocks")
     corners: dict[str, CornerParams] = {}
@@ -299,33 +390,48 @@ def load(path: str | os.PathLike) -> ParamsFile:
         cw = f"{where}: corners.{c}"
         if c not in CORNER_NAMES:
             raise ParamsFileError(f"{cw}: unknown corner (use FL, FR, RL, RR)")
-        if not isinstance(block, dict):
-            raise ParamsFileError(f"{cw}: expected a mapping")
+        _mapping(block, cw, "parameters, initial_state, fit")
         for key in ("parameters", "initial_state"):
             if key not in block:
                 raise ParamsFileError(f"{cw}: missing key {key!r}")
+        entries = _mapping(block["parameters"], f"{cw}.parameters", "parameter name -> {value, unit, ...}")
         defaults = tm.default_parameters(c)
         values: dict[str, float] = {}
         stderr: dict[str, float | None] = {}
         for name in defaults:
-            entry = block["parameters"].get(name)
+            entry = entries.get(name)
             pw = f"{cw}.parameters.{name}"
             if entry is None:
                 raise ParamsFileError(f"{pw}: missing (the model's terms need it)")
             if not isinstance(entry, dict) or "value" not in entry:
                 raise ParamsFileError(f"{pw}: missing key 'value'")
-            unit = str(entry.get("unit", defaults[name].unit))
-            factor = _unit_factor(unit, defaults[name].unit, pw)
-            try:
-                values[name] = float(entry["value"]) * factor
-            except (TypeError, ValueError):
-                raise ParamsFileError(f"{pw}.value: not a number ({entry['value']!r})") from None
-            se = entry.get("stderr")
-            stderr[name] = None if se is None else float(se) * factor
-        init = block["initial_state"]
+            unit = entry.get("unit", defaults[name].unit)
+            if not isinstance(unit, (str, int)):
+                raise ParamsFileError(f"{pw}.unit: not a unit ({_short(unit)}); expected {defaults[name].unit!r}")
+            factor = _unit_factor(str(unit), defaults[name].unit, pw)
+            value = _number(entry["value"], f"{pw}.value") * factor
+            lo, hi = defaults[name].bounds
+            if not lo <= value <= hi:
+                raise ParamsFileError(f"{pw}.value: {value:g} is outside the bounds of {name}, [{lo:g}, {hi:g}] "
+                                      f"{defaults[name].unit}; the file is damaged or not from this model")
+            values[name] = value
+            se = _number(entry.get("stderr"), f"{pw}.stderr", allow_none=True)
+            if se is not None and se < 0:
+                raise ParamsFileError(f"{pw}.stderr: {se:g} is negative")
+            stderr[name] = None if se is None else se * factor
+        init = _mapping(block["initial_state"], f"{cw}.initial_state", "tread_temp_C, carcass_temp_C")
+        state: dict[str, float] = {}
+        for key, v in init.items():
+            iw = f"{cw}.initial_state.{key}"
+            t = _number(v, iw)
+            lo, hi = INITIAL_TEMP_RANGE_C
+            if key.endswith("_C") and not lo <= t <= hi:
+                raise ParamsFileError(f"{iw}: {t:g} °C is not a plausible tyre temperature ({lo:g} to {hi:g} °C)")
+            state[str(key)] = t
         for key in ("tread_temp_C", "carcass_temp_C"):
-            if not isinstance(init, dict) or key not in init:
+            if key not in state:
                 raise ParamsFileError(f"{cw}.initial_state: missing key {key!r}")
-        corners[c] = CornerParams(c, values, stderr, {k: float(v) for k, v in init.items()},
-                                  dict(block.get("fit", {})), block)
-    return ParamsFile(where, model_block, corners, dict(data["provenance"] or {}), data)
+        fit_block = block.get("fit") or {}
+        _mapping(fit_block, f"{cw}.fit", "fit statistics")
+        corners[c] = CornerParams(c, values, stderr, state, dict(fit_block), block)
+    return ParamsFile(where, model_block, corners, dict(provenance), data, trust_terms=trust_terms)

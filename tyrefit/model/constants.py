@@ -119,3 +119,7 @@ def air_polynomials() -> tuple[np.ndarray, np.ndarray]:
     """
     t = air_table()
     return np.polyfit(t[:, 0], t[:, 1], 3), np.polyfit(t[:, 0], t[:, 2], 3)
+
+
+#: plausible tyre temperatures [degC] for initial states (files, ``--start``, ``--carcass0``)
+INITIAL_TEMP_RANGE_C = (-50.0, 250.0)

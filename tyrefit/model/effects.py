@@ -345,35 +345,58 @@ def register(cls: type) -> type:
     return cls
 
 
-def resolve(spec: str) -> Term | Sensor:
-    """Load a user's term or sensor from ``path/to/file.py:Name`` (a class or an instance)."""
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a user term's file (recorded in parameter files that use the term)."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def resolve(spec: str, *, base: str | Path | None = None, sha256: str | None = None) -> Term | Sensor:
+    """Load a user's term or sensor from ``path/to/file.py:Name`` (a class or an instance).
+
+    This runs the file's code. ``base``: the folder a relative path is taken from
+    (default: the current folder). ``sha256``: the file's expected hash; a file
+    that does not match is refused before it runs.
+    """
     path, _, attr = spec.rpartition(":")
-    file = Path(path)
     if not path or not attr:
         raise ModelError(f"a user term is given as path/to/file.py:Name, got {spec!r}")
+    file = Path(path) if base is None or Path(path).is_absolute() else Path(base) / path
     if not file.is_file():
-        raise ModelError(f"user term file {path!r} not found (from {spec!r})")
-    mod_name = f"tyrefit_user_{abs(hash(str(file.resolve())))}"
+        raise ModelError(f"user term file {str(file)!r} not found (from {spec!r})")
+    digest = file_sha256(file)
+    if sha256 is not None and digest != sha256:
+        raise ModelError(f"user term file {str(file)} has changed: its sha256 is {digest[:16]}…, the parameter "
+                         f"file recorded {str(sha256)[:16]}…; refit with the new file, or restore the old one")
+    mod_name = f"tyrefit_user_{digest[:24]}"
     if mod_name in sys.modules:
         module = sys.modules[mod_name]
     else:
         loader_spec = importlib.util.spec_from_file_location(mod_name, file)
+        if loader_spec is None or loader_spec.loader is None:
+            raise ModelError(f"user term file {str(file)!r} is not a Python file (from {spec!r})")
         module = importlib.util.module_from_spec(loader_spec)
         sys.modules[mod_name] = module
         try:
             loader_spec.loader.exec_module(module)
         except Exception as exc:  # the user's file failed to import: say where
             del sys.modules[mod_name]
-            raise ModelError(f"importing {path}: {type(exc).__name__}: {exc}") from exc
+            raise ModelError(f"importing {file}: {type(exc).__name__}: {exc}") from exc
     obj = getattr(module, attr, None)
     if obj is None:
-        raise ModelError(f"{path} has no {attr!r}; it defines: "
+        raise ModelError(f"{file} has no {attr!r}; it defines: "
                          + ", ".join(n for n in dir(module) if not n.startswith("_")))
     if isinstance(obj, type):
-        obj = obj()
+        try:
+            obj = obj()
+        except Exception as exc:  # the user's constructor failed: say which
+            raise ModelError(f"{spec}: creating {attr}() failed: {type(exc).__name__}: {exc}") from exc
     if not isinstance(obj, (Term, Sensor)):
         raise ModelError(f"{spec} is a {type(obj).__name__}, not a tyrefit Term or Sensor")
     obj.source = spec  # type: ignore[attr-defined]
+    obj.source_file = str(file.resolve())  # type: ignore[attr-defined]
+    obj.source_sha256 = digest  # type: ignore[attr-defined]
     return obj
 
 
