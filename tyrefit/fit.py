@@ -31,6 +31,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from .exceptions import FitSetupError, FitWarning, TelemetryError
+from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import BuiltModel, ThermalModel
 from .model.parameters import Parameters
 from .model.simulate import model_inputs
@@ -41,6 +42,9 @@ if TYPE_CHECKING:  # pragma: no cover
 #: names of the fitted initial states
 CARCASS0 = "carcass0"
 TREAD0 = "tread0"
+
+
+LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,16 @@ class FitOptions:
     #: solver tolerances (scipy ftol, xtol, gtol; 1e-8 is scipy's default)
     tol: float = 1e-8
     threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.loss not in LOSSES:
+            raise FitSetupError(f"loss {self.loss!r} is unknown; use one of {', '.join(LOSSES)}")
+        if isinstance(self.max_nfev, bool) or not isinstance(self.max_nfev, int) or self.max_nfev < 1:
+            raise FitSetupError(f"max evaluations {self.max_nfev!r}: give a whole number of at least 1 (default 200)")
+        for name in ("f_scale", "tol", "carcass_sigma_ratio"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise FitSetupError(f"{name} {v!r}: give a positive number")
 
 
 @dataclass(frozen=True)
@@ -400,7 +414,8 @@ class _CornerProblem:
         hi = [self.params[n].bounds[1] for n in self.free]
         nr = len(self.runs)
         n0 = nr * ((self.carcass_fixed is None) + bool(self.opt.estimate_tread0))
-        return np.array(lo + [-50.0] * n0, dtype=float), np.array(hi + [250.0] * n0, dtype=float)
+        return (np.array(lo + [INITIAL_TEMP_RANGE_C[0]] * n0, dtype=float),
+                np.array(hi + [INITIAL_TEMP_RANGE_C[1]] * n0, dtype=float))
 
     def start(self) -> np.ndarray:
         vals = [self.params[n].value for n in self.free]
@@ -418,6 +433,33 @@ class _NoSolve:
     def __init__(self, x):
         self.x = x
         self.active_mask = np.zeros(0, dtype=int)
+
+
+
+
+def _check_options(options: FitOptions, built: BuiltModel) -> None:
+    """FitSetupError for an unknown loss, a bad evaluation budget, or fixed/start values that are
+    unknown, non-finite or outside the parameter's bounds."""
+    defaults = built.default_parameters("FL")
+    for kind, values in (("fix", options.fix), ("start", options.start)):
+        for name, value in values.items():
+            if name not in built.param_names and name not in (CARCASS0, TREAD0):
+                raise FitSetupError(f"{kind}: unknown parameter {name!r}; the model has "
+                                    f"{', '.join(built.param_names)} (and {CARCASS0}, {TREAD0})")
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                raise FitSetupError(f"{kind} {name}={value!r}: not a number") from None
+            if name in (CARCASS0, TREAD0):
+                lo, hi = INITIAL_TEMP_RANGE_C
+                unit = "degC"
+            else:
+                lo, hi = defaults[name].bounds
+                unit = defaults[name].unit
+            if not math.isfinite(v):
+                raise FitSetupError(f"{kind} {name}={v}: not a finite number")
+            if not lo <= v <= hi:
+                raise FitSetupError(f"{kind} {name}={v:g} is outside the bounds of {name}, [{lo:g}, {hi:g}] {unit}")
 
 
 def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions,
@@ -443,6 +485,12 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     def jac(th):
         return prob.evaluate(th)[1]
 
+    with np.errstate(all="ignore"):
+        r0 = fun(theta0)
+    if not np.all(np.isfinite(r0)):
+        shown = ", ".join(f"{n}={v:.4g}" for n, v in zip(prob.names, theta0))
+        raise FitSetupError(f"corner {corner}: the model gives non-finite temperatures at the starting values "
+                            f"({shown}); check the added terms and the --start values")
     if len(theta0):
         with np.errstate(all="ignore"):
             sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
@@ -568,9 +616,7 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
     else:
         lap_list = sorted({lap for t in tels for lap in t.lap_numbers})
     built = model.build() if isinstance(model, ThermalModel) else (model or ThermalModel().build())
-    for name in list(options.fix) + list(options.start):
-        if name not in built.param_names and name not in (CARCASS0, TREAD0):
-            raise FitSetupError(f"unknown parameter {name!r}; the model has {', '.join(built.param_names)}")
+    _check_options(options, built)
 
     skipped: dict[str, str] = {}
     usable = set.intersection(*[set(t.corners) for t in tels])

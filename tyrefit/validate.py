@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable
 
+from .exceptions import FitSetupError
 from .fit import CornerFit, FitOptions, fit
+from .model.constants import INITIAL_TEMP_RANGE_C
 
 if TYPE_CHECKING:  # pragma: no cover
     from .io.telemetry import Telemetry
@@ -40,6 +43,11 @@ def replay(pf: "ParamsFile", tel: "Telemetry", *, laps: Iterable[int] | None = N
     unknown estimated (a one-dimensional least-squares fit); the initial tread
     temperature is the first reading.
     """
+    if carcass0 is not None:
+        lo, hi = INITIAL_TEMP_RANGE_C
+        if not (math.isfinite(float(carcass0)) and lo <= float(carcass0) <= hi):
+            raise FitSetupError(f"initial carcass temperature {carcass0!r}: give a temperature from {lo:g} to "
+                                f"{hi:g} °C (or leave it out to estimate it)")
     built = pf.build()
     wanted = [c for c in (corners or pf.corners) if c in pf.corners]
     out: dict[str, Replay] = {}

@@ -31,7 +31,7 @@ from typing import Iterable, Sequence
 import casadi as ca
 import numpy as np
 
-from ..exceptions import ModelError
+from ..exceptions import ModelError, TyrefitError
 from ..io.schema import CHANNELS
 from .constants import TABLE1, TyreConstants, constants_for
 from .parameters import Parameter, Parameters
@@ -119,7 +119,17 @@ class ThermalModel:
         """
         key = (self.signature(), compile)
         if key not in _BUILD_CACHE:
-            _BUILD_CACHE[key] = BuiltModel(self, compile=compile)
+            user = [t.name for t in [*self.terms, *self.sensors] if getattr(t, "source", None)]
+            try:
+                _BUILD_CACHE[key] = BuiltModel(self, compile=compile)
+            except TyrefitError:
+                raise
+            except Exception as exc:  # user code (heat, output, derivatives) runs here: name it
+                if not user:
+                    raise
+                raise ModelError(f"building the model failed: {type(exc).__name__}: {exc}; the model has user "
+                                 f"terms {', '.join(user)}: check their heat()/output() "
+                                 "(--debug shows the traceback)") from exc
         return _BUILD_CACHE[key]
 
     def __repr__(self) -> str:

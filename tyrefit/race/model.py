@@ -38,6 +38,7 @@ order 1) and on ``d(x/X_SCALE)/ds`` per metre.
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 import warnings
@@ -94,6 +95,13 @@ class RaceModel:
         if missing:
             raise RaceError(f"{pf.path}: the race needs parameters for all four corners; "
                             f"missing {', '.join(missing)} (fit them, or copy a neighbour's block)")
+        for c in CORNERS:
+            params = pf.parameters(c)
+            for par in (params[n] for n in params):
+                lo, hi = par.bounds
+                if not (math.isfinite(par.value) and lo <= par.value <= hi):
+                    raise RaceError(f"{pf.path}: corners.{c}.parameters.{par.name} = {par.value:g} is outside its "
+                                    f"bounds [{lo:g}, {hi:g}] {par.unit}; the race needs parameters a fit can give")
         unknown = [n for n in self.built.input_names if n not in SUPPLIED_INPUTS]
         if unknown:
             raise RaceError(f"{pf.path}: the thermal model uses input(s) {unknown} that the race optimiser "
