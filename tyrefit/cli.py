@@ -42,37 +42,64 @@ def print_warnings(messages: list[str]) -> None:
         err_console.print(f"[yellow]warning:[/yellow] {msg}", highlight=False, soft_wrap=True)
 
 
+def _error(message: str, code: int) -> None:
+    err_console.print(f"[red]error:[/red] {message}", highlight=False, soft_wrap=True, markup=True)
+    raise SystemExit(code)
+
+
 def main(argv: Optional[list[str]] = None) -> None:
-    """Console-script entry point."""
+    """Console-script entry point: every failure a user can meet ends in a short message, not a traceback.
+
+    Exit codes: 0 done; 1 a fit did not converge; 2 bad input, usage or output path; 3 an internal
+    error (a bug: the message says how to report it); 130 interrupted.
+    """
+    from rich.markup import escape
+
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args
     with warnings.catch_warnings():
         # tyrefit warnings are collected in the results and printed by the commands
         warnings.simplefilter("ignore", TyrefitWarning)
         try:
-            app(args=args, standalone_mode=False)
+            code = app(args=args, standalone_mode=False, prog_name="tyrefit")
         except FitError as exc:
             if debug:
                 raise
-            err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
-            raise SystemExit(1)
+            _error(escape(str(exc)), 1)
         except TyrefitError as exc:
             if debug:
                 raise
-            err_console.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
-            raise SystemExit(2)
+            _error(escape(str(exc)), 2)
         except (typer.Abort, KeyboardInterrupt):
             err_console.print("aborted")
             raise SystemExit(130)
         except typer.Exit as exc:
             raise SystemExit(exc.exit_code)
-        except Exception as exc:  # click usage errors
-            import click
+        except typer.exceptions.TyperException as exc:  # click's usage errors (typer vendors click)
+            if debug:
+                raise
+            _usage_error(exc)
+        except MemoryError:
+            _error("out of memory; try fewer laps or files, or a coarser --grid", 2)
+        except Exception as exc:
+            if debug:
+                raise
+            _error(escape(f"internal error: {type(exc).__name__}: {exc}. This is a bug in tyrefit: please report "
+                          "it with the command and `--debug` output"), 3)
+    if isinstance(code, int) and code:
+        raise SystemExit(code)
 
-            if isinstance(exc, click.exceptions.ClickException):
-                exc.show()
-                raise SystemExit(2)
-            raise
+
+def _usage_error(exc: Exception) -> None:
+    """A usage error as one or two lines: the message, and where to find help."""
+    from rich.markup import escape
+
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    ctx = getattr(exc, "ctx", None)
+    hint = ""
+    if ctx is not None and getattr(ctx, "command_path", None):
+        hint = f" (see {ctx.command_path} --help)"
+    _error(escape(message + hint), int(getattr(exc, "exit_code", 2) or 2))
 
 
 # --- commands are registered below, one section per command ---------------
@@ -241,6 +268,32 @@ def lap_length_of(tel) -> float:
     return 4600.0
 
 
+TRUST_HELP = "Allow the user terms (Python code) that the parameter file names to run."
+RACE_FILES = ("laps.csv", "traces.csv", "race.yaml")
+STRATEGY_FILES = ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png")
+
+
+def _code_files(specs: Optional[list[str]]) -> list[str]:
+    """The Python files named by ``file.py:Name`` specs (inputs too: never written over)."""
+    return [s.rpartition(":")[0] for s in specs or [] if ":" in s]
+
+
+def _guard(inputs: list[Optional[str]], files: Optional[dict] = None, folders: Optional[dict] = None) -> None:
+    """Refuse outputs that would overwrite an input or cannot be written, before any work."""
+    from .outputs import check_outputs
+
+    check_outputs(inputs, files, folders)
+
+
+def _save_plots(figures: dict, folder: str) -> None:
+    from .outputs import output_folder
+    from .report.plots import save
+
+    out = output_folder(folder, "--plot")
+    for name, fig in figures.items():
+        save(fig, out / name)
+
+
 def _load_all(files: list[str], map_: Optional[str]):
     from .io import load
 
@@ -313,7 +366,6 @@ def fit(
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     import time
-    from pathlib import Path
 
     from . import params as P
     from .exceptions import FitError
@@ -321,10 +373,13 @@ def fit(
     from .fit import fit as run_fit
 
     t0 = time.perf_counter()
-    tels = _load_all(files, map_)
-    model = build_model(add, tels[0])
+    out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
+    _guard([*files, map_, *_code_files(add)], {"-o": out, "--report": report_},
+           {"--plot": (plot, [f"fit_{c}.png" for c in ("FL", "FR", "RL", "RR")])})
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals)
+    tels = _load_all(files, map_)
+    model = build_model(add, tels[0])
     wanted = parse_corners(corners)
     n = len(wanted or [c for c in ("FL", "FR", "RL", "RR") if c in tels[0].corners])
     with _progress(n, "fitting") as prog:
@@ -332,13 +387,11 @@ def fit(
         result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
                          progress=lambda c: prog.advance(task))
     print_fit_tables(result)
-    out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
     bad = [c for c, f in result.corners.items() if not f.converged]
     if plot:
-        from .report.plots import fit_figure, save
+        from .report.plots import fit_figure
 
-        for c, f in result.corners.items():
-            save(fit_figure(f), Path(plot) / f"fit_{c}.png")
+        _save_plots({f"fit_{c}.png": fit_figure(f) for c, f in result.corners.items()}, plot)
         console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
     if bad and not force:
         reasons = "; ".join(f"{c}: {result.corners[c].message}" for c in bad)
@@ -363,6 +416,7 @@ def simulate(
     carcass0: Optional[float] = typer.Option(None, "--carcass0", help="Initial carcass [°C] (default from the file)."),
     plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
     as_json: bool = typer.Option(False, "--json", help="Print the RMSE table as JSON."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Replay fitted parameters over another recording (validation) and print the RMSE per corner."""
     import json as _json
@@ -372,7 +426,8 @@ def simulate(
     from . import params as P
     from .validate import replay
 
-    pf = P.load(params_)
+    _guard([file, params_, map_], folders={"--plot": (plot, [f"simulate_{c}.png" for c in ("FL", "FR", "RL", "RR")])})
+    pf = P.load(params_, trust_terms=trust_terms)
     tel = _load_all([file], map_)[0]
     rows = replay(pf, tel, laps=parse_laps(laps), carcass0=carcass0)
     if as_json:
@@ -386,11 +441,11 @@ def simulate(
                   f"{r.fitted_rmse:.3f}" if r.fitted_rmse is not None else "-", str(r.n_samples), f"{r.carcass0:.1f}")
     console.print(t)
     if plot:
-        from .report.plots import fit_figure, save
+        from .report.plots import fit_figure
 
-        for c, r in rows.items():
-            save(fit_figure(r.fit, title=f"{c} replayed: RMSE {r.rmse:.2f} °C (fitted {r.fitted_rmse or float('nan'):.2f} °C)"),
-                 Path(plot) / f"simulate_{c}.png")
+        _save_plots({f"simulate_{c}.png": fit_figure(r.fit, title=f"{c} replayed: RMSE {r.rmse:.2f} °C "
+                                                                  f"(fitted {r.fitted_rmse or float('nan'):.2f} °C)")
+                     for c, r in rows.items()}, plot)
 
 
 # --- synth ----------------------------------------------------------------------
@@ -430,6 +485,7 @@ def synth(
         return
     if not output:
         raise TyrefitError("tyrefit synth needs -o FILE (.mcap or .csv)")
+    _guard([], {"-o": output, "truth file": None if no_truth else output + ".truth.yaml"})
     spec = SensorSpec(noise_C=noise, rate_hz=temp_rate, carcass=carcass, dropout_share=dropouts)
     with err_console.status(f"simulating {laps} lap(s)…"):
         syn = generate(laps, seed=seed, effects=effect, sensor=spec, rate_hz=rate)
@@ -461,6 +517,7 @@ def diagnose(
     json_out: Optional[str] = typer.Option(None, "--json", help="Write the diagnosis as JSON here."),
     report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
     no_stability: bool = typer.Option(False, "--no-stability", help="Skip the lap-by-lap refits."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Where the model fails, and which physical effect is missing (ranked candidate effects)."""
     import json as _json
@@ -470,7 +527,8 @@ def diagnose(
     from . import params as P
     from .diagnostics import diagnose as run
 
-    pf = P.load(params_)
+    _guard([file, params_, map_, *_code_files(candidate)], {"--json": json_out, "--report": report_})
+    pf = P.load(params_, trust_terms=trust_terms)
     tel = _load_all([file], map_)[0]
     wanted = parse_corners(corners)
     n = len(wanted or [c for c in pf.corners if c in tel.corners])
@@ -498,7 +556,7 @@ def diagnose(
         for a in cd.advice[:3]:
             console.print(f"  → {a}", highlight=False, soft_wrap=True)
     if json_out:
-        from .params import atomic_write_text
+        from .outputs import atomic_write_text
 
         atomic_write_text(json_out, _json.dumps(_jsonable(d.summary()), indent=1))
         console.print(f"diagnosis written to {json_out}", highlight=False)
@@ -538,6 +596,7 @@ def compare(
     corners: Optional[str] = typer.Option(None, "--corners", help="Corners, e.g. FL,RR."),
     report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
     as_json: bool = typer.Option(False, "--json", help="Print the comparison as JSON."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """RMSE before/after on fitted and held-out laps, ΔAIC/BIC, new parameters, residuals overlaid."""
     import json as _json
@@ -548,7 +607,8 @@ def compare(
     from .compare import compare as run
     from .compare import verdict
 
-    pfs = [P.load(p) for p in params_files]
+    _guard([*params_files, data, map_], {"--report": report_})
+    pfs = [P.load(p, trust_terms=trust_terms) for p in params_files]
     tel = _load_all([data], map_)[0]
     holdout = parse_laps(holdout_laps) or []
     rows = run(pfs, tel, holdout=holdout, corners=parse_corners(corners))
@@ -589,13 +649,15 @@ def report(
     output: str = typer.Option("reports/report.html", "-o", "--output", help="HTML file to write."),
     map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name)."),
     corners: Optional[str] = typer.Option(None, "--corners", help="Corners, e.g. FL,RR."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """One self-contained HTML report: parameters, fit plots, heat flows, diagnosis, what to try next."""
     from . import params as P
     from .diagnostics import diagnose as run
     from .report.html import diagnosis_report_html
 
-    pf = P.load(params_)
+    _guard([file, params_, map_], {"-o": output})
+    pf = P.load(params_, trust_terms=trust_terms)
     tel = _load_all([file], map_)[0]
     with err_console.status("diagnosing…"):
         d = run(tel, pf, corners=parse_corners(corners))
@@ -631,6 +693,7 @@ def race(
     track: Optional[str] = typer.Option(None, "--track", help="Track CSV (x_m,y_m rows); default Catalunya."),
     check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer (0: skip)."),
     output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Minimum race time over N laps with tyre temperatures (and wear) managed by the optimiser."""
     from rich.table import Table
@@ -638,7 +701,8 @@ def race(
     from . import params as P
     from .race import PAPER, RaceOptions, resimulate, solve_race, write_results
 
-    pf = P.load(params_)
+    _guard([params_, track, compound], folders={"-o": (output, RACE_FILES)})
+    pf = P.load(params_, trust_terms=trust_terms)
     trk = None
     if track:
         from .synth.track import Track
@@ -695,6 +759,7 @@ def strategy(
     tread0: float = typer.Option(60.0, "--tread0", help="Tread temperature of new tyres [°C]."),
     carcass0: float = typer.Option(60.0, "--carcass0", help="Carcass temperature of new tyres [°C]."),
     output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
     import pandas as pd
@@ -702,12 +767,13 @@ def strategy(
     from rich.table import Table
 
     from . import params as P
-    from .params import atomic_write_text
+    from .outputs import atomic_write_text
     from .race import RaceOptions
     from .race import strategy as S
     from .report.plots import save
 
-    pf = P.load(params_)
+    _guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
+    pf = P.load(params_, trust_terms=trust_terms)
     Ls = parse_laps(lengths)
     opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
     comps = compound or ["supersoft", "medium"]
@@ -718,8 +784,9 @@ def strategy(
     best = allp[0]
     losses = sorted({max(0.0, pit_loss * f) for f in (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)})
     sens = S.pit_loss_sensitivity(curves, race_laps, losses, max_stops=max_stops, two_compounds=two_compounds)
-    out = Path(output)
-    out.mkdir(parents=True, exist_ok=True)
+    from .outputs import output_folder
+
+    out = output_folder(output, "-o")
     rows = []
     for name, c in curves.items():
         for L, T in zip(c.lengths, c.times):
