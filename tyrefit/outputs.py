@@ -44,13 +44,24 @@ def _why(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
 
+def _can_create_in(folder: Path) -> bool:
+    """Whether a file can be created in ``folder`` (tried, since permissions, read-only mounts and
+    pseudo file systems all decide, and root passes every permission check)."""
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".tyrefit-probe-", dir=folder)
+    except OSError:
+        return False
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return True
+
+
 def _parent_problem(path: Path) -> str | None:
     """Why the folder of ``path`` cannot take a new file, or None."""
     parent = path.parent if str(path.parent) else Path(".")
     if parent.is_dir():
-        if not os.access(parent, os.W_OK | os.X_OK):
-            return f"its folder {str(parent)!r} is not writable"
-        return None
+        return None if _can_create_in(parent) else f"its folder {str(parent)!r} is not writable"
     for anc in [parent, *parent.parents]:
         if anc.exists() and not anc.is_dir():
             return f"{str(anc)!r} is a file, not a folder"
@@ -69,7 +80,7 @@ def check_file_output(path: PathLike, option: str = "output") -> Path:
     why = _parent_problem(p)
     if why:
         raise OutputError(f"{option} {str(p)!r} cannot be written: {why}")
-    if p.exists() and not os.access(p, os.W_OK):
+    if p.exists() and not (p.stat().st_mode & 0o222):
         raise OutputError(f"{option} {str(p)!r} exists and is read-only; choose another name or make it writable")
     return p
 
@@ -83,7 +94,7 @@ def output_folder(path: PathLike, option: str = "output folder") -> Path:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{option} {str(p)!r} cannot be created: {_why(exc)}") from None
-    if not os.access(p, os.W_OK | os.X_OK):
+    if not _can_create_in(p):
         raise OutputError(f"{option} {str(p)!r} is not writable")
     return p
 
