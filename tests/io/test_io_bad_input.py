@@ -287,10 +287,23 @@ def test_mcap_protobuf_message_that_its_schema_cannot_decode(tmp_path: Path) -> 
     pos = bytes(raw).find(target.data)
     assert pos > 0
     raw[pos:pos + len(target.data)] = b"\xff" * len(target.data)  # 0xff... is not a valid protobuf tag
+    _clear_chunk_crcs(raw)  # the chunk is sound, its message is not: with its CRC the chunk would be skipped
     path.write_bytes(bytes(raw))
     with pytest.raises(FileFormatError, match=r"on topic /tyre/FL cannot be decoded with its schema tyrefit\.Tyre "
                                               r"\(protobuf\)"):
         load(path)
+
+
+def _clear_chunk_crcs(raw: bytearray) -> None:
+    """Set the uncompressed_crc of every chunk to 0 ("not computed")."""
+    pos = 8
+    while pos + 9 <= len(raw):
+        op, ln = struct.unpack_from("<BQ", raw, pos)
+        if op == 0x06:
+            raw[pos + 9 + 24:pos + 9 + 28] = bytes(4)
+        if op == 0x0F:
+            break
+        pos += 9 + ln
 
 
 def test_mcap_ros2_message_too_short_for_its_schema(tmp_path: Path) -> None:
@@ -341,8 +354,8 @@ def test_truncated_mcap_is_salvaged_with_a_warning(tmp_path: Path) -> None:
     data = path.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.6)])
-    with pytest.warns(TelemetryWarning, match=r"is truncated \(the file ends inside a (chunk|record|message index)\): salvaged \d+ "
-                                              r"messages, \d\.\d\d s of data recovered"):
+    with pytest.warns(TelemetryWarning, match=r"is truncated \(the file ends inside the (chunk|\w+ record|message index) "
+                                              r"at byte \d+\): salvaged \d+ messages, \d\.\d\d s of data recovered"):
         tel = load(cut)
     assert 1.0 < tel.time[-1] < 3.0
     np.testing.assert_allclose(tel.channel("fx", "FL"), 100 * tel.time + 10)

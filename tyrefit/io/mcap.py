@@ -1,10 +1,14 @@
-"""MCAP reader: JSON, ROS 2 (CDR) and protobuf messages, indexed or not, whole or truncated.
+"""MCAP reader: JSON, ROS 2 (CDR) and protobuf messages, indexed or not, whole, truncated or damaged.
 
 The file is read **linearly**, record by record (magic, header, then the data
-section up to DataEnd); the summary section and the indexes are not needed.
-This one path covers indexed, unindexed and chunkless files, and a truncated
-file simply ends early: everything up to the last complete record (and chunk)
-is salvaged and the caller is told how many seconds were recovered.
+section up to DataEnd); the summary section is not needed and the message
+indexes only speed up the grouping.  This one path covers indexed, unindexed
+and chunkless files.  A truncated file simply ends early: every complete chunk
+and record is salvaged and the caller is told how many seconds were recovered.
+Corrupt chunks are skipped and corrupt record lengths are stepped over (see
+:mod:`tyrefit.io.mcap_scan`, records and decompression in
+:mod:`tyrefit.io.mcap_records`); each is reported as a
+:class:`~tyrefit.exceptions.TelemetryWarning` naming its byte offset.
 
 Speed.  The plain ``mcap`` reader decodes message by message (about 15 µs a
 JSON message).  Here each chunk is decompressed once (zstd/lz4), its Message
@@ -25,89 +29,19 @@ error (:class:`~tyrefit.exceptions.TimestampError`).
 from __future__ import annotations
 
 import json
-import os
-import struct
 from dataclasses import dataclass, field
 from operator import itemgetter
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from ..exceptions import FileFormatError, TimestampError
 from .channel_map import ChannelMap
+from .mcap_records import MAGIC, ChannelRec, Groups, SchemaRec
+from .mcap_scan import RecordScanner
 from .raw import Diagnostics, RawChannel, RawRecording, entry_for
 from .schema import unit_of
-
-MAGIC = b"\x89MCAP0\r\n"
-
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 0x07, 0x0C, 0x0F
-
-_REC = struct.Struct("<BQ")
-_MSG = struct.Struct("<HIQQ")  # channel_id, sequence, log_time, publish_time
-_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
-_CHUNK_HEAD = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
-
-
-# ----------------------------------------------------------------------------- records
-def _string(buf: bytes | memoryview, pos: int) -> tuple[str, int]:
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    return bytes(buf[pos:pos + n]).decode("utf-8"), pos + n
-
-
-def _bytes(buf: bytes | memoryview, pos: int, wide: bool = False) -> tuple[bytes, int]:
-    if wide:
-        (n,) = _U64.unpack_from(buf, pos)
-        pos += 8
-    else:
-        (n,) = _U32.unpack_from(buf, pos)
-        pos += 4
-    return bytes(buf[pos:pos + n]), pos + n
-
-
-def _string_map(buf: bytes | memoryview, pos: int) -> tuple[dict[str, str], int]:
-    (n,) = _U32.unpack_from(buf, pos)
-    pos += 4
-    end = pos + n
-    out: dict[str, str] = {}
-    while pos < end:
-        k, pos = _string(buf, pos)
-        v, pos = _string(buf, pos)
-        out[k] = v
-    return out, end
-
-
-@dataclass
-class SchemaRec:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
-@dataclass
-class ChannelRec:
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-
-
-def _parse_schema(body: bytes | memoryview) -> SchemaRec:
-    (sid,) = _U16.unpack_from(body, 0)
-    name, pos = _string(body, 2)
-    enc, pos = _string(body, pos)
-    data, _ = _bytes(body, pos)
-    return SchemaRec(sid, name, enc, data)
-
-
-def _parse_channel(body: bytes | memoryview) -> ChannelRec:
-    cid, sid = struct.unpack_from("<HH", body, 0)
-    topic, pos = _string(body, 4)
-    enc, pos = _string(body, pos)
-    return ChannelRec(cid, sid, topic, enc)
 
 
 # ----------------------------------------------------------------------------- decoding
@@ -128,8 +62,9 @@ def _getter(path: str) -> Callable[[Any], Any]:
 def _to_float(values: list[Any], topic: str, fld: str) -> np.ndarray:
     try:
         return np.array(values, dtype=float)
-    except (TypeError, ValueError):
-        bad = next(v for v in values if v is not None and not isinstance(v, (int, float)))
+    except (TypeError, ValueError, OverflowError):
+        bad = next((v for v in values if v is not None and not isinstance(v, float)
+                    and not (isinstance(v, int) and abs(v) < 1e308)), values[0] if values else None)
         raise FileFormatError(
             f"field {fld!r} of topic {topic} is not a number (got {str(bad)[:40]!r}); "
             "map a numeric field in the channel map"
@@ -223,14 +158,14 @@ def _decoder_for(topic: _Topic, path: Path) -> Callable[[bytes], Any] | None:
 def _decode_json(payloads: list[Any], topic: _Topic, times: list[int], path: Path) -> list[Any]:
     try:
         objs = json.loads(b"[" + b",".join(payloads) + b"]")
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         objs = None
     if objs is not None and len(objs) == len(payloads) and set(map(type, objs)) == {dict}:
         return objs
     for i, p in enumerate(payloads):  # find the culprit for the message
         try:
             obj = json.loads(bytes(p))
-        except (ValueError, UnicodeDecodeError) as exc:
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
             raise FileFormatError(
                 f"{path}: message at log_time {times[i] / 1e9:.6f} s on topic {topic.chan.topic} cannot "
                 f"be decoded as JSON (schema {topic.schema.name if topic.schema else '?'}): {exc}"
@@ -273,7 +208,7 @@ def _extract(objs: list[Any], topic: _Topic) -> dict[str, np.ndarray]:
             arr = np.array(rows, dtype=float)
             for j, f in enumerate(simple):
                 out[f] = arr[:, j]
-        except (KeyError, TypeError, ValueError):
+        except (KeyError, TypeError, ValueError, OverflowError):
             out = {}
     for f in names:
         if f in out:
@@ -295,24 +230,24 @@ class McapContent:
     topics: dict[str, _Topic]
     metadata: dict[str, dict[str, str]]
     profile: str
-    truncated: str  #: "" or why the read stopped early
-    lost_chunks: int
+    truncated: str  #: "" or where the file ends early
+    issues: list[str]  #: damage that was skipped (see :mod:`tyrefit.io.mcap_scan`)
+    unsupported: str = ""  #: why chunks could not be decompressed at all ("" if none)
 
 
-class _Scanner:
-    def __init__(self, path: Path, wanted: dict[str, list[str]]):
-        self.path = path
+_MAX_LOG_TIME = 2**63 - 1  #: latest log_time [ns] kept (year 2262); later ones are corrupt
+
+
+class _Scanner(RecordScanner):
+    """The record scan plus decoding of the wanted fields, chunk by chunk."""
+
+    def __init__(self, path: Path, wanted: dict[str, list[str]], preload: Sequence[SchemaRec | ChannelRec] = ()):
+        super().__init__(path, preload)
         self.wanted = wanted
-        self.schemas: dict[int, SchemaRec] = {}
+        self.bad_times = 0  #: messages dropped for a log_time no int64 holds
         self.channels: dict[int, _Topic] = {}
-        self.metadata: dict[str, dict[str, str]] = {}
-        self.profile = ""
-        self.lost_chunks = 0
-        self._zstd: Any = None
 
-    # records ---------------------------------------------------------------
-    def _channel(self, body: bytes | memoryview) -> None:
-        ch = _parse_channel(body)
+    def _channel(self, ch: ChannelRec) -> None:
         if ch.id in self.channels:
             return
         sch = self.schemas.get(ch.schema_id)
@@ -321,57 +256,18 @@ class _Scanner:
             t.decoder = _decoder_for(t, self.path)
         self.channels[ch.id] = t
 
-    def _decompress(self, compression: str, data: bytes, size: int) -> bytes:
-        if compression == "":
-            return data
-        if compression == "zstd":
-            if self._zstd is None:
-                import zstandard
-
-                self._zstd = zstandard.ZstdDecompressor()
-            return self._zstd.decompress(data, max_output_size=size)
-        if compression == "lz4":
-            import lz4.frame
-
-            return lz4.frame.decompress(data)
-        raise FileFormatError(f"{self.path}: chunk compression {compression!r} is not supported "
-                              "(supported: zstd, lz4, none)")
-
-    def _records(self, buf: bytes | memoryview, groups: dict[int, tuple[list[int], list[Any]]]) -> None:
-        """Walk the records of a chunk (or of an unchunked data section) and group messages."""
-        unpack_rec = _REC.unpack_from
-        unpack_msg = _MSG.unpack_from
-        mv = memoryview(buf)
-        pos = 0
-        end = len(buf)
-        while pos + 9 <= end:
-            op, ln = unpack_rec(buf, pos)
-            body_start = pos + 9
-            nxt = body_start + ln
-            if nxt > end:
-                raise FileFormatError(f"{self.path}: a record inside a chunk runs past the chunk's end")
-            if op == OP_MESSAGE:
-                cid, _seq, log_time, _pub = unpack_msg(buf, body_start)
-                g = groups.get(cid)
-                if g is None:
-                    if cid not in self.channels:
-                        raise FileFormatError(f"{self.path}: message on unknown channel id {cid} "
-                                              "(no Channel record before it)")
-                    g = groups[cid] = ([], [])
-                g[0].append(log_time)
-                g[1].append(mv[body_start + 22:nxt])
-            elif op == OP_SCHEMA:
-                s = _parse_schema(mv[body_start:nxt])
-                self.schemas.setdefault(s.id, s)
-            elif op == OP_CHANNEL:
-                self._channel(mv[body_start:nxt])
-            pos = nxt
-
-    def _flush(self, groups: dict[int, tuple[list[int], list[Any]]]) -> None:
-        for cid, (times, payloads) in groups.items():
+    def _flush(self, groups: Groups) -> None:
+        for cid, (stamps, payloads) in groups.items():
             topic = self.channels[cid]
-            topic.n += len(times)
-            topic.times.append(np.array(times, dtype=np.int64))
+            times = np.asarray(stamps, dtype=np.uint64)
+            if times.size and int(times.max()) > _MAX_LOG_TIME:
+                keep = times <= _MAX_LOG_TIME
+                self.bad_times += int(times.size - keep.sum())
+                times = times[keep]
+                payloads = [p for p, k in zip(payloads, keep.tolist()) if k]
+            times = times.astype(np.int64)
+            topic.n += times.size
+            topic.times.append(times)
             if not topic.wanted:
                 continue
             if topic.decoder is None:
@@ -383,139 +279,6 @@ class _Scanner:
                 topic.values.setdefault(f, []).append(vals[f])
         groups.clear()
 
-    def run(self) -> McapContent:
-        truncated = ""
-        with open(self.path, "rb") as fh:
-            file_size = os.fstat(fh.fileno()).st_size
-            head = fh.read(8)
-            if head != MAGIC:
-                raise FileFormatError(f"{self.path}: not an MCAP file (bad magic bytes)")
-            loose: dict[int, tuple[list[int], list[Any]]] = {}
-            chunk: bytes | None = None  # a chunk waits for the MessageIndex records that follow it
-            index: dict[int, bytes] = {}
-            done = False
-            while not done:
-                rec_head = fh.read(9)
-                if len(rec_head) < 9:
-                    truncated = "the file ends without a DataEnd record" if not rec_head \
-                        else "the file ends inside a record header"
-                    break
-                op, ln = _REC.unpack(rec_head)
-                if op == OP_MESSAGE_INDEX and chunk is not None:
-                    body = fh.read(ln)
-                    if len(body) < ln:
-                        truncated = "the file ends inside a message index"
-                        break
-                    (cid,) = _U16.unpack_from(body, 0)
-                    (nbytes,) = _U32.unpack_from(body, 2)
-                    index[cid] = body[6:6 + nbytes]
-                    continue
-                if chunk is not None:
-                    self._chunk(chunk, index)
-                    chunk, index = None, {}
-                if op == OP_MESSAGE and ln >= 22:
-                    body = fh.read(ln)
-                    if len(body) < ln:
-                        truncated = "the file ends inside a message record"
-                        break
-                    self._records(rec_head + body, loose)
-                    if sum(len(g[0]) for g in loose.values()) >= 20000:
-                        self._flush(loose)
-                    continue
-                if loose:
-                    self._flush(loose)
-                if op == OP_CHUNK:
-                    chunk = fh.read(ln)
-                    if len(chunk) < ln:
-                        chunk = None
-                        truncated = "the file ends inside a chunk"
-                        break
-                elif op in (OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_HEADER):
-                    body = fh.read(ln)
-                    if len(body) < ln:
-                        truncated = "the file ends inside a record"
-                        break
-                    if op == OP_SCHEMA:
-                        s = _parse_schema(body)
-                        self.schemas.setdefault(s.id, s)
-                    elif op == OP_CHANNEL:
-                        self._channel(body)
-                    elif op == OP_METADATA:
-                        name, pos = _string(body, 0)
-                        self.metadata[name], _ = _string_map(body, pos)
-                    else:
-                        self.profile, _ = _string(body, 0)
-                elif op in (OP_DATA_END, OP_FOOTER):
-                    done = True
-                else:  # indexes, attachments, unknown records: skip
-                    here = fh.tell()
-                    if file_size < here + ln:
-                        truncated = "the file ends inside a record"
-                        break
-                    fh.seek(here + ln)
-            if chunk is not None:
-                self._chunk(chunk, index)
-            if loose:
-                self._flush(loose)
-        return McapContent({}, self.metadata, self.profile, truncated, self.lost_chunks)
-
-    def _chunk(self, body: bytes, index: dict[int, bytes]) -> None:
-        start, end, size, _crc = _CHUNK_HEAD.unpack_from(body, 0)
-        compression, pos = _string(body, _CHUNK_HEAD.size)
-        (n,) = _U64.unpack_from(body, pos)
-        pos += 8
-        data = body[pos:pos + n]
-        try:
-            raw = self._decompress(compression, data, size)
-        except FileFormatError:
-            raise
-        except Exception:  # noqa: BLE001 - zstd/lz4 raise their own error types
-            self.lost_chunks += 1
-            return
-        groups = self._indexed_groups(raw, index) if index else None
-        if groups is None:
-            groups = {}
-            self._records(raw, groups)
-        self._flush(groups)
-
-    def _indexed_groups(self, raw: bytes, index: dict[int, bytes]) -> dict[int, tuple[Any, list[Any]]] | None:
-        """Group a chunk's messages using its MessageIndex records (no Python loop over records).
-
-        Returns None (caller scans the records) when the index does not match
-        the chunk: unknown channel, an offset that is not a Message record of
-        that channel, or a record running past the chunk's end.
-        """
-        buf = np.frombuffer(raw, dtype=np.uint8)
-        size = buf.size
-        mv = memoryview(raw)
-        out: dict[int, tuple[Any, list[Any]]] = {}
-        for cid, entries in index.items():
-            if cid not in self.channels:
-                return None
-            pairs = np.frombuffer(entries, dtype="<u8").reshape(-1, 2)
-            offsets = np.sort(pairs[:, 1].astype(np.int64))
-            if offsets.size == 0:
-                continue
-            if offsets[-1] + 31 > size or offsets[0] < 0:
-                return None
-            if (buf[offsets] != OP_MESSAGE).any():
-                return None
-            length = _gather(buf, offsets + 1, 8, "<u8").astype(np.int64)
-            chan = _gather(buf, offsets + 9, 2, "<u2")
-            log_time = _gather(buf, offsets + 15, 8, "<u8").astype(np.int64)
-            stops = offsets + 9 + length
-            if (chan != cid).any() or (length < 22).any() or stops[-1] > size or (stops > size).any():
-                return None
-            starts = (offsets + 31).tolist()
-            out[cid] = (log_time, [mv[a:b] for a, b in zip(starts, stops.tolist())])
-        return out
-
-
-def _gather(buf: np.ndarray, at: np.ndarray, width: int, dtype: str) -> np.ndarray:
-    """Little-endian integers of ``width`` bytes read at byte positions ``at`` of ``buf``."""
-    idx = at[:, None] + np.arange(width)
-    return np.ascontiguousarray(buf[idx]).view(dtype).reshape(-1)
-
 
 def scan(path: str | Path, wanted: dict[str, list[str]]) -> McapContent:
     """Read every message of an MCAP file; decode the ``wanted`` fields per topic.
@@ -524,7 +287,14 @@ def scan(path: str | Path, wanted: dict[str, list[str]]) -> McapContent:
     """
     path = Path(path)
     sc = _Scanner(path, wanted)
-    content = sc.run()
+    sc.run()
+    if sc.rescued:  # Channel records lost in the data section but kept in the summary: read again with them
+        sc = _Scanner(path, wanted, sc.rescued)
+        sc.run()
+    if sc.bad_times:
+        sc.issues.append(f"{sc.bad_times} message(s) skipped: their log_time lies beyond 2^63 ns (the year 2262), "
+                         "so their time stamps are corrupt")
+    content = McapContent({}, sc.metadata, sc.profile, sc.truncated, sc.issues, sc.unsupported)
     topics: dict[str, _Topic] = {}
     for topic in sc.channels.values():
         if topic.chan.topic in topics:  # two channels on one topic: merge
@@ -563,6 +333,9 @@ def _sort_topic(topic: _Topic, path: Path) -> None:
     topic.values = {f: [v] for f, v in vals.items()}
 
 
+_MAX_ISSUES = 10  #: damaged chunks/records warned about one by one
+
+
 def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
     """Read an MCAP file into a :class:`RawRecording` using the channel map's topic/field entries."""
     path = Path(path)
@@ -575,9 +348,15 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
     content = scan(path, wanted)
     n_total = sum(t.n for t in content.topics.values())
     if n_total == 0:
+        if content.unsupported:
+            raise FileFormatError(f"{path}: {content.unsupported}")
+        damage = f"; it is also damaged: {content.issues[0]}" if content.issues else ""
         if content.truncated:
             raise FileFormatError(f"{path}: MCAP file is truncated ({content.truncated}) and no complete "
-                                  "message could be recovered")
+                                  f"message could be recovered{damage}")
+        if content.issues:
+            raise FileFormatError(f"{path}: MCAP file is damaged and no complete message could be recovered: "
+                                  f"{content.issues[0]}")
         raise FileFormatError(f"{path}: MCAP file holds no messages")
     encodings = sorted({t.encoding_label for t in content.topics.values() if t.wanted}) or \
         sorted({t.encoding_label for t in content.topics.values()})
@@ -610,6 +389,12 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
             f"{path} is truncated ({content.truncated}): salvaged {n_total} messages, "
             f"{t_max - t_min:.2f} s of data recovered (t = {t_min:.3f} to {t_max:.3f} s)"
         )
-    if content.lost_chunks:
-        diag.warn(f"{path}: {content.lost_chunks} chunk(s) could not be decompressed and were skipped")
+    for msg in content.issues[:_MAX_ISSUES]:
+        diag.warn(f"{path}: {msg}")
+    if len(content.issues) > _MAX_ISSUES:
+        diag.warn(f"{path}: {len(content.issues) - _MAX_ISSUES} more damaged chunk(s) or record(s) skipped "
+                  "(the first are listed above); re-copy the file from the logger if you can")
     return rec
+
+
+__all__ = ["MAGIC", "McapContent", "read_mcap", "scan"]
