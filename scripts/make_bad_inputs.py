@@ -242,6 +242,18 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
     add(Case("race_grid_tiny", "usage", ["race", "--params", G, "--grid", "0.01", "-o", "{d}/out"], 2,
              "the grid step must be between 0.5 and 50 m"))
     add(Case("unknown_effect", "usage", ["fit", S, "--add", "brake_hat"], 2, "did you mean brake_heat"))
+    add(Case("laps_huge_range", "usage", ["fit", S, "--laps", "1-99999999999"], 2, "(at most 10000 laps)"))
+    add(Case("lengths_text", "usage", ["strategy", "--params", G, "--race-laps", "3", "--lengths", "abc", "-o",
+                                       "{d}/out"], 2, "--lengths 'abc': use lap numbers"))
+    add(Case("strategy_no_laps", "usage", ["strategy", "--params", G, "--race-laps", "0", "-o", "{d}/out"], 2,
+             "the race needs a whole number of laps >= 1, got 0"))
+    add(Case("race_track_too_short", "usage", ["race", "--params", G, "--track", "{d}/t.csv", "-o", "{d}/out"], 2,
+             "1 distinct points; a closed track needs at least 8"), lambda d, ctx: _text(d, "t.csv", "x_m,y_m\n1,2\n"))
+    add(Case("race_compound_not_yaml", "usage", ["race", "--params", G, "--compound", "{d}/c.yaml", "-o",
+                                                 "{d}/out"], 2, "c.yaml: not valid YAML"),
+        lambda d, ctx: _text(d, "c.yaml", "name: [unclosed\n"))
+    add(Case("race_unknown_compound", "usage", ["race", "--params", G, "--compound", "hypersoft", "-o", "{d}/out"],
+             2, "unknown compound 'hypersoft'"))
 
     # --- outputs
     add(Case("output_is_input", "output", ["fit", "{d}/x.csv", "-o", "{d}/x.csv"], 2,

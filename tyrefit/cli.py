@@ -193,7 +193,11 @@ def inspect(
 
 
 # --- shared option parsing ------------------------------------------------------
-def parse_laps(text: Optional[str]) -> Optional[list[int]]:
+#: the most laps a lap range may name (a season of stints, far below what would exhaust memory)
+MAX_LAPS = 10_000
+
+
+def parse_laps(text: Optional[str], option: str = "--laps") -> Optional[list[int]]:
     """'2-6' -> [2..6] (both ends), '1,3,5-7' -> [1, 3, 5, 6, 7]."""
     from .exceptions import TyrefitError
 
@@ -205,15 +209,18 @@ def parse_laps(text: Optional[str]) -> Optional[list[int]]:
         try:
             if "-" in part:
                 a, b = (int(v) for v in part.split("-", 1))
-                if b < a:
+                if b < a or b - a > MAX_LAPS:
                     raise ValueError
                 out.extend(range(a, b + 1))
             else:
                 out.append(int(part))
         except ValueError:
-            raise TyrefitError(f"--laps {text!r}: use lap numbers from 1 and ranges like 2-6 or 1,3,5-7") from None
+            raise TyrefitError(f"{option} {text!r}: use lap numbers from 1 and ranges like 2-6 or 1,3,5-7 "
+                               f"(at most {MAX_LAPS} laps)") from None
+    if not out:
+        raise TyrefitError(f"{option} {text!r}: give at least one lap")
     if min(out) < 1:
-        raise TyrefitError(f"--laps {text!r}: laps are numbered from 1")
+        raise TyrefitError(f"{option} {text!r}: laps are numbered from 1")
     return sorted(set(out))
 
 
@@ -610,7 +617,7 @@ def compare(
     _guard([*params_files, data, map_], {"--report": report_})
     pfs = [P.load(p, trust_terms=trust_terms) for p in params_files]
     tel = _load_all([data], map_)[0]
-    holdout = parse_laps(holdout_laps) or []
+    holdout = parse_laps(holdout_laps, "--holdout-laps") or []
     rows = run(pfs, tel, holdout=holdout, corners=parse_corners(corners))
     if as_json:
         typer.echo(_json.dumps(_jsonable({c: {"models": [m.summary() for m in ms], "verdict": verdict(ms)}
@@ -774,7 +781,7 @@ def strategy(
 
     _guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
-    Ls = parse_laps(lengths)
+    Ls = parse_laps(lengths, "--lengths")
     opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
     comps = compound or ["supersoft", "medium"]
     with err_console.status("solving stints…") as status:
