@@ -88,7 +88,7 @@ def test_required_channel_missing_names_it_and_suggests(tmp_path: Path) -> None:
         load(path)
     msg = str(exc.value)
     assert "required channel(s) missing: fx_FL (looked for column 'fx_FL', closest: 'fx_FL_N'" in msg
-    assert "The file has: time, speed" in msg
+    assert "The file has: fx_FL_N, fz_FL, fy_FL, time, speed" in msg
     assert "fx_FL: {column: \"fx_FL_N\"}" in msg and "--map" in msg
 
 

@@ -60,7 +60,7 @@ import pandas as pd
 
 from ..exceptions import ChannelMissingError, TelemetryError, UnitError
 from .channel_map import ChannelMap
-from .csv import suggest
+from .csv_text import name_listing, suggest
 from .plausibility import (check_grid_size, check_lap_durations, check_sample_interval, check_speed,
                            check_tread_range, drop_infinite, fz_reason, fz_unusable, no_corner_usable)
 from .raw import Diagnostics, RawChannel, RawRecording, median_rate
@@ -132,6 +132,7 @@ def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
     mcap = rec.format.startswith("mcap")
     available = [e.name for e in rec.entries if (e.kind == "field") == mcap or e.kind == "column"]
     parts = []
+    wanted = []
     for name in missing[:4]:
         src = cmap.entries.get(name)
         if src is None:
@@ -141,6 +142,7 @@ def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
         else:
             looked = f"looked for column {src.column!r}" if src.column else "no column in the channel map"
         key = src.mcap_key if (mcap and src and src.topic) else (src.column if src and src.column else name)
+        wanted += [key or name, name]
         close = suggest(key or name, available) or suggest(name, available)
         hint = f", closest: {', '.join(repr(c) for c in close)}" if close else ""
         parts.append(f"{name} ({looked}{hint})")
@@ -150,10 +152,10 @@ def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
     close = suggest((src.column or src.mcap_key) if src else first, available) if src else []
     example = (f"`{first}: {{topic: /TOPIC, field: FIELD}}`" if mcap
                else f"`{first}: {{column: \"{close[0] if close else 'NAME'}\"}}`")
-    listing = ", ".join(available[:25]) + (f", ... ({len(available)} in all)" if len(available) > 25 else "")
+    listing = name_listing(available, wanted, limit=30)
     raise ChannelMissingError(
         f"{rec.source}: required channel(s) missing: {'; '.join(parts)}{more}. "
-        f"The file has: {listing or 'nothing usable'}. "
+        f"The file has: {listing}. "
         f"Add a channel-map entry such as {example} and pass it with --map (presets: canonical, motec_example)"
     )
 

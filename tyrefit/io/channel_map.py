@@ -35,6 +35,9 @@ spelled out) and ``motec_example`` (MoTeC-style names such as
 from __future__ import annotations
 
 import difflib
+import errno
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -45,6 +48,9 @@ from ..exceptions import ChannelMapError
 from .schema import CHANNELS, CORNERS, canonical_columns
 
 PRESET_DIR = Path(__file__).with_name("presets")
+
+MAX_MAP_BYTES = 1 << 20
+"""Largest channel-map file read (bytes); a map of every canonical channel takes a few KiB."""
 
 
 @dataclass(frozen=True)
@@ -189,11 +195,37 @@ def from_dict(data: Mapping[str, Any], *, where: str = "channel map", path: str 
     )
 
 
-def load_channel_map(path: str | Path) -> ChannelMap:
-    """Read a channel map YAML file."""
-    p = Path(path)
+def _check_map_file(p: Path) -> None:
+    """ChannelMapError unless ``p`` is a regular file of at most :data:`MAX_MAP_BYTES` (checked before opening)."""
     try:
-        text = p.read_text(encoding="utf-8")
+        st = os.stat(p)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise ChannelMapError(f"channel map {str(p)!r}: symbolic link loop; fix the link") from None
+        if exc.errno == errno.ENOENT and os.path.islink(p):
+            raise ChannelMapError(f"channel map {str(p)!r}: dangling symbolic link (it points to "
+                                  f"{os.readlink(p)!r}, which does not exist)") from None
+        if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+            presets = ", ".join(list_presets())
+            raise ChannelMapError(f"channel map {str(p)!r} not found (presets: {presets})") from None
+        raise ChannelMapError(f"cannot read channel map {str(p)!r}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ChannelMapError(f"channel map {str(p)!r} is a directory (a folder); pass a YAML file or a preset name")
+    if not stat.S_ISREG(st.st_mode):
+        raise ChannelMapError(f"channel map {str(p)!r} is not a regular file (a named pipe, device or socket); "
+                              "pass a YAML file")
+    if st.st_size > MAX_MAP_BYTES:
+        raise ChannelMapError(f"channel map {str(p)!r} holds {st.st_size} bytes, more than the "
+                              f"{MAX_MAP_BYTES} of tyrefit.io.channel_map.MAX_MAP_BYTES; is it a channel map?")
+
+
+def load_channel_map(path: str | Path) -> ChannelMap:
+    """Read a channel map YAML file (UTF-8, with or without a byte-order mark)."""
+    p = Path(path)
+    _check_map_file(p)
+    try:
+        with open(p, encoding="utf-8-sig") as fh:
+            text = fh.read(MAX_MAP_BYTES + 1)
     except FileNotFoundError:
         presets = ", ".join(list_presets())
         raise ChannelMapError(f"channel map {str(p)!r} not found (presets: {presets})") from None

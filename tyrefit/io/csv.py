@@ -20,9 +20,9 @@ becomes a channel on the time column's stamps; NaN marks a missing value.
 
 from __future__ import annotations
 
-import csv as _csv
-import difflib
 import io
+import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,8 @@ import pandas as pd
 
 from ..exceptions import ChannelMissingError, FileFormatError, TimestampError, UnitError
 from .channel_map import ChannelMap
+from .csv_text import (MAX_COLUMNS, MAX_HEADER_LINE_BYTES, name_listing, row_length_error, scan_lines, split_line,
+                       suggest, too_long)
 from .raw import RawChannel, RawRecording, entry_for
 from .schema import unit_of
 from .units import convert, same_unit
@@ -38,6 +40,9 @@ from .units import convert, same_unit
 _PRECISION = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 #: how many lines are searched for the channel-name row of a MoTeC export
 _HEADER_SEARCH_LINES = 200
+#: at most this many characters are read while searching the header (the search stops there)
+_HEADER_SEARCH_CHARS = 4 << 20
+_PANDAS_FIELDS = re.compile(r"Expected (\d+) fields in line (\d+), saw (\d+)")
 
 
 def _is_number(text: str) -> bool:
@@ -48,24 +53,57 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _split(line: str) -> list[str]:
-    return next(_csv.reader([line]))
-
-
 def is_motec(first_line: str) -> bool:
     """True when a CSV's first line is a MoTeC i2 export header."""
-    fields = [f.strip().lower() for f in _split(first_line)] if first_line.strip() else []
+    start = first_line.lstrip().lstrip('"').lower()
+    if not start.startswith("format"):
+        return False
+    try:
+        fields = [f.strip().lower() for f in split_line(first_line)]
+    except FileFormatError:
+        return False
     return len(fields) >= 2 and fields[0] == "format" and "motec" in fields[1]
 
 
+def first_text_line(head: bytes) -> str:
+    """The first non-blank line of ``head`` (the first bytes of a CSV), decoded as UTF-8 with or without a BOM.
+
+    Lines end at ``\\n``, ``\\r\\n`` or ``\\r``, as for :func:`read_csv`.
+    """
+    for line in io.StringIO(head.decode("utf-8-sig", "replace"), newline=""):
+        if line.strip():
+            return line.rstrip("\r\n")
+    return ""
+
+
 def _head_lines(path: Path) -> list[str]:
-    lines = []
-    with open(path, encoding="utf-8", errors="replace", newline="") as fh:
-        for _ in range(_HEADER_SEARCH_LINES + 4):
-            line = fh.readline()
+    """The lines before the data, read with bounded reads (BOM and line breaks stripped).
+
+    A canonical CSV is read up to the line after its header row; a MoTeC export
+    up to :data:`_HEADER_SEARCH_LINES` + 4 lines or :data:`_HEADER_SEARCH_CHARS`
+    characters.  A line longer than :data:`MAX_HEADER_LINE_BYTES` is refused.
+    """
+    lines: list[str] = []
+    chars = 0
+    motec: bool | None = None
+    header_at: int | None = None
+    with open(path, encoding="utf-8-sig", errors="replace", newline="") as fh:
+        while len(lines) < _HEADER_SEARCH_LINES + 4 and chars < _HEADER_SEARCH_CHARS:
+            line = fh.readline(MAX_HEADER_LINE_BYTES + 2)
             if not line:
                 break
-            lines.append(line.rstrip("\r\n"))
+            text = line.rstrip("\r\n")
+            if len(text) > MAX_HEADER_LINE_BYTES or len(text.encode("utf-8", "replace")) > MAX_HEADER_LINE_BYTES:
+                what = "header line" if not motec and header_at is None else "line"
+                raise too_long(path, len(lines) + 1, MAX_HEADER_LINE_BYTES, what, "MAX_HEADER_LINE_BYTES")
+            lines.append(text)
+            chars += len(line)
+            if motec is None and text.strip():
+                motec = is_motec(text)
+            if not motec and header_at is None and text.strip() and not text.startswith("#"):
+                header_at = len(lines) - 1
+            if not motec and header_at is not None and len(lines) >= header_at + 2:
+                break
     return lines
 
 
@@ -75,9 +113,20 @@ class _Layout:
     def __init__(self) -> None:
         self.names: list[str] = []
         self.units: list[str | None] | None = None
+        self.header_line = 0  #: line index of the channel-name row
         self.data_start = 0  #: first line index of the data
         self.provenance: dict[str, str] = {}
         self.format = "csv"
+        #: line indices of the blank lines in the data (found by the line scan; at most _MAX_BLANK_LINES)
+        self.blank_lines: list[np.ndarray] = []
+
+    def line_of(self, row: int) -> int:
+        """File line number (1-based) of data row ``row`` (0-based), skipping the blank lines."""
+        if not self.blank_lines:
+            return self.data_start + row + 1
+        blank = np.sort(np.concatenate(self.blank_lines))
+        # the j-th blank line (0-based) follows blank[j] - data_start - j data rows
+        return self.data_start + row + 1 + int(np.count_nonzero(blank - self.data_start - np.arange(blank.size) <= row))
 
 
 def _canonical_layout(path: Path, lines: list[str]) -> _Layout:
@@ -90,12 +139,16 @@ def _canonical_layout(path: Path, lines: list[str]) -> _Layout:
             lay.provenance[key.strip()] = value.strip()
         i += 1
     if i >= len(lines):
-        raise FileFormatError(f"{path}: no header row found (the file holds only comments or blank lines)")
-    lay.names = [n.strip() for n in _split(lines[i])]
+        raise FileFormatError(f"{path}: no header row found in the first {len(lines)} lines (only comments "
+                              "or blank lines); a canonical CSV starts with a header row such as time,speed,...")
+    lay.names = [n.strip() for n in split_line(lines[i], path, i + 1)]
+    lay.header_line = i
     lay.data_start = i + 1
     if i + 1 < len(lines):
-        row = _split(lines[i + 1]) if lines[i + 1].strip() else []
+        row = split_line(lines[i + 1], path, i + 2) if lines[i + 1].strip() else []
         if row and not any(_is_number(f) for f in row) and any(f.strip() for f in row):
+            if len(row) != len(lay.names):
+                raise row_length_error(path, i + 2, len(row), lay)
             lay.units = [f.strip() or None for f in row]
             lay.data_start = i + 2
     return lay
@@ -104,7 +157,7 @@ def _canonical_layout(path: Path, lines: list[str]) -> _Layout:
 def _motec_layout(path: Path, lines: list[str], time_col: str) -> _Layout:
     lay = _Layout()
     lay.format = "motec-csv"
-    rows = [_split(line) if line.strip() else [] for line in lines]
+    rows = [split_line(line, path, k + 1) if line.strip() else [] for k, line in enumerate(lines)]
     name_row = None
     for i, row in enumerate(rows):
         if len(row) >= 2 and row[0].strip().lower() == time_col.lower():
@@ -129,6 +182,7 @@ def _motec_layout(path: Path, lines: list[str], time_col: str) -> _Layout:
             if len(row) >= 6 and row[4].strip():
                 lay.provenance[row[4].strip()] = " ".join(f.strip() for f in row[5:7] if f.strip())
     lay.names = [n.strip() for n in rows[name_row]]
+    lay.header_line = name_row
     units_row = rows[name_row + 1] if name_row + 1 < len(rows) else []
     if units_row and not any(_is_number(f) for f in units_row if f.strip()):
         lay.units = [f.strip() or None for f in units_row] + [None] * (len(lay.names) - len(units_row))
@@ -147,55 +201,61 @@ def _find_column(names: list[str], wanted: str) -> int | None:
     return None
 
 
-def suggest(wanted: str, available: list[str], n: int = 3) -> list[str]:
-    """Closest names to ``wanted`` (case-insensitive difflib)."""
-    lower = {a.lower(): a for a in available}
-    return [lower[m] for m in difflib.get_close_matches(wanted.lower(), list(lower), n=n, cutoff=0.5)]
-
-
 def _read_table(path: Path, lay: _Layout) -> pd.DataFrame:
     names = lay.names
     try:
         df = pd.read_csv(
             path, header=None, names=list(range(len(names))), skiprows=lay.data_start,
-            skip_blank_lines=True, comment=None, **_PRECISION,
+            skip_blank_lines=True, comment=None, encoding_errors="replace", **_PRECISION,
             na_values=[""], keep_default_na=True, low_memory=False, index_col=False,
         )
     except pd.errors.EmptyDataError:
         return pd.DataFrame({i: pd.Series(dtype=float) for i in range(len(names))})
-    except (pd.errors.ParserError, UnicodeDecodeError, ValueError) as exc:
-        raise FileFormatError(f"{path}: cannot parse the CSV data: {str(exc).strip()}") from None
+    except (pd.errors.ParserError, ValueError) as exc:
+        m = _PANDAS_FIELDS.search(str(exc))
+        if m:
+            raise row_length_error(path, int(m.group(2)), int(m.group(3)), lay) from None
+        text = str(exc).strip().removeprefix("Error tokenizing data. C error: ")
+        raise FileFormatError(f"{path}: cannot parse the CSV data ({text}); check the file near the line "
+                              "named, or re-export it") from None
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     return df
 
 
-def _numeric(df: pd.DataFrame, i: int, name: str, path: Path, first_line: int) -> np.ndarray:
+def _numeric(df: pd.DataFrame, i: int, name: str, path: Path, lay: _Layout) -> np.ndarray:
     col = df[i]
     if col.dtype.kind in "fiu":
         return col.to_numpy(dtype=float)
-    num = pd.to_numeric(col, errors="coerce")
-    bad = num.isna() & col.notna() & (col.astype(str).str.strip() != "")
+    if col.dtype.kind == "b":  # pandas reads a column of only True/False as booleans
+        num, bad = col.astype(float), col.notna()
+    else:
+        num = pd.to_numeric(col, errors="coerce")
+        bad = num.isna() & col.notna() & (col.astype(str).str.strip() != "")
     if bad.any():
         row = int(np.flatnonzero(bad.to_numpy())[0])
+        value = str(col.iloc[row])
+        shown = repr(value if len(value) <= 40 else value[:40] + "…")
         raise FileFormatError(
-            f"{path}: column {name!r} holds a non-number {str(col.iloc[row])!r} at data row {row + 1} "
-            f"(about line {first_line + row + 1})"
+            f"{path}: column {name!r} holds a non-number {shown} at data row {row + 1} "
+            f"(about line {lay.line_of(row)}); fix the value or leave the field empty (a missing value)"
         )
     return num.to_numpy(dtype=float)
 
 
-def _check_time(t: np.ndarray, path: Path, name: str, first_line: int) -> None:
+def _check_time(t: np.ndarray, path: Path, name: str, lay: _Layout) -> None:
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
         r = int(bad[0])
         raise TimestampError(f"{path}: time column {name!r} is empty or not a number at data row {r + 1} "
-                             f"(about line {first_line + r + 1})")
+                             f"(about line {lay.line_of(r)})")
     d = np.diff(t)
     bad = np.flatnonzero(d <= 0)
     if bad.size:
         r = int(bad[0]) + 1
         what = "duplicated" if d[r - 1] == 0 else "goes backwards"
         raise TimestampError(
-            f"{path}: time {what} at data row {r + 1} (about line {first_line + r + 1}): "
+            f"{path}: time {what} at data row {r + 1} (about line {lay.line_of(r)}): "
             f"t = {float(t[r])!r} s after t = {float(t[r - 1])!r} s; timestamps must increase strictly"
         )
 
@@ -212,14 +272,17 @@ def read_csv(path: str | Path, cmap: ChannelMap) -> RawRecording:
     else:
         lay = _canonical_layout(path, lines)
     names = lay.names
-    if len(set(names)) != len(names):
-        dup = sorted({n for n in names if names.count(n) > 1})
-        raise FileFormatError(f"{path}: duplicated column name(s) {dup} in the header row; rename them")
+    header_line = lay.header_line + 1
+    if len(names) > MAX_COLUMNS:
+        raise FileFormatError(
+            f"{path}, line {header_line}: the header row names {len(names)} columns, more than the limit of "
+            f"{MAX_COLUMNS} (tyrefit.io.csv_text.MAX_COLUMNS); export only the channels you need"
+        )
+    dup = sorted(n for n, k in Counter(names).items() if k > 1)
+    if dup:
+        raise FileFormatError(f"{path}, line {header_line}: duplicated column name(s) {dup[:10]} in the header "
+                              "row; rename them")
     units = lay.units or [None] * len(names)
-    df = _read_table(path, lay)
-    if df.shape[1] > len(names):
-        raise FileFormatError(f"{path}: data rows have {df.shape[1]} fields but the header row names "
-                              f"{len(names)} columns")
     ti = _find_column(names, time_col)
     if ti is None and motec:
         ti = _find_column(names, "Time")
@@ -227,18 +290,23 @@ def read_csv(path: str | Path, cmap: ChannelMap) -> RawRecording:
         close = suggest(time_col, names)
         hint = f"closest: {', '.join(close)}; " if close else ""
         raise ChannelMissingError(
-            f"{path}: no time column {time_col!r}; {hint}columns: {_listing(names)}; "
-            "set `time: {column: NAME}` in a channel map (--map)"
+            f"{path}: no time column {time_col!r}; {hint}the header row (line {header_line}) names: "
+            f"{name_listing(names, [time_col])}; set `time: {{column: NAME}}` in a channel map (--map)"
         )
+    scan_lines(path, lay)
+    df = _read_table(path, lay)
+    if df.shape[1] > len(names):
+        raise FileFormatError(f"{path}: data rows have {df.shape[1]} fields but the header row names "
+                              f"{len(names)} columns")
     if len(df) == 0:
         raise FileFormatError(f"{path}: the CSV has a header but no data rows")
-    t_raw = _numeric(df, ti, names[ti], path, lay.data_start)
+    t_raw = _numeric(df, ti, names[ti], path, lay)
     time_unit = cmap.time.unit or units[ti] or "s"
     if cmap.time.unit and units[ti] and not same_unit(cmap.time.unit, units[ti]):
         raise UnitError(f"{path}: time unit conflict: channel map says {cmap.time.unit!r}, "
                         f"the file's units row says {units[ti]!r}")
     t = convert(t_raw, names[ti], time_unit, "s", where=str(path))
-    _check_time(t, path, names[ti], lay.data_start)
+    _check_time(t, path, names[ti], lay)
 
     rec = RawRecording(source=str(path), format=lay.format, provenance=lay.provenance,
                        channel_map=cmap.label)
@@ -251,7 +319,7 @@ def read_csv(path: str | Path, cmap: ChannelMap) -> RawRecording:
             continue
         file_unit = units[ci] if ci < len(units) else None
         unit, origin = _pick_unit(name, src.unit, file_unit, path)
-        v = _numeric(df, ci, names[ci], path, lay.data_start)
+        v = _numeric(df, ci, names[ci], path, lay)
         rec.channels[name] = RawChannel(name, names[ci], unit, t, v, origin)
         used[ci] = name
     for ci, col in enumerate(names):
@@ -282,32 +350,3 @@ def _pick_unit(name: str, map_unit: str | None, file_unit: str | None, path: Pat
     if file_unit:
         return file_unit, "units row"
     return None, ""
-
-
-def _listing(names: list[str], limit: int = 30) -> str:
-    shown = ", ".join(names[:limit])
-    return shown + (f", ... ({len(names)} in all)" if len(names) > limit else "")
-
-
-def sniff_text(path: Path, head: bytes) -> None:
-    """Raise :class:`FileFormatError` unless ``head`` (the first bytes) looks like CSV text."""
-    if b"\x00" in head:
-        raise FileFormatError(f"{path}: not an MCAP or CSV file (binary content, no MCAP magic bytes)")
-    try:
-        text = head.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        if exc.start < len(head) - 4:  # not just a multi-byte char cut at the end of the sample
-            try:
-                text = head.decode("latin-1")
-            except UnicodeDecodeError:  # pragma: no cover - latin-1 decodes everything
-                raise FileFormatError(f"{path}: not an MCAP or CSV file (not text)") from None
-        else:
-            text = head[: exc.start].decode("utf-8")
-    lines = [ln for ln in io.StringIO(text) if ln.strip() and not ln.startswith("#")]
-    if not lines:
-        raise FileFormatError(f"{path}: no CSV header row (only comments or blank lines)")
-    if "," not in lines[0]:
-        raise FileFormatError(
-            f"{path}: not an MCAP or CSV file: the first line has no comma-separated fields "
-            f"({lines[0].strip()[:60]!r})"
-        )

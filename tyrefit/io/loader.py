@@ -3,19 +3,25 @@
 The format is recognised from the content, not the file name: MCAP files start
 with the magic bytes ``\\x89MCAP0\\r\\n``; anything else must be CSV text
 (canonical, or a MoTeC i2 export recognised by its ``Format,MoTeC CSV File``
-first line).
+first line).  Only regular files are read: a folder, a named pipe, a device
+or a socket is refused before it is opened, and so are broken symbolic links.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
+import os
+import shlex
+import stat
 from pathlib import Path
 from typing import Any, Mapping
 
 from ..exceptions import FileFormatError
 from .align import build_telemetry, convert_units
 from .channel_map import ChannelMap, preset, resolve_channel_map
-from .csv import is_motec, read_csv, sniff_text
+from .csv import first_text_line, is_motec, read_csv
+from .csv_text import sniff_text
 from .mcap import MAGIC, read_mcap
 from .raw import Diagnostics, RawRecording
 from .telemetry import Telemetry
@@ -32,15 +38,70 @@ def sha256_of(path: Path) -> str:
     return h.hexdigest()
 
 
+_SPECIAL_FILES = (
+    (stat.S_ISFIFO, "a named pipe (FIFO)"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+    (stat.S_ISSOCK, "a socket"),
+)
+
+
+def _stat_error(path: Path, exc: OSError) -> FileFormatError:
+    """The message for an ``os.stat`` failure: missing, dangling link, link loop, permission."""
+    if exc.errno == errno.ELOOP:
+        return FileFormatError(f"{path}: symbolic link loop (the link leads back to itself); fix the link or "
+                               "pass the file it should point to")
+    if exc.errno == errno.ENOENT:
+        if os.path.islink(path):
+            return FileFormatError(f"{path}: dangling symbolic link: it points to {os.readlink(path)!r}, which "
+                                   "does not exist; fix the link or pass the file itself")
+        return FileFormatError(f"{path}: no such file")
+    if exc.errno == errno.ENOTDIR:
+        return FileFormatError(f"{path}: no such file (a part of the path is a file, not a folder)")
+    if exc.errno in (errno.EACCES, errno.EPERM):
+        return FileFormatError(f"{path}: cannot be read (Permission denied on a folder of the path); "
+                               "fix the folder's permissions")
+    return FileFormatError(f"{path}: cannot be read ({exc.strerror or exc})")
+
+
+def _nonblocking(name: str, flags: int) -> int:
+    """``open`` opener that never waits: a FIFO swapped in after the check returns at once."""
+    return os.open(name, flags | getattr(os, "O_NONBLOCK", 0))
+
+
+def _not_regular(path: Path, mode: int) -> FileFormatError | None:
+    if stat.S_ISDIR(mode):
+        return FileFormatError(f"{path}: is a directory (a folder), not a telemetry file; pass one .mcap or "
+                               ".csv file from it")
+    if stat.S_ISREG(mode):
+        return None
+    kind = next((k for test, k in _SPECIAL_FILES if test(mode)), "a special file")
+    return FileFormatError(f"{path}: is {kind}, not a regular file; tyrefit reads only regular files: save the "
+                           "data to a file first")
+
+
 def _open_check(path: Path) -> bytes:
-    """The first bytes of ``path``; FileFormatError for a missing, unreadable or empty file."""
-    if not path.exists():
-        raise FileFormatError(f"{path}: no such file")
-    if path.is_dir():
-        raise FileFormatError(f"{path}: is a directory, not a telemetry file")
+    """The first bytes of ``path``; FileFormatError for a missing, unreadable, empty or non-regular file.
+
+    The file is looked at with ``os.stat`` first, so a named pipe, a device
+    or a socket is refused without being opened for reading.
+    """
     try:
-        with open(path, "rb") as fh:
+        st = os.stat(path)
+    except OSError as exc:
+        raise _stat_error(path, exc) from None
+    refused = _not_regular(path, st.st_mode)
+    if refused is not None:
+        raise refused
+    try:
+        with open(path, "rb", opener=_nonblocking) as fh:
+            refused = _not_regular(path, os.fstat(fh.fileno()).st_mode)
+            if refused is not None:
+                raise refused
             head = fh.read(_SNIFF_BYTES)
+    except PermissionError as exc:
+        raise FileFormatError(f"{path}: cannot be read ({exc.strerror or 'Permission denied'}); fix the file's "
+                              f"permissions, e.g. `chmod u+r {shlex.quote(str(path))}`") from None
     except OSError as exc:
         raise FileFormatError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if not head:
@@ -57,8 +118,7 @@ def detect_format(path: str | Path) -> str:
     if MAGIC.startswith(head):
         raise FileFormatError(f"{path}: MCAP file cut off inside its magic bytes")
     sniff_text(path, head)
-    first = next((ln for ln in head.decode("utf-8", "replace").splitlines() if ln.strip()), "")
-    return "motec-csv" if is_motec(first) else "csv"
+    return "motec-csv" if is_motec(first_text_line(head)) else "csv"
 
 
 def read_raw(path: str | Path, channel_map: ChannelMapSpec = None,
