@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -32,6 +35,7 @@ def _with_effect(fitted_params, tmp_path, name, params_values, source=None):
     entry = {"name": name}
     if source:
         entry["source"] = source
+        entry["sha256"] = hashlib.sha256(Path(source.rpartition(":")[0]).read_bytes()).hexdigest()
     if name == "track_temp_profile":
         entry["config"] = {"lap_length": 4572.9}
     doc["model"]["effects"].append(entry)
@@ -40,7 +44,7 @@ def _with_effect(fitted_params, tmp_path, name, params_values, source=None):
             c["parameters"][k] = {"value": v}
     out = tmp_path / f"{name}.yaml"
     out.write_text(yaml.safe_dump(doc))
-    return params.load(out)
+    return params.load(out, trust_terms=source is not None)
 
 
 def _dtread(model: RaceModel) -> float:
