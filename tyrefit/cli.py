@@ -524,6 +524,10 @@ def diagnose(
     json_out: Optional[str] = typer.Option(None, "--json", help="Write the diagnosis as JSON here."),
     report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
     no_stability: bool = typer.Option(False, "--no-stability", help="Skip the lap-by-lap refits."),
+    discover: Optional[str] = typer.Option(None, "--discover", help="Folder: find the missing term by sparse "
+                                                                      "regression, write DIR/discovered.py."),
+    holdout_laps: Optional[str] = typer.Option(None, "--holdout-laps", help="Laps that judge a discovered term "
+                                                                              "(default: the last complete lap)."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Where the model fails, and which physical effect is missing (ranked candidate effects)."""
@@ -534,7 +538,9 @@ def diagnose(
     from . import params as P
     from .diagnostics import diagnose as run
 
-    _guard([file, params_, map_, *_code_files(candidate)], {"--json": json_out, "--report": report_})
+    _guard([file, params_, map_, *_code_files(candidate)], {"--json": json_out, "--report": report_},
+           {"--discover": (discover, ["discovered.py"])})
+    held = parse_laps(holdout_laps, "--holdout-laps")
     pf = P.load(params_, trust_terms=trust_terms)
     tel = _load_all([file], map_)[0]
     wanted = parse_corners(corners)
@@ -542,26 +548,35 @@ def diagnose(
     with _progress(n, "diagnosing") as prog:
         task = prog.add_task("diagnosing corners", total=n)
         d = run(tel, pf, corners=wanted, extra=candidate or (), stability=not no_stability,
-                progress=lambda c: prog.advance(task))
+                progress=lambda c: prog.advance(task), discover=discover, holdout_laps=held)
     for c, cd in d.corners.items():
-        flag = "[red]missing effect[/red]" if cd.missing_effect else "[green]no missing effect[/green]"
-        console.print(f"[bold]{c}[/bold]: {flag} — RMSE {cd.rmse_C:.3f} °C, whiteness p {cd.whiteness_p:.2g}, "
+        console.print(f"[bold]{c}[/bold]: {_verdict_text(cd)} — RMSE {cd.rmse_C:.3f} °C against a noise floor of "
+                      f"{_floor_text(cd.noise_floor_C)} °C, best refit explains {_share_text(cd.explained_share)} "
+                      f"of the structured variance; whiteness p {cd.whiteness_p:.2g}, "
                       f"repeatability {100 * cd.repeatability:.0f} %", highlight=False)
         t = Table(show_header=True, title_justify="left")
         t.add_column("candidate", no_wrap=True)
-        for col in ("pred. RMSE °C", "refit RMSE °C", "p (Bonf.)", "signal left"):
+        for col in ("pred. RMSE °C", "refit RMSE °C", "χ² (dof)", "p (Bonf.)", "signal left"):
             t.add_column(col, justify="right")
         t.add_column("verdict", overflow="fold")
         for cand in cd.candidates[:6]:
-            verdict = ("absorbed by " + cand.correlated_with if cand.absorbed else
+            outside = cand.direction == "outside bounds"
+            verdict = ("outside bounds" if outside else
+                       "absorbed by " + cand.correlated_with if cand.absorbed else
                        "too weak here" if not cand.detectable else
                        "significant" if cand.p_value_corrected < 0.01 else "-")
             refit = cand.refit.get("rmse_C") if cand.refit else None
-            t.add_row(cand.name, f"{cand.predicted_rmse_C:.3f}", f"{refit:.3f}" if refit is not None else "-",
+            t.add_row(cand.name, "not reachable" if outside else f"{cand.predicted_rmse_C:.3f}",
+                      f"{refit:.3f}" if refit is not None else "-", f"{cand.statistic:.4g} ({cand.dof})",
                       f"{cand.p_value_corrected:.2g}", f"{100 * cand.surviving_share:.1f}%", verdict)
         console.print(t)
         for a in cd.advice[:3]:
             console.print(f"  → {a}", highlight=False, soft_wrap=True)
+        if cd.discovered is not None:
+            console.print("  discovered: " + cd.discovered.describe(), highlight=False, soft_wrap=True, markup=False)
+            if cd.discovered.kept and cd.discovered.file:
+                console.print(f"  → add it: tyrefit fit {file} --add {cd.discovered.file}:{cd.discovered.class_name}",
+                              highlight=False, soft_wrap=True, markup=False)
     if json_out:
         from .outputs import atomic_write_text
 
@@ -572,6 +587,25 @@ def diagnose(
 
         diagnosis_report_html(d, tel, report_)
         console.print(f"report written to {report_}", highlight=False)
+
+
+_VERDICT_STYLE = {"clean": "[green]clean[/green]", "explained": "[yellow]explained[/yellow]",
+                  "partly_explained": "[red]partly explained[/red]", "unexplained": "[red]unexplained[/red]"}
+
+
+def _verdict_text(cd) -> str:
+    """The corner's verdict, coloured for the console."""
+    return _VERDICT_STYLE.get(cd.verdict, cd.verdict)
+
+
+def _floor_text(floor: float) -> str:
+    """A noise floor in °C ("-" when it could not be estimated)."""
+    return f"{floor:.3f}" if floor == floor else "-"
+
+
+def _share_text(share: Optional[float]) -> str:
+    """An explained share as a percentage ("-" when there is none)."""
+    return "-" if share is None else f"{100 * share:.0f} %"
 
 
 def _jsonable(obj):

@@ -28,12 +28,15 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from scipy import stats as _st
+from scipy.optimize import lsq_linear
 
 from ..model import effects as fx
 from ..model.model import ThermalModel
 from ..model.sensor import Sensor
 from ..model.simulate import model_inputs
 from ..model.terms import Term
+from .stats import log10_chi2_sf
+from .verdict import OUTSIDE_BOUNDS, WITHIN_BOUNDS, bound_reading
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
@@ -92,9 +95,11 @@ class Candidate:
 
     name: str
     parameters: list[str]
-    #: Gauss-Newton estimate of the coefficients (neutral + step)
+    #: Gauss-Newton estimate of the coefficients (neutral + step), unconstrained
     estimate: dict[str, float]
+    #: the RMSE a refit can reach at first order, the coefficients kept within their bounds
     predicted_rmse_C: float
+    #: score-test chi-square statistic (finite where the p-value underflows to 0)
     statistic: float
     dof: int
     p_value: float
@@ -113,11 +118,21 @@ class Candidate:
     absorbed: bool = False
     #: at its plausible magnitude it would leave a significant trace on this data
     detectable: bool = True
+    #: "within bounds", or "outside bounds" when the unconstrained estimate leaves the bounds
+    direction: str = WITHIN_BOUNDS
+    #: the RMSE at the unconstrained estimate (not reachable when outside bounds)
+    unbounded_rmse_C: float | None = None
+    #: what an outside-bounds direction means physically ("" within bounds)
+    bound_reading: str = ""
+    #: log10 of the (uncorrected) p-value, finite where the p-value underflows
+    log10_p_value: float | None = None
 
     def summary(self) -> dict:
         return {
             "name": self.name, "parameters": self.parameters, "estimate": self.estimate,
-            "predicted_rmse_C": self.predicted_rmse_C, "statistic": self.statistic, "dof": self.dof,
+            "predicted_rmse_C": self.predicted_rmse_C, "direction": self.direction,
+            "unbounded_rmse_C": self.unbounded_rmse_C, "bound_reading": self.bound_reading,
+            "statistic": self.statistic, "dof": self.dof, "log10_p_value": self.log10_p_value,
             "p_value": self.p_value, "p_value_corrected": self.p_value_corrected,
             "surviving_share": self.surviving_share, "max_correlation": self.max_correlation,
             "correlated_with": self.correlated_with,
@@ -140,6 +155,8 @@ class Sensitivities:
     G_carc: dict[str, np.ndarray]
     neutral: dict[str, float]
     carcass: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: candidate coefficient -> its (lower, upper) bounds
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def sensitivities(tel: "Telemetry", corner: str, base_values: dict[str, float], free: Sequence[str],
@@ -151,12 +168,14 @@ def sensitivities(tel: "Telemetry", corner: str, base_values: dict[str, float], 
     built = super_model.build()
     params = built.default_parameters(corner)
     neutral: dict[str, float] = {}
+    bounds: dict[str, tuple[float, float]] = {}
     cand_params: dict[str, list[str]] = {}
     for cand in candidates:
         names = [p.name for p in cand.parameters]
         cand_params[cand.name] = names
         for p in cand.parameters:
             neutral[p.name] = p.value
+            bounds[p.name] = (float(p.bounds[0]), float(p.bounds[1]))
     for k, v in base_values.items():
         params.set(k, value=v)
     p = np.ascontiguousarray(built.param_vector(params))
@@ -191,7 +210,7 @@ def sensitivities(tel: "Telemetry", corner: str, base_values: dict[str, float], 
     J_carc = np.column_stack([SX[sub][:, cols], SX[sub][:, t0cols].sum(axis=1)])
     G_carc = {name: SX[sub][:, [pidx[n] for n in names]] for name, names in cand_params.items()}
     return Sensitivities(Y[rows] - meas, J, list(free) + ["carcass0", "tread0"], G, cand_params, J_carc, G_carc,
-                         neutral, Xc)
+                         neutral, Xc, bounds)
 
 
 def _proj(J: np.ndarray):
@@ -260,17 +279,44 @@ def score_tests(sens: Sensitivities, n_tests: int, sigma2: float | None = None,
             nb = float(np.sum(gb**2))
             with_carc = float(np.sum(gbp**2) / nb) if nb > 0 else 0.0
         est = {pn: float(sens.neutral[pn] + b) for pn, b in zip(sens.G_params[name], beta)}
+        direction, reading, bounded = _direction(sens, name, beta, g_perp, r_perp, red)
+        pred_bounded = pred if bounded is None else float(np.sqrt(max(ssr - bounded, 0.0) / n))
         # power: the test statistic the effect would give at its plausible magnitude
         plaus = plausible.get(name)
         lam = None
         if plaus is not None:
             lam = float(np.sum((g_perp @ plaus) ** 2) / sigma2)
         out.append(Candidate(
-            name=name, parameters=list(sens.G_params[name]), estimate=est, predicted_rmse_C=pred,
+            name=name, parameters=list(sens.G_params[name]), estimate=est, predicted_rmse_C=pred_bounded,
             statistic=float(stat), dof=k, p_value=p, p_value_corrected=float(min(1.0, p * n_tests)),
             surviving_share=float(share), max_correlation=float(corr[i, j]) if corr.size else 0.0,
             correlated_with=sens.J_names[j] if corr.size else "", surviving_share_with_carcass=with_carc,
-            noncentrality=lam,
+            noncentrality=lam, direction=direction, unbounded_rmse_C=pred, bound_reading=reading,
+            log10_p_value=log10_chi2_sf(stat, k),
         ))
-    out.sort(key=lambda c: (c.predicted_rmse_C, c.p_value))
+    # the reachable error first; the statistic breaks ties (p-values underflow to 0 together)
+    out.sort(key=lambda c: (c.predicted_rmse_C, -c.statistic))
     return out
+
+
+def _direction(sens: Sensitivities, name: str, beta: np.ndarray, g_perp: np.ndarray, r_perp: np.ndarray,
+               reduction: float) -> tuple[str, str, float | None]:
+    """Whether the score-test step leaves the coefficients' bounds.
+
+    Returns the direction, its physical reading, and the sum-of-squares reduction
+    reachable within the bounds (None when the step stays within them).
+    """
+    names = sens.G_params[name]
+    lo = np.array([sens.bounds.get(pn, (-np.inf, np.inf))[0] - sens.neutral[pn] for pn in names])
+    hi = np.array([sens.bounds.get(pn, (-np.inf, np.inf))[1] - sens.neutral[pn] for pn in names])
+    outside = (beta < lo) | (beta > hi)
+    if reduction <= 0 or not outside.any():
+        return WITHIN_BOUNDS, "", None
+    i = int(np.flatnonzero(outside)[0])
+    pn = names[i]
+    side = "below" if beta[i] < lo[i] else "above"
+    reading = bound_reading(name, pn, side, float(sens.neutral[pn] + beta[i]), sens.bounds[pn])
+    sol = lsq_linear(g_perp, -r_perp, bounds=(np.minimum(lo, 0.0), np.maximum(hi, np.nextafter(0.0, 1.0))))
+    left = g_perp @ sol.x + r_perp
+    bounded = float(max(0.0, r_perp @ r_perp - left @ left))
+    return OUTSIDE_BOUNDS, reading, bounded

@@ -7,12 +7,13 @@ lap, residuals by driving phase, lags, parameter stability lap by lap, the
 heat the tread balance is missing, and the ranking of candidate effects
 (score tests, the best few confirmed by refitting).
 
-Decision rule (``missing_effect``): a corner misses an effect when its
-residual is not white (Ljung-Box p < ``whiteness_alpha`` = 1e-6) or a candidate
-is significant (Bonferroni-corrected score-test p < ``candidate_alpha`` =
-1e-4, the correction running over candidates and corners).  On clean data the
-chance of a false alarm for one corner is below 1e-6 + 1e-4 / n_corners; over
-the test suite's 5 clean stints x 4 corners it is below about 6e-4.
+Verdict (``verdict``, :mod:`.verdict`): ``clean`` when the baseline RMSE is
+within 10 % of the noise floor estimated from the data, the residual is white
+(Ljung-Box p >= ``whiteness_alpha`` = 1e-6) and no candidate is significant
+(Bonferroni-corrected score-test p < ``candidate_alpha`` = 1e-4, the correction
+running over candidates and corners); otherwise ``explained``,
+``partly_explained`` or ``unexplained`` by how much of the structured variance
+the best refit removes.  ``missing_effect`` is ``verdict != "clean"``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from scipy import stats as _st
@@ -34,9 +35,11 @@ from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
 from .candidates import Candidate, lap_length, library, plausible_steps, score_tests, sensitivities
+from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
+    from .discover import Discovery
     from ..params import ParamsFile
 
 
@@ -72,7 +75,25 @@ class CornerDiagnosis:
     missing_effect: bool
     reasoning: list[str]
     advice: list[str]
+    judgement: Verdict
     baseline: CornerFit = field(repr=False)
+    #: the term found by sparse regression (``diagnose(..., discover=DIR)``), kept or not
+    discovered: "Discovery | None" = None
+
+    @property
+    def verdict(self) -> str:
+        """``clean``, ``explained``, ``partly_explained`` or ``unexplained``."""
+        return self.judgement.verdict
+
+    @property
+    def noise_floor_C(self) -> float:
+        """The sensor noise estimated from the residual's second differences [degC]."""
+        return self.judgement.noise_floor_C
+
+    @property
+    def explained_share(self) -> float | None:
+        """Share of the structured variance the best refit removes (None without a refit)."""
+        return self.judgement.explained_share
 
     def summary(self) -> dict:
         return {
@@ -85,7 +106,12 @@ class CornerDiagnosis:
                           for r in self.stability],
             "drift": self.drift, "missing_heat": self.missing_heat,
             "candidates": [c.summary() for c in self.candidates],
-            "missing_effect": self.missing_effect, "reasoning": list(self.reasoning), "advice": list(self.advice),
+            "missing_effect": self.missing_effect, "verdict": self.verdict, "noise_floor_C": self.noise_floor_C,
+            "structured_variance_C2": self.judgement.structured_variance_C2,
+            "explained_share": self.explained_share, "best_effect": self.judgement.best_effect,
+            "best_refit_rmse_C": self.judgement.best_refit_rmse_C,
+            "reasoning": list(self.reasoning), "advice": list(self.advice),
+            "discovered": self.discovered.summary() if self.discovered is not None else None,
         }
 
 
@@ -104,7 +130,8 @@ class Diagnosis:
         return {"source": self.source, "params": self.params_source,
                 "thresholds": {"whiteness_alpha": self.thresholds.whiteness_alpha,
                                "candidate_alpha": self.thresholds.candidate_alpha,
-                               "bonferroni_tests": self.n_tests},
+                               "bonferroni_tests": self.n_tests,
+                               "floor_margin": FLOOR_MARGIN, "meaningful_share": MEANINGFUL_SHARE},
                 "corners": {c: d.summary() for c, d in self.corners.items()}}
 
 
@@ -296,7 +323,7 @@ def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: S
 
 
 # ----------------------------------------------------------------- main
-def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th):
+def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th, n_user=0):
     cf = _replay(tel, base, corner)
     res = cf.residuals
     r = res["residual"].to_numpy()
@@ -322,7 +349,8 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     for cand in ranked:
         # a candidate whose predicted error is 20 % above an error a refit already reached cannot
         # take the lead at first order: it is not refitted (saves the slowest part of diagnose)
-        worth = cand.predicted_rmse_C < 1.2 * best_refit
+        # one whose direction leaves its bounds has nothing a refit can reach
+        worth = cand.predicted_rmse_C < 1.2 * best_refit and cand.direction == WITHIN_BOUNDS
         if n_refit < refit_top and worth and cand.identifiable and cand.p_value_corrected < th.report_alpha:
             refit = _refit(tel, base, corner, cand, by_name[cand.name], None)
             cand = _replace(cand, refit=refit)
@@ -335,21 +363,29 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     confirmed = refitted + [c for c in confirmed if c not in refitted]
     stab, drift = _stability(tel, base, corner) if stability else ([], {})
     mheat = _missing_heat(tel, base, corner, cf, cand_effects)
-    missing, reasoning, advice = _decide(corner, pw, rep["share"], confirmed, drift, th)
+    floor = noise_floor(r, res["time"].to_numpy())
+    judgement, reasoning, advice = decide(pw, rep["share"], cf.rmse, floor, confirmed, drift, th,
+                                          user_candidates=n_user > 0)
     return CornerDiagnosis(
         corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,
         per_lap_rmse_C=dict(cf.per_lap_rmse), n_samples=cf.n_samples, whiteness_q=q, whiteness_p=pw,
         autocorrelation=acf, repeatability=rep["share"], repeat_profile=rep, worst_sections=worst,
         phases=phases, lag=lag, channel_correlations=chans[:8], stability=stab, drift=drift,
-        missing_heat=mheat, candidates=confirmed, missing_effect=missing, reasoning=reasoning,
-        advice=advice, baseline=cf)
+        missing_heat=mheat, candidates=confirmed, missing_effect=judgement.verdict != CLEAN, reasoning=reasoning,
+        advice=advice, judgement=judgement, baseline=cf)
     
 
 def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Sequence[str] | None = None,
              candidates: Sequence[str] | None = None, extra: Sequence[Term | Sensor | str] = (),
              refit_top: int = 3, stability: bool = True, thresholds: S.Thresholds | None = None,
-             progress=None) -> Diagnosis:
-    """Diagnose a fit on a recording (see the module docstring)."""
+             progress=None, discover: "str | os.PathLike | None" = None,
+             holdout_laps: Sequence[int] | None = None) -> Diagnosis:
+    """Diagnose a fit on a recording (see the module docstring).
+
+    ``discover``: a folder; sparse regression then looks for the missing term of every corner
+    (:mod:`tyrefit.diagnostics.discover`), writes ``DIR/discovered.py`` and refits it, judged on
+    ``holdout_laps`` (default: the last complete lap, the other complete laps fitted).
+    """
     th = thresholds or S.Thresholds()
     wanted = [c for c in (corners or ("FL", "FR", "RL", "RR")) if c in tel.corners]
     bases = baselines(params, wanted)
@@ -366,7 +402,8 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
 
     def one(item):
         corner, base = item
-        d = _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th)
+        d = _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit_top, stability, th,
+                             len(extra))
         if progress:
             progress(corner)
         return d
@@ -379,7 +416,34 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     else:
         done = [one(i) for i in items]
     out = {d.corner: d for d in done}
+    if discover is not None:
+        out = _with_discovery(tel, params, out, discover, holdout_laps)
     return Diagnosis(out, tel.meta.source, bases[next(iter(bases))].source, th, n_tests)
+
+
+def discovery_laps(tel: "Telemetry", holdout_laps: Sequence[int] | None = None) -> tuple[list[int], list[int]]:
+    """(fit laps, held-out laps) for discovery: by default the last complete lap is held out and
+    the other complete laps are fitted; TyrefitError when fewer than two laps can be used."""
+    complete = [lap.lap for lap in tel.meta.laps if lap.complete] or list(tel.lap_numbers)
+    if holdout_laps:
+        held = sorted({int(v) for v in holdout_laps})
+        fit_laps = [lap for lap in complete if lap not in held and lap < max(held)]
+    else:
+        held, fit_laps = complete[-1:], complete[:-1]
+    if not fit_laps or not held:
+        raise TyrefitError(f"discovery needs at least two complete laps, one fitted and one held out; the "
+                           f"recording has {len(complete)} ({', '.join(map(str, complete)) or 'none'})")
+    return fit_laps, held
+
+
+def _with_discovery(tel, params, out: dict[str, CornerDiagnosis], folder, holdout_laps):
+    from dataclasses import replace
+
+    from .discover import discover_corners
+
+    fit_laps, held = discovery_laps(tel, holdout_laps)
+    found = discover_corners(tel, params, list(out), fit_laps=fit_laps, holdout_laps=held, out_dir=folder)
+    return {c: replace(cd, discovered=found.get(c)) for c, cd in out.items()}
 
 
 def _replace(c: Candidate, **kw) -> Candidate:
@@ -403,43 +467,3 @@ def _with_identifiability(c: Candidate) -> Candidate:
         detectable = c.noncentrality >= DETECTABLE_STATISTIC
     return _replace(c, identifiable=bool(detectable and not absorbed), absorbed=bool(absorbed),
                     detectable=bool(detectable))
-
-
-def _decide(corner, pw, rep_share, cands: list[Candidate], drift, th: S.Thresholds):
-    reasoning: list[str] = []
-    advice: list[str] = []
-    white = pw >= th.whiteness_alpha
-    reasoning.append(f"residual {'is' if white else 'is not'} white (Ljung-Box p = {pw:.2g}, "
-                     f"threshold {th.whiteness_alpha:g})")
-    if math.isfinite(rep_share):
-        reasoning.append(f"{100 * rep_share:.0f} % of the residual variance repeats with lap position")
-    sig = [c for c in cands if c.p_value_corrected < th.candidate_alpha and c.identifiable]
-    if sig:
-        best = sig[0]
-        reasoning.append(f"best candidate {best.name}: predicted RMSE {best.predicted_rmse_C:.3f} degC, "
-                         f"corrected p = {best.p_value_corrected:.2g}")
-        if best.refit and "rmse_C" in best.refit:
-            reasoning.append(f"refitting with {best.name} gives RMSE {best.refit['rmse_C']:.3f} degC")
-        advice.append(f"add {best.name} (tyrefit fit FILE --add {best.name}) and compare on held-out laps "
-                      "(tyrefit compare)")
-    else:
-        reasoning.append("no candidate effect is significant after the Bonferroni correction")
-    unstable = [n for n, d in drift.items() if d.get("p_value") is not None and d["p_value"] < th.candidate_alpha]
-    if unstable:
-        reasoning.append(f"parameter(s) {', '.join(unstable)} change from lap to lap beyond their uncertainty")
-    absorbed = [c for c in cands if c.absorbed]
-    for c in absorbed:
-        with_c = c.surviving_share_with_carcass
-        help_c = (f"a measured carcass temperature would leave {100 * with_c:.0f} % of it"
-                  if with_c is not None else "")
-        advice.append(f"{c.name} cannot be separated from {c.correlated_with} on this data: a refit keeps only "
-                      f"{100 * c.surviving_share:.1f} % of its signal (|corr| {c.max_correlation:.2f}); "
-                      + (help_c + "; " if help_c else "")
-                      + "a run with different braking or loads would change its signature")
-    missing = (not white) or bool(sig)
-    if not missing:
-        advice.insert(0, "the model explains the data to the noise: nothing to add")
-    elif not sig:
-        advice.insert(0, "the residual is structured but no library effect explains it: write a term of your own "
-                         "(see docs) guided by the worst sections and phase table")
-    return missing, reasoning, advice

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,3 +134,21 @@ class Thresholds:
     whiteness_alpha: float = 1e-6
     candidate_alpha: float = 1e-4
     report_alpha: float = 0.01
+
+
+def log10_chi2_sf(statistic: float, dof: int) -> float:
+    """log10 of the chi-square survival function, finite where the p-value underflows to 0.
+
+    Beyond scipy's range it uses the asymptotic expansion of the upper incomplete
+    gamma function, ``Q(a, z) ~ z^(a-1) e^-z / Gamma(a) (1 + (a-1)/z + (a-1)(a-2)/z^2)``
+    with ``a = dof/2``, ``z = statistic/2`` (relative error below 1e-6 there).
+    """
+    if not statistic > 0:
+        return 0.0
+    log_sf = float(_st.chi2.logsf(statistic, dof))
+    if math.isfinite(log_sf):
+        return log_sf / math.log(10.0)
+    a, z = dof / 2.0, statistic / 2.0
+    series = 1.0 + (a - 1.0) / z + (a - 1.0) * (a - 2.0) / z**2
+    log_q = (a - 1.0) * math.log(z) - z - math.lgamma(a) + math.log(series)
+    return log_q / math.log(10.0)

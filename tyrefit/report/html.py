@@ -156,13 +156,16 @@ def fit_report_html(result: "FitResult", tels: Sequence["Telemetry"], path: str 
 
 def _candidate_table(cd: "CornerDiagnosis") -> str:
     rows = ["<table><tr><th class=l>candidate</th><th>predicted RMSE °C</th><th>after refit °C</th>"
-            "<th>p (Bonferroni)</th><th>signal left by refit</th><th>max |corr|</th><th class=l>estimate</th>"
-            "<th class=l>verdict</th></tr>"]
+            "<th>χ² (dof)</th><th>p (Bonferroni)</th><th>signal left by refit</th><th>max |corr|</th>"
+            "<th class=l>estimate</th><th class=l>verdict</th></tr>"]
     for c in cd.candidates:
         est = ", ".join(f"{k} = {v:.3g}" for k, v in (c.refit["parameters"].items() if c.refit and "parameters" in c.refit
                                                         else []) for v in [v["value"]]) if c.refit else \
             ", ".join(f"{k} ≈ {v:.3g}" for k, v in c.estimate.items())
-        if c.absorbed:
+        outside = c.direction == "outside bounds"
+        if outside:
+            verdict = f"<span class=bad>outside bounds</span>: {_e(c.bound_reading)}"
+        elif c.absorbed:
             verdict = f"absorbed by {c.correlated_with}"
         elif not c.detectable:
             verdict = "too weak to see on this data"
@@ -171,20 +174,57 @@ def _candidate_table(cd: "CornerDiagnosis") -> str:
         else:
             verdict = "not significant"
         refit = c.refit.get("rmse_C") if c.refit else None
-        rows.append(f"<tr><td class=l>{_e(c.name)}</td><td>{c.predicted_rmse_C:.3f}</td><td>{_fmt(refit, '.3f')}</td>"
-                    f"<td>{c.p_value_corrected:.2g}</td><td>{100 * c.surviving_share:.1f} %</td>"
+        pred = "not reachable" if outside else f"{c.predicted_rmse_C:.3f}"
+        rows.append(f"<tr><td class=l>{_e(c.name)}</td><td>{pred}</td><td>{_fmt(refit, '.3f')}</td>"
+                    f"<td>{c.statistic:.4g} ({c.dof})</td><td>{c.p_value_corrected:.2g}</td>"
+                    f"<td>{100 * c.surviving_share:.1f} %</td>"
                     f"<td>{c.max_correlation:.2f} ({_e(c.correlated_with)})</td><td class=l>{_e(est)}</td>"
                     f"<td class=l>{verdict}</td></tr>")
     rows.append("</table>")
     return "".join(rows)
 
 
+_VERDICT_HTML = {"clean": "<span class=ok>clean</span>: the model explains the data to the noise",
+                 "explained": "<span class=bad>explained</span>: a candidate effect is missing, and its refit "
+                              "reaches the noise floor",
+                 "partly_explained": "<span class=bad>partly explained</span>: the best effect leaves the error "
+                                     "above the noise floor",
+                 "unexplained": "<span class=bad>unexplained</span>: no candidate effect explains the error"}
+
+
+def _verdict_line(cd: "CornerDiagnosis") -> str:
+    """The noise floor, the structured variance and the share of it the best refit explains."""
+    share = "–" if cd.explained_share is None else f"{100 * cd.explained_share:.0f} %"
+    best = cd.judgement.best_effect
+    return (f"<p>Baseline RMSE <b>{cd.rmse_C:.3f} °C</b> against a noise floor of "
+            f"<b>{_fmt(cd.noise_floor_C, '.3f')} °C</b> (estimated from the residual's second differences); "
+            f"structured variance {_fmt(cd.judgement.structured_variance_C2, '.3g')} °C²; best refit "
+            + (f"{_e(best)} {_fmt(cd.judgement.best_refit_rmse_C, '.3f')} °C, " if best else "– , ")
+            + f"explaining <b>{share}</b> of it.</p>")
+
+
+def _discovery_box(disc) -> str:
+    """The term sparse regression found: its expression, coefficients, and whether held-out laps kept it."""
+    if not disc.features:
+        return f"<div class=box><b>Discovery</b>: nothing found ({_e(disc.why)})</div>"
+    coef = ", ".join(f"{_e(k)} = {v:.4g}" for k, v in disc.coefficients.items())
+    kept = ("<b>kept</b>" if disc.kept else "<b>not kept</b>")
+    use = (f"<p>Add it with <code>tyrefit fit FILE --add {_e(disc.file)}:{_e(disc.class_name)}</code></p>"
+           if disc.kept and disc.file else "")
+    return (f"<div class=box><b>Discovery</b>: <code>Q = {_e(disc.expression)}</code><br>{coef}<br>"
+            f"refit RMSE {_fmt(disc.refit_rmse_C, '.3f')} °C; held-out laps {_e(disc.holdout_laps)}: "
+            f"{_fmt(disc.holdout_rmse_C, '.3f')} °C against {_fmt(disc.baseline_holdout_rmse_C, '.3f')} °C "
+            f"without it (noise floor {_fmt(disc.noise_floor_C, '.3f')} °C): {kept} — {_e(disc.why)}{use}</div>")
+
+
 def _diagnosis_section(cd: "CornerDiagnosis") -> str:
-    verdict = ("<span class=bad>the model is missing something</span>" if cd.missing_effect
-               else "<span class=ok>no missing effect found</span>")
-    parts = [f"<h3>Diagnosis: {verdict}</h3><ul>" + "".join(f"<li>{_e(r)}</li>" for r in cd.reasoning) + "</ul>"]
+    verdict = _VERDICT_HTML.get(cd.verdict, _e(cd.verdict))
+    parts = [f"<h3>Diagnosis: {verdict}</h3>" + _verdict_line(cd) + "<ul>"
+             + "".join(f"<li>{_e(r)}</li>" for r in cd.reasoning) + "</ul>"]
     parts.append("<div class=box><b>What to try next</b><ul>" + "".join(f"<li>{_e(a)}</li>" for a in cd.advice)
                  + "</ul></div>")
+    if cd.discovered is not None:
+        parts.append(_discovery_box(cd.discovered))
     parts.append(f"<p>Whiteness: Ljung-Box p = {cd.whiteness_p:.2g}; repeatability over the lap "
                  f"{100 * cd.repeatability:.0f} %; lag of the residual behind d(T)/dt: peak correlation "
                  f"{_fmt(cd.lag.get('peak_correlation'), '+.2f')} at {_fmt(cd.lag.get('peak_lag_s'), '+.2f')} s.</p>")
@@ -235,13 +275,19 @@ def _file_param_table(pf, corner: str) -> str:
 
 
 def diagnosis_report_html(diag: "Diagnosis", tel: "Telemetry", path: str | Path, params_file=None) -> Path:
+    from ..diagnostics.verdict import FLOOR_MARGIN, MEANINGFUL_SHARE
+
     body = ["<div class=box>" + "; ".join(
-        f"<b>{c}</b>: {'missing effect' if d.missing_effect else 'ok'} (RMSE {d.rmse_C:.3f} °C"
-        + (f", best candidate {d.candidates[0].name}" if d.missing_effect and d.candidates else "") + ")"
+        f"<b>{c}</b>: {_e(d.verdict.replace('_', ' '))} (RMSE {d.rmse_C:.3f} °C, floor "
+        f"{_fmt(d.noise_floor_C, '.3f')} °C"
+        + (f", best effect {_e(d.judgement.best_effect)} explains "
+           f"{_fmt(None if d.explained_share is None else 100 * d.explained_share, '.0f')} %"
+           if d.judgement.best_effect else "") + ")"
         for c, d in diag.corners.items()) + "</div>"]
     body.append(f"<p class=muted>Thresholds: residual not white if Ljung-Box p &lt; {diag.thresholds.whiteness_alpha:g}; "
                 f"candidate significant if Bonferroni-corrected p &lt; {diag.thresholds.candidate_alpha:g} "
-                f"({diag.n_tests} tests).</p>")
+                f"({diag.n_tests} tests); a refit reaches the noise floor within {100 * FLOOR_MARGIN:.0f} %; "
+                f"a meaningful share of the structured variance is {100 * MEANINGFUL_SHARE:.0f} %.</p>")
     for c, d in diag.corners.items():
         table = _file_param_table(params_file, c) if params_file is not None and c in params_file.corners else ""
         body.append(f"<h2>{c}</h2>" + _stats_line(d.baseline) + table + _img(plots.fit_figure(d.baseline))

@@ -179,22 +179,28 @@ def candidate_figure(cd, top: int = 10) -> "Figure":
     ax = fig.add_subplot(1, 1, 1)
     y = np.arange(len(cands))[::-1]
     pred = [c.predicted_rmse_C for c in cands]
-    colors = ["#2ca02c" if c.identifiable and c.p_value_corrected < 0.01 else "#999999" if c.absorbed else "#1f77b4"
+    colors = ["#d62728" if c.direction == "outside bounds" else
+              "#2ca02c" if c.identifiable and c.p_value_corrected < 0.01 else "#999999" if c.absorbed else "#1f77b4"
               for c in cands]
     ax.barh(y, pred, color=colors, alpha=0.8, label="predicted (score test)")
     refit = [c.refit["rmse_C"] if c.refit and "rmse_C" in c.refit else np.nan for c in cands]
     ax.plot(refit, y, "kD", ms=6, label="after refitting")
     ax.axvline(cd.rmse_C, color="#d62728", lw=1.2, ls="--", label=f"baseline {cd.rmse_C:.3f} °C")
+    floor = getattr(cd, "noise_floor_C", float("nan"))
+    if np.isfinite(floor):
+        ax.axvline(floor, color="#555555", lw=1.2, ls=":", label=f"noise floor {floor:.3f} °C")
     labels = []
     for c in cands:
-        tag = " (absorbed)" if c.absorbed else "" if c.detectable else " (weak here)"
-        ptxt = "p<1e-300" if c.p_value_corrected <= 0 else f"p={c.p_value_corrected:.1e}"
+        tag = (" (outside bounds)" if c.direction == "outside bounds" else " (absorbed)" if c.absorbed
+               else "" if c.detectable else " (weak here)")
+        ptxt = (f"χ²={c.statistic:.3g}" if c.p_value_corrected <= 0 else f"p={c.p_value_corrected:.1e}")
         labels.append(f"{c.name}{tag}\n{ptxt}")
     ax.set_yticks(y, labels, fontsize=8)
     ax.set_xlabel("tread RMSE [°C]")
-    lo = min([v for v in pred + refit if np.isfinite(v)] + [cd.rmse_C])
+    lo = min([v for v in pred + refit + [floor] if np.isfinite(v)] + [cd.rmse_C])
     ax.set_xlim(max(0.0, 0.9 * lo), 1.02 * max(pred + [cd.rmse_C]))
-    ax.set_title(f"{cd.corner}: candidate effects (green: significant and identifiable; grey: absorbed)",
+    ax.set_title(f"{cd.corner}: candidate effects (green: significant and identifiable; grey: absorbed; "
+                 "red: outside bounds, reachable error shown)",
                  fontsize=10)
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(alpha=0.3, axis="x")

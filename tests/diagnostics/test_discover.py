@@ -1,0 +1,259 @@
+"""Discovery (issue 14, item 6): sparse regression of the missing tread heat, written as a Term.
+
+Hidden effects are user terms defined here (not in the library).  The generator's tread
+sensor noise is 0.5 degC; a discovered term that is right brings the held-out RMSE within
+10 % of it.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import tyrefit.io as tio
+from tyrefit.cli import main
+from tyrefit.diagnostics.discover import CLASS_NAME, FILE_NAME, Discovery, discover, discover_corners, term_source
+from tyrefit.diagnostics.features import Feature, FeatureTerm, feature_library
+from tyrefit.diagnostics.sparse import stlsq
+from tyrefit.exceptions import TyrefitError
+from tyrefit.fit import fit
+from tyrefit.model import Parameter, Term, ThermalModel
+from tyrefit.model.effects import resolve
+from tyrefit.model.simulate import model_inputs
+
+NOISE = 0.5
+CORNER = "FL"
+FIT_LAPS = [1, 2, 3]
+HOLDOUT = [4]
+#: slip-angle threshold and strength of the hidden slip heat [rad], [W rad^-2 kN^-1]
+ALPHA_0 = 0.1
+K_SLIP = 1e6
+#: the hot stretch of track [m] and its heat [W]
+PATCH = (1500.0, 2100.0)
+K_PATCH = 1500.0
+#: strength of the hidden load-squared heat [W kN^-2]
+K_LOAD = 30.0
+
+
+class SlipLoadHeat(Term):
+    """Heat beyond a slip-angle threshold, growing with the load: k max(|alpha| - 0.1, 0)^2 Fz."""
+
+    name = "test_slip_load_heat"
+    into = {"tread": +1}
+    parameters = (Parameter("k_slip_test", 0.0, (0.0, 1e8), "W rad^-2 kN^-1", "strength"),)
+
+    def heat(self, x):
+        ramp = x.smooth_pos(x.q("alpha_abs") - ALPHA_0, 1e-3)
+        return x.p("k_slip_test") * ramp ** 2 * x.q("fz_pos") / 1000.0
+
+
+class LoadSquaredHeat(Term):
+    """Heat growing with the square of the vertical load: k (Fz / 1 kN)^2."""
+
+    name = "test_load_squared_heat"
+    into = {"tread": +1}
+    parameters = (Parameter("k_load_test", 0.0, (0.0, 1e4), "W kN^-2", "strength"),)
+
+    def heat(self, x):
+        return x.p("k_load_test") * (x.u("fz") / 1000.0) ** 2
+
+
+class HotPatch(Term):
+    """A hot stretch of track between two distances."""
+
+    name = "test_hot_patch"
+    into = {"tread": +1}
+    parameters = (Parameter("k_patch_test", 0.0, (0.0, 1e5), "W", "heat on the stretch"),)
+
+    def heat(self, x):
+        s = x.u("distance")
+        return x.p("k_patch_test") * 0.5 * (ca.tanh((s - PATCH[0]) / 5.0) - ca.tanh((s - PATCH[1]) / 5.0))
+
+
+def _stint(synth_cache, extra):
+    path, syn = synth_cache(4, seed=3, extra_terms=extra)
+    tel = tio.load(path)
+    base = fit(tel, corners=[CORNER], laps=FIT_LAPS)
+    return path, tel, base
+
+
+@pytest.fixture(scope="module")
+def slip_case(synth_cache, tmp_path_factory):
+    path, tel, base = _stint(synth_cache, [(SlipLoadHeat(), {"k_slip_test": K_SLIP})])
+    out = tmp_path_factory.mktemp("discover_slip")
+    return path, tel, discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=out)
+
+
+def test_slip_load_heat_is_discovered_refitted_and_kept(slip_case):
+    _, _, d = slip_case
+    assert isinstance(d, Discovery)
+    assert d.kept, d.why
+    assert {"slip_angle", "fz"} <= set(d.channels), d.expression
+    assert "alpha_abs" in d.expression and "fz_pos" in d.expression
+    assert d.holdout_rmse_C <= 1.1 * NOISE, d
+    assert d.baseline_holdout_rmse_C > 1.5 * NOISE
+    assert d.features == ("alpha_ramp2_sq_load",), d.features
+    assert d.coefficients["k_alpha_ramp2_sq_load"] == pytest.approx(K_SLIP, rel=0.1)
+    assert d.coefficients["alpha_ramp2_sq_load_th"] == pytest.approx(ALPHA_0, abs=0.005)
+    summary = d.summary()
+    for key in ("expression", "file", "class", "refit_rmse_C", "holdout_rmse_C"):
+        assert key in summary
+    assert summary["class"] == CLASS_NAME
+
+
+def test_written_term_loads_and_fits_through_the_cli(slip_case, tmp_path, capsys):
+    path, tel, d = slip_case
+    assert d.file is not None and d.file.endswith(FILE_NAME)
+    term = resolve(f"{d.file}:{CLASS_NAME}")
+    assert isinstance(term, Term) and term.name == f"discovered_{CORNER}"
+    # the written defaults are the refitted values
+    assert {p.name: p.value for p in term.parameters} == pytest.approx(d.coefficients)
+    out = tmp_path / "p.yaml"
+    try:
+        main(["fit", str(path), "--corners", CORNER, "--laps", "1-3", "--add", f"{d.file}:{CLASS_NAME}",
+              "-o", str(out)])
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    assert out.is_file()
+
+
+def test_load_squared_heat_is_discovered(synth_cache):
+    _, tel, base = _stint(synth_cache, [(LoadSquaredHeat(), {"k_load_test": K_LOAD})])
+    d = discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT)
+    assert d.kept, d.why
+    assert d.channels == ("fz",), d.expression
+    assert d.features == ("load_sq",)
+    assert d.coefficients["k_load_sq"] == pytest.approx(K_LOAD, rel=0.1)
+    assert d.holdout_rmse_C <= 1.1 * NOISE, d
+
+
+def test_several_corners_share_one_file(synth_cache, tmp_path):
+    path, _ = synth_cache(4, seed=3, extra_terms=[(SlipLoadHeat(), {"k_slip_test": K_SLIP})])
+    tel = tio.load(path)
+    base = fit(tel, corners=["FL", "RR"], laps=FIT_LAPS)
+    found = discover_corners(tel, base, ["FL", "RR"], fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=tmp_path)
+    assert set(found) == {"FL", "RR"}
+    for c, d in found.items():
+        assert d.kept, (c, d.why)
+        assert d.file == str(tmp_path / FILE_NAME)
+        assert d.class_name == f"{CLASS_NAME}{c}"
+        term = resolve(f"{d.file}:{d.class_name}")
+        assert term.name == f"discovered_{c}"
+        assert d.summary()["class"] == d.class_name
+        assert "Q_discovered" in d.describe()
+
+
+def test_hot_stretch_of_track_is_discovered_by_position(synth_cache, tmp_path):
+    _, tel, base = _stint(synth_cache, [(HotPatch(), {"k_patch_test": K_PATCH})])
+    d = discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=tmp_path)
+    assert d.kept, d.why
+    assert d.channels == ("distance",), d.expression
+    assert d.holdout_rmse_C <= 1.1 * NOISE, d
+    (name,) = d.features
+    assert name.startswith("patch")
+    assert d.coefficients[f"{name}_from"] == pytest.approx(PATCH[0], abs=30.0)
+    assert d.coefficients[f"{name}_to"] == pytest.approx(PATCH[1], abs=30.0)
+    assert d.coefficients[f"k_{name}"] == pytest.approx(K_PATCH, rel=0.1)
+
+
+def test_clean_data_keeps_nothing_and_held_out_laps_refuse_a_forced_term(synth_cache):
+    _, tel, base = _stint(synth_cache, [])
+    d = discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT)
+    assert not d.kept
+    assert d.why
+    forced = discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, min_cv_share=0.0)
+    assert not forced.kept
+    assert forced.features, "with no cross-validation gate the best support is refitted"
+    assert "held-out" in forced.why
+    assert forced.file is None
+
+
+def test_feature_values_are_the_written_terms_values(synth_cache, tmp_path):
+    """The regression's numbers are what the generated term computes (same flows call)."""
+    path, _ = synth_cache(1, seed=5)
+    tel = tio.load(path)
+    lib = {f.name: f for f in feature_library(4572.87)}
+    chosen = [lib["alpha_ramp1_sq_load"], lib["patch3w2"], lib["conv_loss"]]
+    coef = {"k_alpha_ramp1_sq_load": 1.0, "k_patch3w2": 1.0, "k_conv_loss": 1.0}
+    values = {**coef, **{sp.name: sp.value for f in chosen for sp in f.shape}}
+    bounds = {k: (-10.0, 10.0) for k in coef}
+    file = tmp_path / FILE_NAME
+    file.write_text(term_source(CORNER, chosen, values, bounds, "test"))
+    written = resolve(f"{file}:{CLASS_NAME}")
+    feats = ThermalModel().add(*[FeatureTerm(f) for f in chosen]).build(compile=False)
+    disc = ThermalModel().add(written).build(compile=False)
+    n = 500
+    X = np.column_stack([np.full(n, 90.0), np.full(n, 85.0)])
+
+    def flows(built, names):
+        params = built.default_parameters(CORNER)
+        U = model_inputs(built, tel, CORNER)[:n]
+        Q = np.asarray(built.flows.map(n)(X.T, U.T, built.param_vector(params), built.constants(CORNER))).T
+        return Q[:, [built.term_names.index(m) for m in names]]
+
+    summed = flows(feats, [FeatureTerm(f).name for f in chosen]).sum(axis=1)
+    np.testing.assert_allclose(flows(disc, [written.name])[:, 0], summed, rtol=1e-12, atol=1e-9)
+
+
+def test_stlsq_recovers_a_sparse_law():
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(2000, 12))
+    truth = np.zeros(12)
+    truth[[2, 7]] = [1.5, -0.8]
+    b = A @ truth + rng.normal(0, 0.05, 2000)
+    coef = stlsq(A, b, 0.1)
+    assert np.flatnonzero(coef).tolist() == [2, 7]
+    np.testing.assert_allclose(coef[[2, 7]], truth[[2, 7]], atol=0.01)
+
+
+def test_feature_source_and_bad_expression():
+    f = Feature("ramp", 'x.smooth_pos(x.q("alpha_abs") - {th}, 0.005)', "rad", "slip_load", ("slip_angle",),
+                (Parameter("th", 0.1, (0.0, 0.4), "rad"),))
+    assert f.source() == 'x.smooth_pos(x.q("alpha_abs") - 0.1, 0.005)'
+    assert f.source(symbolic=True) == 'x.smooth_pos(x.q("alpha_abs") - x.p("th"), 0.005)'
+    bad = Feature("bad", "open('x')", "1", "flow", ())
+    with pytest.raises(TyrefitError, match="feature expression"):
+        ThermalModel().add(FeatureTerm(bad)).build(compile=False)
+
+
+@pytest.mark.parametrize("fit_laps, holdout, phrase", [
+    ([1, 2], [2], "both fitted and held out"),
+    ([1], [], "at least one"),
+    ([1], [9], "not in the recording"),
+    ([2], [1], "after the first fit lap"),
+])
+def test_bad_lap_choices_are_refused(synth_cache, fit_laps, holdout, phrase):
+    path, _ = synth_cache(2, seed=6)
+    tel = tio.load(path)
+    base = fit(tel, corners=[CORNER])
+    with pytest.raises(TyrefitError, match=phrase):
+        discover(tel, base, CORNER, fit_laps=fit_laps, holdout_laps=holdout)
+
+
+def test_diagnose_discover_writes_the_term_json_and_report(synth_cache, tmp_path, capsys):
+    """``tyrefit diagnose --discover DIR``: the JSON carries corners.FL.discovered, the report shows it,
+    and the class it names is the one written to DIR/discovered.py."""
+    import json
+
+    path, _, _ = _stint(synth_cache, [(HotPatch(), {"k_patch_test": K_PATCH})])
+    params = tmp_path / "base.yaml"
+    for args in (["fit", str(path), "--corners", CORNER, "--laps", "1-3", "-o", str(params)],
+                 ["diagnose", str(path), "--params", str(params), "--no-stability", "--discover",
+                  str(tmp_path / "found"), "--json", str(tmp_path / "d.json"), "--report", str(tmp_path / "r.html")]):
+        try:
+            main(args)
+        except SystemExit as exc:
+            assert exc.code in (0, None), capsys.readouterr().err
+    out = capsys.readouterr().out
+    disc = json.loads((tmp_path / "d.json").read_text())["corners"][CORNER]["discovered"]
+    assert disc["kept"] is True and disc["fit_laps"] == FIT_LAPS and disc["holdout_laps"] == HOLDOUT
+    assert 'x.u("distance")' in disc["expression"]
+    assert disc["holdout_rmse_C"] <= 1.1 * NOISE
+    assert disc["file"] == str(tmp_path / "found" / FILE_NAME) and disc["class"] == f"Discovered{CORNER}"
+    assert resolve(f"{disc['file']}:{disc['class']}").name == f"discovered_{CORNER}"
+    assert f"--add {disc['file']}:{disc['class']}" in " ".join(out.split())
+    assert "<b>Discovery</b>" in (tmp_path / "r.html").read_text()

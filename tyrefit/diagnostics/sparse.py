@@ -1,0 +1,180 @@
+"""Sparse regression for :mod:`.discover`: STLSQ, greedy forward supports, lap-wise cross-validation.
+
+pysindy's STLSQ would fit (sequentially thresholded least squares is the SINDy
+optimiser), but pysindy 2 needs numpy >= 2 and pulls scikit-learn, joblib,
+``derivative`` and narwhals, while the library, the derivative and the target here
+are the model's own: the optimiser is the only part used, and it is 20 lines.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: the smallest support that explains all but this share of the variance the best support
+#: explains (in lap-wise cross-validation) wins
+PARSIMONY = 0.05
+#: STLSQ thresholds on the standardised coefficients
+THRESHOLDS = tuple(np.logspace(-3, 0, 25))
+#: ridge weight of the STLSQ least-squares steps (on standardised features)
+RIDGE = 1e-6
+#: STLSQ iterations at one threshold
+STLSQ_ITERATIONS = 25
+#: a feature keeping less than this share of its spread once the absorbed directions are
+#: projected out is one a refit of the baseline already provides
+ABSORBED_SHARE = 1e-3
+
+
+@dataclass(frozen=True)
+class RegressionData:
+    """What the sparse regression sees, one row per usable residual sample of the fit laps."""
+
+    Phi: np.ndarray  #: (n, m) smoothed feature values [feature units]
+    target: np.ndarray  #: (n,) missing tread heat [W]
+    laps: np.ndarray  #: (n,) lap of each row
+    #: (n, k) change of the baseline's net tread heat per unit change of each free parameter [W per unit]:
+    #: a refit moves along these, so they are projected out of the target and the features
+    absorbed: np.ndarray
+
+
+def stlsq(A: np.ndarray, b: np.ndarray, threshold: float, ridge: float = RIDGE,
+          iterations: int = STLSQ_ITERATIONS) -> np.ndarray:
+    """Sequentially thresholded (ridge) least squares: coefficients below ``threshold`` are zeroed."""
+    return _stlsq_gram(A.T @ A, A.T @ b, A.shape[0], threshold, ridge, iterations)
+
+
+def _stlsq_gram(AtA: np.ndarray, Atb: np.ndarray, n: int, threshold: float, ridge: float = RIDGE,
+                iterations: int = STLSQ_ITERATIONS) -> np.ndarray:
+    m = AtA.shape[0]
+    active = np.ones(m, dtype=bool)
+    coef = np.zeros(m)
+    for _ in range(iterations):
+        coef = np.zeros(m)
+        if not active.any():
+            break
+        sub = np.ix_(active, active)
+        coef[active] = np.linalg.solve(AtA[sub] + ridge * n * np.eye(int(active.sum())), Atb[active])
+        keep = np.abs(coef) >= threshold
+        if np.array_equal(keep, active):
+            break
+        active = keep
+    coef[~active] = 0.0
+    return coef
+
+
+def _forward(A: np.ndarray, b: np.ndarray, max_terms: int) -> list[tuple[int, ...]]:
+    """Supports reached by greedy forward selection (each prefix)."""
+    chosen: list[int] = []
+    out = []
+    for _ in range(max_terms):
+        best, best_sse = None, math.inf
+        for j in range(A.shape[1]):
+            if j in chosen or not np.any(A[:, j]):
+                continue
+            cols = chosen + [j]
+            coef, *_ = np.linalg.lstsq(A[:, cols], b, rcond=None)
+            sse = float(np.sum((b - A[:, cols] @ coef) ** 2))
+            if sse < best_sse:
+                best, best_sse = j, sse
+        if best is None:
+            break
+        chosen.append(best)
+        out.append(tuple(sorted(chosen)))
+    return out
+
+
+def _folds(laps: np.ndarray) -> list[np.ndarray]:
+    """Test masks: one per lap, or the two halves when there is one lap."""
+    uniq = np.unique(laps)
+    if uniq.size >= 2:
+        return [laps == lp for lp in uniq]
+    half = np.arange(laps.size) < laps.size // 2
+    return [half, ~half]
+
+
+def _cv_error(A: np.ndarray, b: np.ndarray, support: tuple[int, ...], folds: list[np.ndarray]) -> float:
+    sse = 0.0
+    for test in folds:
+        train = ~test
+        if support:
+            cols = list(support)
+            coef, *_ = np.linalg.lstsq(A[train][:, cols], b[train], rcond=None)
+            pred = A[test][:, cols] @ coef
+        else:
+            pred = np.zeros(int(test.sum()))
+        sse += float(np.sum((b[test] - pred) ** 2))
+    return math.sqrt(sse / b.size)
+
+
+def project_out(D: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``M`` less its least-squares fit on the columns of ``D``."""
+    if D.shape[1] == 0:
+        return M
+    coef, *_ = np.linalg.lstsq(D, M, rcond=None)
+    return M - D @ coef
+
+
+def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float = 0.0
+                      ) -> tuple[tuple[int, ...], np.ndarray, float, float]:
+    """Support, physical coefficients, cross-validated RMS error and that of the empty model.
+
+    Nothing is chosen unless the best support explains more than ``min_cv_share`` of the
+    missing heat's variance in cross-validation.  The directions a refit of the baseline
+    absorbs are projected out of the features and the target
+    first (Frisch-Waugh-Lovell), so a feature the baseline already has is not chosen.
+    """
+    laps = data.laps
+    raw_scale = np.sqrt(np.mean(data.Phi ** 2, axis=0))
+    Phi = project_out(data.absorbed, data.Phi)
+    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    scale = np.sqrt(np.mean(Phi ** 2, axis=0))
+    usable = scale > ABSORBED_SHARE * raw_scale
+    A = np.zeros_like(Phi)
+    A[:, usable] = Phi[:, usable] / scale[usable]
+    A_raw = np.where(usable, Phi, 0.0)
+    b_scale = float(np.sqrt(np.mean(target ** 2))) or 1.0
+    supports: set[tuple[int, ...]] = set()
+    AtA, Atb = A.T @ A, A.T @ (target / b_scale)
+    for th in THRESHOLDS:
+        coef = _stlsq_gram(AtA, Atb, A.shape[0], th)
+        s = tuple(int(j) for j in np.flatnonzero(coef))
+        if 0 < len(s) <= max_terms:
+            supports.add(s)
+    supports.update(_forward(A, target / b_scale, max_terms))
+    folds = _folds(laps)
+    empty = _cv_error(A_raw, target, (), folds)
+    scored = sorted((_cv_error(A_raw, target, s, folds), len(s), s) for s in supports)
+    if not scored or empty ** 2 - scored[0][0] ** 2 <= min_cv_share * empty ** 2:
+        return (), np.zeros(0), scored[0][0] if scored else empty, empty
+    best = scored[0][0]
+    # the smallest support that explains all but PARSIMONY of the best one's explained variance
+    enough = empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2)
+    err, support = min(((e, s) for e, n, s in scored if e ** 2 <= enough), key=lambda es: (len(es[1]), es[0]))
+    coef, *_ = np.linalg.lstsq(A_raw[:, list(support)], target, rcond=None)
+    return support, coef, err, empty
+
+
+def prune(data: RegressionData) -> tuple[tuple[int, ...], float]:
+    """The smallest subset of the columns of ``data`` that explains enough (see ``PARSIMONY``)."""
+    Phi = project_out(data.absorbed, data.Phi)
+    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    folds = _folds(data.laps)
+    m = Phi.shape[1]
+    empty = _cv_error(Phi, target, (), folds)
+    scored = [(_cv_error(Phi, target, sub, folds), sub) for n in range(1, m + 1)
+              for sub in itertools.combinations(range(m), n)]
+    best = min(e for e, _ in scored)
+    enough = empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2)
+    err, sub = min(((e, sub) for e, sub in scored if e ** 2 <= enough), key=lambda es: (len(es[1]), es[0]))
+    return sub, err
+
+
+def physical_coefficients(data: RegressionData) -> np.ndarray:
+    """Least-squares coefficients of every column of ``data`` (absorbed directions projected out)."""
+    Phi = project_out(data.absorbed, data.Phi)
+    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    coef, *_ = np.linalg.lstsq(Phi, target, rcond=None)
+    return coef
