@@ -81,7 +81,7 @@ def _params_file(path: Path) -> None:
             "fit": {"rmse_C": 0.5, "converged": True},
         }
     doc = {"schema": {"name": "tyrefit.params", "version": 1},
-           "model": {"name": "tread-carcass", "version": "1",
+           "model": {"name": "tread-carcass", "version": "2",
                      "terms": ["friction", "convection", "track_conduction", "tread_carcass", "deflection"],
                      "sensors": [], "effects": []},
            "corners": corners, "provenance": {"inputs": [], "command": "scripts/make_bad_inputs.py"}}
@@ -305,6 +305,10 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
                 "corners.FR.parameters.p3.value: -250 is outside the bounds of p3")
     params_case("params_schema", lambda doc: doc["schema"].update(name="other"), "not a tyrefit parameter file")
     params_case("params_version", lambda doc: doc["schema"].update(version=9), "schema version 9 is not supported")
+    params_case("params_model_version", lambda doc: doc["model"].update(version="9"),
+                "model.version '9' is not supported")
+    params_case("params_model_option", lambda doc: doc["model"].update(options={"c_s_beyond_alpha_c": "clip"}),
+                "model.options: model option c_s_beyond_alpha_c='clip' is not allowed")
     params_case("params_no_value", lambda doc: doc["corners"]["FL"]["parameters"]["p2"].pop("value"),
                 "corners.FL.parameters.p2: missing key 'value'")
     params_case("params_bad_unit", lambda doc: doc["corners"]["FL"]["parameters"]["p3"].update(unit="bogons"),

@@ -41,6 +41,7 @@ model:
   - tread_carcass
   - deflection
   sensors: []
+  options: {}
 figures:
   lap_times_s:
   - 82.027
@@ -62,23 +63,23 @@ figures:
     - 8937.6
   tread_lap_mean_C:
     FL:
-    - 80.23
+    - 80.15
     FR:
-    - 67.32
+    - 67.29
     RL:
-    - 78.66
+    - 78.61
     RR:
-    - 80.96
+    - 80.93
   tread_peak_C:
-    FL: 123.03
-    FR: 80.55
-    RL: 106.25
-    RR: 97.9
+    FL: 122.55
+    FR: 80.43
+    RL: 105.64
+    RR: 97.86
   carcass_end_C:
-    FL: 82.18
-    FR: 72.33
-    RL: 89.19
-    RR: 81.72
+    FL: 82.13
+    FR: 72.31
+    RL: 89.17
+    RR: 81.7
 lapsim:
   generator: tyrefit.synth.lapsim
   seed: 453755088

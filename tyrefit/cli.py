@@ -370,6 +370,9 @@ def fit(
     force: bool = typer.Option(False, "--force", help="Write the parameter file even if a fit did not converge."),
     max_evals: int = typer.Option(200, "--max-evals", help="Most model evaluations per corner."),
     report_: Optional[str] = typer.Option(None, "--report", help="Also write an HTML report here."),
+    model_option: Optional[list[str]] = typer.Option(
+        None, "--model-option", help="Departure from the printed equations, NAME=VALUE (docs/model.md), "
+        "e.g. c_s_beyond_alpha_c=saturate (repeatable)."),
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     import time
@@ -385,8 +388,13 @@ def fit(
            {"--plot": (plot, [f"fit_{c}.png" for c in ("FL", "FR", "RL", "RR")])})
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals)
+    from .model.options import ModelOptions
+
+    model_options = ModelOptions.parse(model_option) if model_option else None
     tels = _load_all(files, map_)
     model = build_model(add, tels[0])
+    if model_options is not None:
+        model = model.with_options(model_options)
     wanted = parse_corners(corners)
     n = len(wanted or [c for c in ("FL", "FR", "RL", "RR") if c in tels[0].corners])
     with _progress(n, "fitting") as prog:

@@ -5,9 +5,10 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
     schema: {name: tyrefit.params, version: 1}
     model:
       name: tread-carcass
-      version: "1"
+      version: "2"
       terms: [friction, convection, track_conduction, tread_carcass, deflection, ...]
       effects: [{name: track_temp_profile, config: {lap_length: 4655.0}}, ...]  # extra terms/sensors
+      options: {c_s_beyond_alpha_c: saturate}   # only departures from the printed equations
     corners:
       FL:
         parameters:
@@ -24,6 +25,13 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
 :func:`load` validates a file and returns a :class:`ParamsFile`, from which the
 model of any corner is built with those parameters: ``pf.model()`` (the same
 :class:`~tyrefit.model.ThermalModel` the fitter used) and ``pf.parameters("FL")``.
+
+``model.options`` holds the model options (:mod:`tyrefit.model.options`) that
+differ from the paper as printed; a version-2 file without it is the paper's
+model.  A ``model.version: "1"`` file was fitted before the options existed,
+with c_s held at c_s2 beyond alpha_c: it loads with the options of
+:data:`~tyrefit.model.options.LEGACY_OPTIONS` (``c_s_beyond_alpha_c: saturate``),
+so its parameters drive the model they were fitted with.
 """
 
 from __future__ import annotations
@@ -44,6 +52,7 @@ from .exceptions import ModelError, ParamsFileError, UntrustedCodeError
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
+from .model.options import LEGACY_OPTIONS, ModelOptions
 from .model.parameters import Parameters
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
@@ -82,8 +91,12 @@ def model_spec(model: ThermalModel | BuiltModel, *, base: str | os.PathLike | No
             entry["source"] = f"{rel.as_posix()}:{attr}"
             entry["sha256"] = getattr(t, "source_sha256", None) or _effects.file_sha256(file)
         extras.append(entry)
-    return {"name": MODEL_NAME, "version": MODEL_VERSION, "terms": [t.name for t in m.terms],
-            "sensors": [s.name for s in m.sensors], "effects": extras}
+    spec: dict[str, Any] = {"name": MODEL_NAME, "version": MODEL_VERSION, "terms": [t.name for t in m.terms],
+                            "sensors": [s.name for s in m.sensors], "effects": extras}
+    options = m.options.non_default()
+    if options:
+        spec["options"] = options
+    return spec
 
 
 class _Flow(dict):
@@ -251,10 +264,33 @@ def thermal_model_from_spec(block: dict, *, where: str = "model", base: str | os
             continue
         model_terms.append(_make_effect(name, extras.get(name, {}), where, base))
     sensor_objs = [_make_effect(name, extras.get(name, {}), where, base) for name in sensors]
+    options = model_options_from_spec(block, where=where)
     try:
-        return ThermalModel(model_terms).add(*sensor_objs) if sensor_objs else ThermalModel(model_terms)
+        model = ThermalModel(model_terms, options=options)
+        return model.add(*sensor_objs) if sensor_objs else model
     except ModelError as exc:
         raise ParamsFileError(f"{where}: {exc}") from None
+
+
+def model_options_from_spec(block: dict, *, where: str = "model") -> ModelOptions:
+    """The model options a ``model`` block records, on top of those of its ``model.version``.
+
+    A version-1 block (written before options existed) starts from
+    :data:`~tyrefit.model.options.LEGACY_OPTIONS`; the current version from the paper's defaults.
+    """
+    version = block.get("version", MODEL_VERSION)
+    version = str(version) if isinstance(version, (str, int)) and not isinstance(version, bool) else None
+    if version != MODEL_VERSION and version not in LEGACY_OPTIONS:
+        known = ", ".join(sorted({*LEGACY_OPTIONS, MODEL_VERSION}))
+        raise ParamsFileError(f"{where}: model.version {_short(block.get('version'))} is not supported "
+                              f"(this tyrefit reads {known})")
+    given = block.get("options") or {}
+    if not isinstance(given, dict):
+        raise ParamsFileError(f"{where}: model.options must be a mapping NAME: VALUE, got {_short(given)}")
+    try:
+        return ModelOptions({**LEGACY_OPTIONS.get(version, {}), **{str(k): v for k, v in given.items()}})
+    except ModelError as exc:
+        raise ParamsFileError(f"{where}: model.options: {exc}") from None
 
 
 def _make_effect(name: str, entry: dict, where: str, base: str | os.PathLike | None):

@@ -108,7 +108,7 @@ def test_cut_inside_the_message_indexes_keeps_the_whole_chunk(tmp_path: Path, la
     first = chunks[0]
     cut = 159091
     index_at = next(a for a, b in first.indexes if a <= cut < b)
-    assert first.end <= cut < chunks[1].start and index_at == 137890
+    assert first.end <= cut < chunks[1].start and index_at == 138007
     path = _write(tmp_path, data[:cut], "cut.mcap")
     tel, msgs = _load(path)
     assert not isinstance(tel, Exception), tel
@@ -164,7 +164,7 @@ def test_chunk_with_a_wrong_crc_is_skipped(tmp_path: Path, lap) -> None:  # noqa
     assert msgs == [f"{path}: chunk at byte {bad.start} is corrupt (CRC mismatch: computed 0x{bad.crc:08x}, stored "
                     f"0x{bad.crc ^ 1:08x}) and was skipped: its messages from t = {bad.t0:.3f} to {bad.t1:.3f} s "
                     "are missing; re-copy the file from the logger to recover them"]
-    assert bad.start == 567827 and (bad.t0, bad.t1) == (29.62, 44.44)
+    assert bad.start == 568120 and (bad.t0, bad.t1) == (29.62, 44.44)
     assert _recovered(path) == total - bad.n
     assert ((tel.time > bad.t0 + 0.1) & (tel.time < bad.t1 - 0.1)).sum() == 0
     assert tel.time[-1] == pytest.approx(chunks[-1].t1, abs=0.02)

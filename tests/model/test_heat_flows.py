@@ -82,6 +82,18 @@ def test_balances_by_hand(built):
     assert xdot[1] == pytest.approx(0.080882, rel=1e-3)
 
 
+def test_saturate_option_holds_non_sliding_share_at_c_s2_beyond_reference():
+    # c_s_beyond_alpha_c=saturate: c_s held at c_s2 = 0.8 past alpha_c = 8 deg
+    sat = ThermalModel(options={"c_s_beyond_alpha_c": "saturate"}).build()
+    q1, _ = flows_at(sat, slip_angle=0.2)
+    q2, _ = flows_at(sat, slip_angle=0.4)
+    a_cp_sat = 0.20 * 0.8 * 0.056 * 4.0**0.7
+    assert q1["track_conduction"] == pytest.approx(12000 * a_cp_sat * 55, rel=1e-3)
+    assert q2["track_conduction"] == pytest.approx(q1["track_conduction"], rel=1e-4)
+    q3, _ = flows_at(sat, slip_angle=-0.05)
+    assert q3["track_conduction"] == pytest.approx(9345.1, rel=1e-4)
+
+
 def test_rear_constants_change_carcass_capacity(built):
     # rear: m_c = 11.5 kg, c_w = 0.22 m, W = 0.380 m (Table A.4)
     assert constants_for("RL") == TyreConstants(m_c=11.5, c_w=0.22, W=0.380)
@@ -105,14 +117,17 @@ def test_carcass_warmer_than_tread_heats_the_tread(built):
     assert xdot[0] > 0 and xdot[1] < 0
 
 
-def test_slip_angle_beyond_reference_saturates_non_sliding_share(built):
-    # c_s saturates at c_s2 = 0.8 past alpha_c = 8 deg instead of growing past 1
-    _, _ = flows_at(built)
+def test_slip_angle_beyond_reference_follows_eq10_up_to_a_full_contact_patch(built):
+    # eq. 10 as printed: c_s = 0.3 + 0.5*0.2/0.139626 = 1.0162 at 0.2 rad, capped smoothly at 1
     q1, _ = flows_at(built, slip_angle=0.2)
     q2, _ = flows_at(built, slip_angle=0.4)
-    a_cp_sat = 0.20 * 0.8 * 0.056 * 4.0**0.7
-    assert q1["track_conduction"] == pytest.approx(12000 * a_cp_sat * 55, rel=1e-3)
-    assert q2["track_conduction"] == pytest.approx(q1["track_conduction"], rel=1e-4)
+    a_cp_full = 0.20 * 1.0 * 0.056 * 4.0**0.7
+    assert q1["track_conduction"] == pytest.approx(12000 * a_cp_full * 55, rel=1e-3)
+    assert q1["track_conduction"] <= 12000 * a_cp_full * 55
+    assert q2["track_conduction"] == pytest.approx(12000 * a_cp_full * 55, rel=1e-4)
+    # below the cap the line holds beyond alpha_c: c_s = 0.3 + 0.5*0.16/0.139626 = 0.872958
+    q4, _ = flows_at(built, slip_angle=0.16)
+    assert q4["track_conduction"] == pytest.approx(12000 * 0.20 * 0.872958 * 0.056 * 4.0**0.7 * 55, rel=1e-4)
     # negative slip angle: |alpha| is used
     q3, _ = flows_at(built, slip_angle=-0.05)
     assert q3["track_conduction"] == pytest.approx(9345.1, rel=1e-4)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -34,12 +34,13 @@ import numpy as np
 from ..exceptions import ModelError, TyrefitError
 from ..io.schema import CHANNELS
 from .constants import TABLE1, TyreConstants, constants_for
+from .options import ModelOptions
 from .parameters import Parameter, Parameters
 from .sensor import IdentitySensor, Sensor, SensorChain
 from .terms import BALANCES, Context, Term, baseline_terms
 
 MODEL_NAME = "tread-carcass"
-MODEL_VERSION = "1"
+MODEL_VERSION = "2"
 
 #: inputs every model takes, in this order; terms may use more (appended in first-use order)
 BASE_INPUTS = ("speed", "wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio", "ambient_temp", "track_temp")
@@ -48,14 +49,20 @@ EXTRA_INPUTS = ("time",)
 
 
 class ThermalModel:
-    """A declared (not yet built) tread/carcass model: heat-flow terms and a sensor.
+    """A declared (not yet built) tread/carcass model: heat-flow terms, a sensor and options.
 
-    >>> model = ThermalModel()                  # the reference paper's model
+    >>> model = ThermalModel()                  # the reference paper's model, as printed
     >>> model = ThermalModel().add(MyTerm())    # plus a term of your own
+    >>> model = ThermalModel(options={"c_s_beyond_alpha_c": "saturate"})  # a named departure
     >>> built = model.build()
+
+    ``options``: named departures from the printed equations
+    (:data:`tyrefit.model.options.OPTIONS`); every option defaults to the paper.
     """
 
-    def __init__(self, terms: Iterable[Term] | None = None, sensor: Sensor | None = None) -> None:
+    def __init__(self, terms: Iterable[Term] | None = None, sensor: Sensor | None = None,
+                 options: ModelOptions | Mapping[str, str] | None = None) -> None:
+        self.options: ModelOptions = ModelOptions.coerce(options)
         self.terms: list[Term] = list(baseline_terms() if terms is None else terms)
         names = [t.name for t in self.terms]
         dup = {n for n in names if names.count(n) > 1}
@@ -75,7 +82,11 @@ class ThermalModel:
                 new_terms.append(t)
             else:
                 raise TypeError(f"expected a Term or Sensor, got {type(t).__name__}")
-        return ThermalModel(new_terms, sensor)
+        return ThermalModel(new_terms, sensor, self.options)
+
+    def with_options(self, options: ModelOptions | Mapping[str, str]) -> "ThermalModel":
+        """The same terms and sensor with the given options (others keep their current value)."""
+        return ThermalModel(self.terms, self.sensor, self.options.replace(**dict(options)))
 
     @property
     def term_names(self) -> list[str]:
@@ -99,8 +110,8 @@ class ThermalModel:
         return params
 
     def signature(self) -> str:
-        """A key that identifies the model's structure (terms, sensor, their parameters)."""
-        parts = [MODEL_NAME, MODEL_VERSION]
+        """A key that identifies the model's structure (terms, sensor, their parameters, options)."""
+        parts = [MODEL_NAME, MODEL_VERSION, "O:" + repr(sorted(self.options.items()))]
         for t in self.terms:
             parts.append(f"T:{type(t).__module__}.{type(t).__qualname__}:{t.name}:{sorted(t.into.items())}:"
                          + ",".join(p.name for p in t.parameters) + ":" + _source_hash(type(t))
@@ -133,7 +144,9 @@ class ThermalModel:
         return _BUILD_CACHE[key]
 
     def __repr__(self) -> str:
-        return f"<ThermalModel terms={self.term_names} sensor={self.sensor!r}>"
+        opts = self.options.non_default()
+        tail = f" options={opts}>" if opts else ">"
+        return f"<ThermalModel terms={self.term_names} sensor={self.sensor!r}" + tail
 
 
 _BUILD_CACHE: dict[tuple, "BuiltModel"] = {}
@@ -158,6 +171,7 @@ class BuiltModel:
         self.terms = list(model.terms)
         self.term_names = [t.name for t in self.terms]
         self.sensors = model.sensors
+        self.options = model.options
         self.constant_names = TyreConstants.names()
         self.param_names: list[str] = list(model.default_parameters().keys())
         self.state_names = ["tread", "carcass"] + [f"{s.name}.{st}" for s in self.sensors for st in s.states]
@@ -195,7 +209,7 @@ class BuiltModel:
             return c[cidx[name]]
 
         states = {n: x[i] for i, n in enumerate(self.state_names)}
-        ctx = Context(states, inp, par, con)
+        ctx = Context(states, inp, par, con, self.options)
         heats: dict[str, ca.SX] = {}
         building: set[str] = set()
         by_name = {t.name: t for t in self.terms}
@@ -224,7 +238,7 @@ class BuiltModel:
         k = 2
         for s in self.sensors:
             sub = {st: x[k + i] for i, st in enumerate(s.states)}
-            sctx = Context({**states, **sub}, inp, par, con)
+            sctx = Context({**states, **sub}, inp, par, con, self.options)
             xdot.extend(s.derivatives(sctx, signal))
             signal = s.output(sctx, signal)
             k += len(s.states)
@@ -297,14 +311,16 @@ class BuiltModel:
         base0 = {n: x[i] for i, n in enumerate(["tread", "carcass"])}
         for s in self.sensors:
             n = len(s.states)
-            ctx0 = Context({**base0, **{st: x[k + i] for i, st in enumerate(s.states)}}, inp, par, con)
+            ctx0 = Context({**base0, **{st: x[k + i] for i, st in enumerate(s.states)}}, inp, par, con,
+                           self.options)
             upd = s.discrete_update(ctx0, sig0, sig1, dt) if n else None
             if upd is not None:
                 for i, e in enumerate(upd):
                     out[k + i] = ca.substitute(ca.substitute(e, u, u0), x1, x1)
             x1_now = ca.vertcat(*out)
             ctx1 = Context({"tread": x1_now[0], "carcass": x1_now[1],
-                            **{st: x1_now[k + i] for i, st in enumerate(s.states)}}, inp, par, con)
+                            **{st: x1_now[k + i] for i, st in enumerate(s.states)}}, inp, par, con,
+                           self.options)
             sig0 = ca.substitute(s.output(ctx0, sig0), u, u0)
             sig1 = ca.substitute(s.output(ctx1, sig1), u, u1)
             k += n
@@ -358,7 +374,8 @@ class BuiltModel:
 
     def __repr__(self) -> str:
         return (f"<BuiltModel {MODEL_NAME} v{MODEL_VERSION}: terms={self.term_names}, "
-                f"sensors={[s.name for s in self.sensors]}, params={self.param_names}, "
+                f"sensors={[s.name for s in self.sensors]}, options={self.options.non_default()}, "
+                f"params={self.param_names}, "
                 f"inputs={self.input_names}>")
 
     def time_constants(self, corner: str, inputs: dict[str, float], params=None,

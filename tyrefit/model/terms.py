@@ -33,11 +33,16 @@ parameters, constants and the shared intermediate quantities)::
         def heat(self, x):
             return x.p("k_kerb") * x.smooth_abs(x.u("fz_rate"))
 
-Robustness where real telemetry is awkward (the places the paper leaves open)
--------------------------------------------------------------------------------
+Departures from the printed equations
+-------------------------------------
+``docs/model.md`` lists every one.  Named options (:mod:`tyrefit.model.options`,
+default: the paper as printed) are read with :meth:`Context.option`.  Always on,
+because they only round a kink within a small eps or act where the printed form
+is undefined or unphysical:
+
 * absolute values are ``v^2 / sqrt(v^2 + eps^2)`` (0 at 0, smooth, and
   ``|v| - eps^2/(2|v|)`` away from 0): eps = 1 N for forces*slip, 1e-3 m/s for
-  speeds, 1e-4 rad for the slip angle;
+  speeds, 1e-4 rad for the slip angle; ``u_n`` enters eqs. 1 and 12 as ``|u_n|``;
 * ``Fz`` enters the contact-patch length through a smooth positive part
   ``(Fz + sqrt(Fz^2 + 1))/2`` [N], so an unloaded wheel (kerb, airborne) has a
   vanishing contact patch instead of a complex power; eq. 12 divides by
@@ -46,11 +51,12 @@ Robustness where real telemetry is awkward (the places the paper leaves open)
 * ``tan alpha`` uses the slip angle saturated at 1.2 rad,
   ``alpha / (1 + (alpha/1.2)^8)^(1/8)`` (1e-9 relative change at 0.1 rad), so that
   a standstill slip angle near 90 degrees does not give infinite sliding power;
-* ``c_s(alpha)`` (eq. 10) uses ``|alpha|``; the paper gives it on 0..alpha_c.
-  Beyond alpha_c a linear continuation would exceed 1 (more non-sliding area
-  than contact patch), so it is softly saturated at c_s2;
-* ``h_forc`` uses ``|u|`` (0.1 m/s floor inside the Reynolds power), so it is
-  finite and near zero at standstill or when reversing slowly.
+* ``c_s(alpha)`` (eq. 10) uses ``|alpha|`` and follows the printed line beyond
+  alpha_c, capped smoothly at 1 (``smooth_min(c_s, 1, 0.005)``): a share of the
+  contact patch cannot exceed 1.  Option ``c_s_beyond_alpha_c=saturate`` holds it
+  at c_s2 beyond alpha_c instead;
+* ``h_forc`` uses ``sqrt(u^2 + 0.1^2)`` for ``u`` (0.1 m/s floor inside the
+  Reynolds power), so it is finite and near zero at standstill or when reversing.
 """
 
 from __future__ import annotations
@@ -62,9 +68,32 @@ import casadi as ca
 
 from ..exceptions import ModelError
 from .constants import air_polynomials
+from .options import C_S_BEYOND_ALPHA_C, CS_SATURATE, ModelOptions
 from .parameters import Parameter
 
 BALANCES = ("tread", "carcass")
+
+#: eps of the smooth |.| of a force times a slip (eqs. 1 and 12) [N]
+EPS_FORCE_SLIP = 1.0
+#: eps of the smooth |u_n| [m/s]
+EPS_SPEED = 1e-3
+#: eps of the smooth |alpha| in eq. 10 [rad]
+EPS_ALPHA = 1e-4
+#: eps of the smooth positive part of Fz in eq. 5 [N]
+EPS_FZ = 1.0
+#: floor of |Fz| in eq. 12, ``sqrt(Fz^2 + FZ_FLOOR^2)`` [N]
+FZ_FLOOR = 50.0
+#: floor of the vehicle speed in the Reynolds power of eq. 6, ``sqrt(u^2 + SPEED_FLOOR^2)`` [m/s]
+SPEED_FLOOR = 0.1
+#: slip angle at which tan(alpha) is saturated in eq. 1 [rad]
+ALPHA_TAN_CAP = 1.2
+#: eps of the smooth cap of c_s at 1 in eq. 10 [-]; 0.01 in |alpha|/alpha_c times (c_s2 - c_s1) = 0.5,
+#: the same rounding as the c_s2 saturation of option ``c_s_beyond_alpha_c=saturate``
+EPS_CS_CAP = 0.005
+#: eps of the smooth min(|alpha|/alpha_c, 1) of option ``c_s_beyond_alpha_c=saturate`` [-]
+EPS_CS_RATIO = 0.01
+#: largest share of the contact patch that does not slide [-]
+CS_CAP = 1.0
 
 
 class Context:
@@ -78,8 +107,10 @@ class Context:
     """
 
     def __init__(self, states: Mapping[str, ca.SX], inputs: Callable[[str], ca.SX],
-                 params: Callable[[str], ca.SX], consts: Callable[[str], ca.SX]) -> None:
+                 params: Callable[[str], ca.SX], consts: Callable[[str], ca.SX],
+                 options: ModelOptions | None = None) -> None:
         self._states = dict(states)
+        self._options = options if options is not None else ModelOptions()
         self._inputs = inputs
         self._params = params
         self._consts = consts
@@ -110,6 +141,15 @@ class Context:
     def c(self, name: str) -> ca.SX:
         """A fixed constant of :class:`~tyrefit.model.constants.TyreConstants`."""
         return self._consts(name)
+
+    def option(self, name: str) -> str:
+        """The value of a model option (see :data:`tyrefit.model.options.OPTIONS`)."""
+        return self._options[name]
+
+    @property
+    def options(self) -> ModelOptions:
+        """All model options of the model being built."""
+        return self._options
 
     def q(self, name: str) -> ca.SX:
         """A shared intermediate quantity (see :data:`QUANTITIES`), computed once."""
@@ -145,7 +185,7 @@ class Context:
 
 # ---------------------------------------------------------------- quantities
 def _fz_pos(x: Context) -> ca.SX:
-    return x.smooth_pos(x.u("fz"), 1.0)
+    return x.smooth_pos(x.u("fz"), EPS_FZ)
 
 
 def _c_l(x: Context) -> ca.SX:  # eq. 5, Fz in kN, a_cp in m/kN^0.7
@@ -177,18 +217,22 @@ def _nu_air(x: Context) -> ca.SX:
 
 
 def _h_forc(x: Context) -> ca.SX:  # eq. 6
-    speed = ca.sqrt(x.u("speed") ** 2 + 0.1 ** 2)
+    speed = ca.sqrt(x.u("speed") ** 2 + SPEED_FLOOR ** 2)
     L = x.q("L")
     return x.q("k_air") / L * 0.0239 * (speed * L / x.q("nu_air")) ** 0.805
 
 
 def _alpha_abs(x: Context) -> ca.SX:
-    return x.smooth_abs(x.u("slip_angle"), 1e-4)
+    return x.smooth_abs(x.u("slip_angle"), EPS_ALPHA)
 
 
-def _c_s(x: Context) -> ca.SX:  # eq. 10 with |alpha|, saturated at c_s2 beyond alpha_c
-    ratio = x.smooth_min(x.q("alpha_abs") / x.c("alpha_c"), 1.0, 0.01)
-    return x.c("c_s1") + (x.c("c_s2") - x.c("c_s1")) * ratio
+def _c_s(x: Context) -> ca.SX:
+    """Eq. 10 with |alpha|: the printed line capped smoothly at 1, or held at c_s2 beyond alpha_c."""
+    ratio = x.q("alpha_abs") / x.c("alpha_c")
+    if x.option(C_S_BEYOND_ALPHA_C) == CS_SATURATE:
+        return x.c("c_s1") + (x.c("c_s2") - x.c("c_s1")) * x.smooth_min(ratio, 1.0, EPS_CS_RATIO)
+    line = x.c("c_s1") + (x.c("c_s2") - x.c("c_s1")) * ratio
+    return x.smooth_min(line, CS_CAP, EPS_CS_CAP)
 
 
 def _a_cp(x: Context) -> ca.SX:  # eq. 9
@@ -196,7 +240,7 @@ def _a_cp(x: Context) -> ca.SX:  # eq. 9
 
 
 def _un_abs(x: Context) -> ca.SX:
-    return x.smooth_abs(x.u("wheel_vx"), 1e-3)
+    return x.smooth_abs(x.u("wheel_vx"), EPS_SPEED)
 
 
 def _g_conv(x: Context) -> ca.SX:
@@ -209,14 +253,14 @@ def _g_track(x: Context) -> ca.SX:
 
 def _sliding_power(x: Context) -> ca.SX:
     alpha = x.u("slip_angle")
-    alpha_sat = alpha / (1.0 + (alpha * alpha / 1.44) ** 4) ** 0.125
-    return x.q("un_abs") * (x.smooth_abs(x.u("fx") * x.u("slip_ratio"), 1.0)
-                            + x.smooth_abs(x.u("fy") * ca.tan(alpha_sat), 1.0))
+    alpha_sat = alpha / (1.0 + (alpha * alpha / ALPHA_TAN_CAP ** 2) ** 4) ** 0.125
+    return x.q("un_abs") * (x.smooth_abs(x.u("fx") * x.u("slip_ratio"), EPS_FORCE_SLIP)
+                            + x.smooth_abs(x.u("fy") * ca.tan(alpha_sat), EPS_FORCE_SLIP))
 
 
 def _brake_power(x: Context) -> ca.SX:
     """Power dissipated by the brake of this wheel [W], from braking force and wheel speed."""
-    return x.smooth_pos(-x.u("fx"), 1.0) * x.q("un_abs")
+    return x.smooth_pos(-x.u("fx"), EPS_FORCE_SLIP) * x.q("un_abs")
 
 
 #: shared intermediate quantities, by name (units: m, m^2, W/(m^2 K), W/K, W)
@@ -334,7 +378,7 @@ class Deflection(Term):
 
     def heat(self, x: Context) -> ca.SX:
         fz = x.u("fz")
-        return x.p("p2") * x.q("un_abs") * x.u("fx") ** 2 / ca.sqrt(fz * fz + 50.0 ** 2)
+        return x.p("p2") * x.q("un_abs") * x.u("fx") ** 2 / ca.sqrt(fz * fz + FZ_FLOOR ** 2)
 
 
 def baseline_terms() -> list[Term]:

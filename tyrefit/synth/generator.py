@@ -125,8 +125,9 @@ def parse_effects(specs: Mapping[str, float | None] | list[str] | None) -> dict[
 
 
 def truth_model(effect_magnitudes: Mapping[str, float], lap_length: float,
-                extra_terms: Sequence[tuple] = ()) -> tuple[ThermalModel, dict]:
-    """The truth model (baseline + effects + user terms) and the effect parameter values."""
+                extra_terms: Sequence[tuple] = (),
+                model_options: Mapping[str, str] | None = None) -> tuple[ThermalModel, dict]:
+    """The truth model (baseline + effects + user terms, with ``model_options``) and the effect parameter values."""
     extra = []
     values: dict[str, dict[str, float]] = {}
     for term, vals in extra_terms:
@@ -139,20 +140,24 @@ def truth_model(effect_magnitudes: Mapping[str, float], lap_length: float,
         vals = {p.name: p.value for p in e.parameters}
         vals[e.primary] = float(mag)
         values[name] = vals
-    return ThermalModel().add(*extra) if extra else ThermalModel(), values
+    base = ThermalModel(options=model_options)
+    return base.add(*extra) if extra else base, values
 
 
 def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | None] | list[str] | None = None,
              params: Mapping[str, Mapping[str, float]] | None = None, tread0: float = 75.0,
              carcass0: float = 82.0, rate_hz: float = 100.0, sensor: SensorSpec | None = None,
              ambient_temp: float = DEFAULT_AMBIENT_C, track_temp: float = DEFAULT_TRACK_C,
-             car=None, track=None, variation=None, extra_terms: Sequence[tuple] = ()) -> Synthetic:
+             car=None, track=None, variation=None, extra_terms: Sequence[tuple] = (),
+             model_options: Mapping[str, str] | None = None) -> Synthetic:
     """Generate an ``n_laps`` stint with known thermal truth.
 
     ``params``: per corner p1-p3 (default Table 1); ``effects``: hidden effects
     with magnitudes (``None`` = the effect's plausible default); ``tread0`` and
     ``carcass0`` the initial temperatures [degC] of every corner; ``extra_terms``:
-    ``(term, {parameter: value})`` pairs of terms outside the library (user terms).
+    ``(term, {parameter: value})`` pairs of terms outside the library (user terms);
+    ``model_options``: departures from the printed equations
+    (:mod:`tyrefit.model.options`; default: the paper as printed).
     """
     sensor = sensor or SensorSpec()
     if sensor.rate_hz > rate_hz:
@@ -168,7 +173,7 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
     frame["ambient_temp"] = float(ambient_temp)
     frame["track_temp"] = float(track_temp)
     lap_length = float(sol.track.length)
-    model, eff_values = truth_model(mags, lap_length, extra_terms)
+    model, eff_values = truth_model(mags, lap_length, extra_terms, model_options)
     built = model.build()
     t = frame["time"].to_numpy()
     n = t.size
@@ -218,7 +223,8 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
         "initial_state": {"tread_temp_C": float(tread0), "carcass_temp_C": float(carcass0)},
         "parameters": corner_params,
         "effects": {name: {"magnitude": mags.get(name), "parameters": eff_values[name]} for name in eff_values},
-        "model": {"terms": built.term_names, "sensors": [s.name for s in built.sensors]},
+        "model": {"terms": built.term_names, "sensors": [s.name for s in built.sensors],
+                  "options": built.options.non_default()},
         "figures": figures,
         "lapsim": {k: v for k, v in sol.provenance().items() if k not in ("car", "variation")},
     }
