@@ -56,3 +56,32 @@ def test_baseline_samples_fit_to_the_noise():
 def test_make_samples_script_is_importable():
     mod = runpy.run_path(str(REPO / "scripts" / "make_samples.py"), run_name="not_main")
     assert mod["MYSTERY_SEED"] == MYSTERY_SEED
+
+
+#: the effect in telemetry/unknown_4laps.mcap is defined only in scripts/make_samples.py, outside the
+#: library: a heat that grows with the slip angle beyond 0.1 rad and with the load
+UNKNOWN_SEED = 404
+
+
+def test_unknown_is_what_the_script_makes():
+    mod = runpy.run_path(str(REPO / "scripts" / "make_samples.py"), run_name="not_main")
+    assert mod["UNKNOWN_SEED"] == UNKNOWN_SEED
+    assert tio.load(REPO / "telemetry" / "unknown_4laps.mcap").meta.provenance["seed"] == str(UNKNOWN_SEED)
+
+
+def test_unknown_is_not_explained_by_the_library_and_discovery_finds_it(tmp_path):
+    """No library effect reaches the noise floor; the discovered term uses the slip angle and the load,
+    and brings the held-out lap to within 10 % of the floor."""
+    tel = tio.load(REPO / "telemetry" / "unknown_4laps.mcap")
+    base = fit(tel, laps=[1, 2, 3], corners=["FL", "RR"])
+    diag = diagnose(tel, base, stability=False, refit_top=2, discover=tmp_path / "found")
+    for c in ("FL", "RR"):
+        cd = diag[c]
+        assert cd.verdict in ("partly_explained", "unexplained"), (c, cd.verdict)
+        assert any("not explained by any effect in the library" in a for a in cd.advice), cd.advice
+        d = cd.discovered
+        assert d.kept, d.why
+        assert d.fit_laps == (1, 2, 3) and d.holdout_laps == (4,)
+        assert 'x.q("alpha_abs")' in d.expression and 'x.q("fz_pos")' in d.expression, d.expression
+        assert d.holdout_rmse_C <= 1.1 * cd.noise_floor_C, (d.holdout_rmse_C, cd.noise_floor_C)
+    assert (tmp_path / "found" / "discovered.py").is_file()
