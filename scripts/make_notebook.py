@@ -20,7 +20,8 @@ of synthetic telemetry in which one physical effect the paper's model lacks was 
 nor the file says which.
 
 1. load, 2. fit the reference model on laps 1–4 (lap 5 is held out), 3. look at the residual,
-4. diagnose, 5. add the effect the ranking suggests and refit, 6. compare — and watch the error fall.
+4. diagnose, 5. add the effect the ranking suggests and refit, 6. compare — and watch the error fall;
+7. the same loop on a stint whose effect is in no library: the diagnosis says so, and discovery writes the term.
 
 Set the environment variable `TYREFIT_FAST=1` for a quicker run (two corners, no lap-by-lap refits): the test
 suite runs it that way.
@@ -102,13 +103,18 @@ md("## 6. Compare on the fitted laps and on the held-out lap 5")
 code("""
 from tyrefit.fit import FitOptions
 
-def lap_rmse(result, corner, model):
+def lap_rmse_on(recording, result, corner, model):
+    '''RMSE per lap of a fit replayed over the whole recording (held-out laps included).'''
     cf = result[corner]
     fixed = {n: e.value for n, e in cf.params.items()}
     fixed.update(carcass0=cf.initial_states[0]["carcass_temp_C"], tread0=cf.initial_states[0]["tread_temp_C"])
-    whole = tyrefit.fit(tel, corners=[corner], model=model, options=FitOptions(fix=fixed))[corner]
+    whole = tyrefit.fit(recording, corners=[corner], model=model, options=FitOptions(fix=fixed))[corner]
     r = whole.residuals
     return {lap: float(np.sqrt(np.mean(g ** 2))) for lap, g in r.groupby("lap")["residual"]}, whole.residuals
+
+
+def lap_rmse(result, corner, model):
+    return lap_rmse_on(tel, result, corner, model)
 
 table = []
 series = {}
@@ -130,6 +136,57 @@ import json
 summary = {"best": best, "rmse_before": float(result["held-out lap 5 before"].mean()),
            "rmse_after": float(result["held-out lap 5 after"].mean())}
 print("SUMMARY", json.dumps(summary))
+""")
+md("""
+## 7. When the missing effect is in no library
+
+`telemetry/unknown_4laps.mcap` holds an effect that tyrefit's library does not have: it is defined only in
+`scripts/make_samples.py`. Fit laps 1–3, then diagnose with **discovery**: the verdict says whether any library
+effect reaches the noise floor, and sparse regression on the model's own quantities proposes a term, refits it,
+and judges it on the held-out lap 4.
+""")
+code("""
+import tempfile
+
+unknown = tyrefit.load(root / "telemetry" / "unknown_4laps.mcap")
+base_u = tyrefit.fit(unknown, laps=[1, 2, 3], corners=CORNERS)
+found = Path(tempfile.mkdtemp(prefix="tyrefit-discovered-"))
+diag_u = diagnose(unknown, base_u, corners=CORNERS, stability=False, discover=found)
+for c in CORNERS:
+    d = diag_u[c]
+    print(f"{c}: {d.verdict} (RMSE {d.rmse_C:.3f} °C, noise floor {d.noise_floor_C:.3f} °C)")
+    print("   ", d.advice[0])
+""")
+md("""
+No library effect brings the error down to the floor: the diagnosis says so. The discovered term names the slip
+angle and the load, and the held-out lap decides whether it is kept:
+""")
+code("""
+for c in CORNERS:
+    print(diag_u[c].discovered.describe())
+print(open(found / "discovered.py").read()[:1500])
+""")
+md("Add it like any user term (`tyrefit fit FILE --add DIR/discovered.py:DiscoveredFL`), and compare on lap 4:")
+code("""
+from tyrefit.model.effects import resolve
+
+rows = []
+for c in CORNERS:
+    d = diag_u[c].discovered
+    term = resolve(f"{d.file}:{d.class_name}")
+    ext_u = tyrefit.fit(unknown, laps=[1, 2, 3], corners=[c], model=ThermalModel().add(term))
+    before, _ = lap_rmse_on(unknown, base_u, c, base_u.model)
+    after, _ = lap_rmse_on(unknown, ext_u, c, ext_u.model)
+    rows.append({"corner": c, "term": d.expression[:60] + "…", "held-out lap 4 before": before[4],
+                 "held-out lap 4 after": after[4], "noise floor": diag_u[c].noise_floor_C})
+unknown_result = pd.DataFrame(rows).set_index("corner").round(3)
+unknown_result
+""")
+code("""
+print("UNKNOWN", json.dumps({"verdicts": [diag_u[c].verdict for c in CORNERS],
+                             "kept": [bool(diag_u[c].discovered.kept) for c in CORNERS],
+                             "before": float(unknown_result["held-out lap 4 before"].mean()),
+                             "after": float(unknown_result["held-out lap 4 after"].mean())}))
 """)
 
 nb = nbf.v4.new_notebook()

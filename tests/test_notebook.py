@@ -1,4 +1,5 @@
-"""The notebook runs end to end (fast mode) and diagnoses the bundled mystery stint correctly."""
+"""The notebook runs end to end (fast mode): the mystery stint's library effect is found, and the effect outside
+the library is discovered."""
 
 import json
 import os
@@ -27,3 +28,8 @@ def test_find_the_missing_effect_notebook(monkeypatch):
     summary = json.loads(line[len("SUMMARY "):])
     assert summary["best"] == MYSTERY_EFFECT
     assert summary["rmse_after"] < 0.6 < summary["rmse_before"]
+    line = next(ln for ln in text.splitlines() if ln.startswith("UNKNOWN "))
+    unknown = json.loads(line[len("UNKNOWN "):])
+    assert all(v in ("partly_explained", "unexplained") for v in unknown["verdicts"]), unknown
+    assert all(unknown["kept"]), unknown
+    assert unknown["after"] < 0.6 < unknown["before"]
