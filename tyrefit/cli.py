@@ -578,6 +578,11 @@ def diagnose(
                       f"{refit:.3f}" if refit is not None else "-", f"{cand.statistic:.4g} ({cand.dof})",
                       f"{cand.p_value_corrected:.2g}", f"{100 * cand.surviving_share:.1f}%", verdict)
         console.print(t)
+        if cd.regimes:
+            console.print("  error lives where (share of the structured variance, p): "
+                          + "; ".join(_regime_text(g) for g in cd.regimes[:3])
+                          + f"; missing heat in: {cd.missing_heat_location or 'nowhere significant'}",
+                          highlight=False, soft_wrap=True, markup=False)
         for a in cd.advice[:3]:
             console.print(f"  → {a}", highlight=False, soft_wrap=True)
         if cd.discovered is not None:
@@ -614,6 +619,11 @@ def _floor_text(floor: float) -> str:
 def _share_text(share: Optional[float]) -> str:
     """An explained share as a percentage ("-" when there is none)."""
     return "-" if share is None else f"{100 * share:.0f} %"
+
+
+def _regime_text(g) -> str:
+    """One regime for the console: ``|slip_angle| > 0.14 rad (41 %, p 3e-18)``."""
+    return f"{g.text} ({100 * g.share:.0f} %, p {g.p_value:.1g})"
 
 
 def _jsonable(obj):

@@ -4,7 +4,7 @@
 a :class:`~tyrefit.fit.FitResult`) and returns a frozen :class:`Diagnosis`
 with, per corner: residual statistics and whiteness, repeatability over the
 lap, residuals by driving phase, lags, parameter stability lap by lap, the
-heat the tread balance is missing, and the ranking of candidate effects
+heat the tread balance is missing, where the error lives (:mod:`.regimes`), and the ranking of candidate effects
 (score tests, the best few confirmed by refitting).
 
 Verdict (``verdict``, :mod:`.verdict`): ``clean`` when the baseline RMSE is
@@ -35,6 +35,7 @@ from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
 from .candidates import Candidate, lap_length, library, plausible_steps, score_tests, sensitivities
+from .regimes import EMPTY, RegimeAnalysis, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -79,6 +80,18 @@ class CornerDiagnosis:
     baseline: CornerFit = field(repr=False)
     #: the term found by sparse regression (``diagnose(..., discover=DIR)``), kept or not
     discovered: "Discovery | None" = None
+    #: where the error lives: the residual binned against every variable (:mod:`.regimes`)
+    regime_analysis: RegimeAnalysis = EMPTY
+
+    @property
+    def regimes(self) -> list:
+        """The variables that explain the structured error, best first (:class:`~.regimes.Regime`)."""
+        return self.regime_analysis.regimes
+
+    @property
+    def missing_heat_location(self) -> str | None:
+        """``tread``, ``carcass`` or ``sensor``: where the missing heat sits (None if nowhere significant)."""
+        return self.regime_analysis.location
 
     @property
     def verdict(self) -> str:
@@ -112,6 +125,8 @@ class CornerDiagnosis:
             "best_refit_rmse_C": self.judgement.best_refit_rmse_C,
             "reasoning": list(self.reasoning), "advice": list(self.advice),
             "discovered": self.discovered.summary() if self.discovered is not None else None,
+            "regimes": [g.summary() for g in self.regimes], "missing_heat_location": self.missing_heat_location,
+            "missing_heat_location_evidence": self.regime_analysis.summary(),
         }
 
 
@@ -372,8 +387,8 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
         autocorrelation=acf, repeatability=rep["share"], repeat_profile=rep, worst_sections=worst,
         phases=phases, lag=lag, channel_correlations=chans[:8], stability=stab, drift=drift,
         missing_heat=mheat, candidates=confirmed, missing_effect=judgement.verdict != CLEAN, reasoning=reasoning,
-        advice=advice, judgement=judgement, baseline=cf)
-    
+        advice=advice, judgement=judgement, baseline=cf, regime_analysis=_regimes(tel, corner, cf, floor))
+
 
 def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Sequence[str] | None = None,
              candidates: Sequence[str] | None = None, extra: Sequence[Term | Sensor | str] = (),

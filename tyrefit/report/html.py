@@ -217,6 +217,34 @@ def _discovery_box(disc) -> str:
             f"without it (noise floor {_fmt(disc.noise_floor_C, '.3f')} °C): {kept} — {_e(disc.why)}{use}</div>")
 
 
+_LOCATION_HTML = {"tread": "the <b>tread</b> balance (the residual follows the variable through the tread's lag)",
+                  "carcass": "the <b>carcass</b> balance (a slow error, the tread following the carcass)",
+                  "sensor": "the <b>sensor reading</b> (the residual follows the variable without a thermal lag)"}
+
+
+def _regimes_section(cd: "CornerDiagnosis") -> str:
+    """Where the error lives: the plot and a table of the regimes, and where the missing heat sits."""
+    if not cd.regimes:
+        return ""
+    ev = cd.regime_analysis.summary()
+    where = _LOCATION_HTML.get(cd.missing_heat_location, "nowhere significant (no regime has p &lt; 0.01)")
+    rows = ["<table><tr><th class=l>channel</th><th class=l>range</th><th>share</th><th>p (Bonferroni)</th>"
+            "<th class=l>way</th><th>mean residual in / out °C</th><th>missing heat in / out W</th>"
+            "<th>samples in range</th></tr>"]
+    for g in cd.regimes:
+        rows.append(f"<tr><td class=l>{_e(g.channel)}</td><td class=l>{_e(g.text)}</td><td>{100 * g.share:.0f} %</td>"
+                    f"<td>{g.p_value:.2g}</td><td class=l>{_e(g.way)}</td>"
+                    f"<td>{g.mean_in_C:+.2f} / {g.mean_out_C:+.2f}</td><td>{g.heat_in_W:+.0f} / {g.heat_out_W:+.0f}</td>"
+                    f"<td>{100 * g.coverage:.0f} %</td></tr>")
+    rows.append("</table>")
+    fig = plots.regimes_figure(cd)
+    tau = ev.get("time_constants_s", {})
+    return ("<h3>Where the error lives</h3>" + (_img(fig) if fig is not None else "") + "".join(rows)
+            + f"<p>The missing signal sits in {where}. Slow share of the structured variance "
+              f"{100 * ev.get('slow_share', 0.0):.0f} %; time constants: tread {_fmt(tau.get('tread'), '.3g')} s, "
+              f"carcass {_fmt(tau.get('carcass'), '.3g')} s.</p>")
+
+
 def _diagnosis_section(cd: "CornerDiagnosis") -> str:
     verdict = _VERDICT_HTML.get(cd.verdict, _e(cd.verdict))
     parts = [f"<h3>Diagnosis: {verdict}</h3>" + _verdict_line(cd) + "<ul>"
@@ -237,6 +265,7 @@ def _diagnosis_section(cd: "CornerDiagnosis") -> str:
     parts.append("<table><tr><th class=l>driving phase</th><th>share</th><th>RMSE °C</th><th>bias °C</th></tr>"
                  f"{ph}</table>")
     parts.append(_img(plots.residual_by_position_figure(cd)))
+    parts.append(_regimes_section(cd))
     parts.append("<h3>Candidate effects</h3>" + _img(plots.candidate_figure(cd)) + _candidate_table(cd))
     fig = plots.stability_figure(cd)
     if fig is not None:

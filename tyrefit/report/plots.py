@@ -207,6 +207,51 @@ def candidate_figure(cd, top: int = 10) -> "Figure":
     return fig
 
 
+#: regimes whose residual profile is drawn next to the ranking
+REGIME_PROFILES = 3
+
+
+def regimes_figure(cd) -> "Figure | None":
+    """Where the error lives: the share of the structured variance each variable explains (left) and,
+    for the best few, the mean residual per bin with the telling range shaded."""
+    from matplotlib.figure import Figure
+
+    regs = list(getattr(cd, "regimes", []) or [])
+    if not regs:
+        return None
+    shown = regs[:REGIME_PROFILES]
+    fig = Figure(figsize=(4.2 * (len(shown) + 1), 3.4), layout="constrained")
+    ax = fig.add_subplot(1, len(shown) + 1, 1)
+    y = np.arange(len(regs))[::-1]
+    colors = ["#d62728" if g.p_value < 0.01 else "#999999" for g in regs]
+    ax.barh(y, [100 * g.share for g in regs], color=colors, alpha=0.85)
+    ax.set_yticks(y, [f"{g.text}\np={g.p_value:.1g} ({g.way})" for g in regs], fontsize=7)
+    ax.set_xlabel("share of the structured variance [%]")
+    ax.set_xlim(0, 100)
+    ax.grid(alpha=0.3, axis="x")
+    where = getattr(cd, "missing_heat_location", None)
+    ax.set_title(f"{cd.corner}: where the error lives (red: p < 0.01)"
+                 + (f"\nmissing heat in the {where} balance" if where in ("tread", "carcass") else
+                    "\nmissing signal in the sensor reading" if where == "sensor" else ""), fontsize=9)
+    for k, g in enumerate(shown):
+        a = fig.add_subplot(1, len(shown) + 1, k + 2)
+        edges = np.asarray(g.edges)
+        mid = 0.5 * (edges[:-1] + edges[1:])
+        a.step(edges, np.r_[g.bin_mean_C, g.bin_mean_C[-1]], where="post", color=COLORS["residual"],
+               label="mean residual")
+        a.plot(mid, g.bin_mean_C, "o", color=COLORS["residual"], ms=3)
+        lo, hi = g.range
+        a.axvspan(edges[0] if lo is None else lo, edges[-1] if hi is None else hi, color="#d62728", alpha=0.15,
+                  label=g.text)
+        a.axhline(0.0, color="k", lw=0.6)
+        a.set_xlabel(g.channel if g.channel not in ("slip_angle", "slip_ratio") else f"|{g.channel}|")
+        a.set_ylabel("modelled − measured [°C]")
+        a.set_title(f"{100 * g.share:.0f} % of the structured variance", fontsize=9)
+        a.legend(fontsize=7)
+        a.grid(alpha=0.3)
+    return fig
+
+
 def stability_figure(cd) -> "Figure | None":
     """Each free parameter refitted lap by lap, with its standard error."""
     from matplotlib.figure import Figure
