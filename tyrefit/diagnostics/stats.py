@@ -7,14 +7,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats as _st
+from scipy.fft import next_fast_len
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
     """Sample autocorrelation at lags 0..max_lag (x is demeaned; FFT-based)."""
     x = np.asarray(x, dtype=float) - np.mean(x)
     n = x.size
-    f = np.fft.rfft(x, 2 * n)
-    acf = np.fft.irfft(f * np.conj(f))[: max_lag + 1]
+    size = next_fast_len(2 * n - 1, real=True)  # any length >= 2n - 1 gives the linear correlation exactly
+    f = np.fft.rfft(x, size)
+    acf = np.fft.irfft(f * np.conj(f), size)[: max_lag + 1]
     return acf / acf[0] if acf[0] > 0 else np.zeros(max_lag + 1)
 
 
