@@ -72,7 +72,7 @@ def test_thresholds() -> None:
 
 def test_bundled_samples_load_without_warnings() -> None:
     files = sorted((REPO / "telemetry").glob("*.mcap")) + sorted((REPO / "telemetry").glob("*.csv"))
-    assert len(files) == 4
+    assert {"lap.csv", "lap.mcap", "stint_5laps.mcap", "mystery_5laps.mcap"} <= {f.name for f in files}
     for f in files:
         tel, msgs = load_recording(f)
         assert msgs == [], f.name
