@@ -34,7 +34,7 @@ from .exceptions import FitSetupError, FitWarning, TelemetryError
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import BuiltModel, ThermalModel
 from .model.parameters import Parameters
-from .model.simulate import model_inputs
+from .model.simulator import GapPolicy, Simulator, Trace
 
 if TYPE_CHECKING:  # pragma: no cover
     from .io.telemetry import Telemetry
@@ -64,9 +64,8 @@ class FitOptions:
     #: noise of a carcass / TPMS measurement relative to the tread sensor, degC / degC
     carcass_sigma_ratio: float = 2.0
     max_nfev: int = 200
-    #: at a cut (a gap in the inputs longer than 0.2 s, see docs/telemetry.md) carry the carcass
-    #: state across and restart the tread from the first readings after the gap; False carries both
-    restart_tread_after_cut: bool = True
+    #: what the model does across a gap cut out of the recording (see :class:`GapPolicy`)
+    gaps: GapPolicy = field(default_factory=GapPolicy)
     #: solver tolerances (scipy ftol, xtol, gtol; 1e-8 is scipy's default)
     tol: float = 1e-8
     threads: int | None = None
@@ -219,64 +218,45 @@ class FitResult:
 # ----------------------------------------------------------------- internals
 @dataclass
 class _Run:
-    U: np.ndarray
-    time: np.ndarray
-    dt_segments: list[tuple[int, int, np.ndarray]]
-    meas_rows: np.ndarray
-    meas: np.ndarray
+    trace: Trace
     carc_rows: np.ndarray
     carc: np.ndarray
-    tread0: float
     carcass0_guess: float
     lap: np.ndarray
     distance: np.ndarray
-    #: per segment after the first: the first tread reading (denoised), or None without one
-    restart_readings: list = None  # type: ignore[assignment]
+
+    @property
+    def meas_rows(self) -> np.ndarray:
+        return self.trace.reading_rows
+
+    @property
+    def meas(self) -> np.ndarray:
+        return self.trace.readings
 
 
-def _prepare_run(model: BuiltModel, tel: "Telemetry", corner: str) -> _Run:
-    U = model_inputs(model, tel, corner)
-    t = tel.time
-    mask = tel.mask("tread_temp", corner)
-    rows = np.flatnonzero(mask)
-    if rows.size == 0:
-        raise TelemetryError(f"corner {corner} has no tread reading in {tel.meta.source or 'the data'}")
-    meas = tel.channel("tread_temp", corner)[rows]
+def _prepare_run(sim: Simulator, tel: "Telemetry", corner: str, params: Parameters) -> _Run:
+    trace = sim.trace(tel, corner, params)
     if tel.has("carcass_temp", corner):
-        cm = tel.mask("carcass_temp", corner)
-        crows = np.flatnonzero(cm)
+        crows = np.flatnonzero(tel.mask("carcass_temp", corner))
         carc = tel.channel("carcass_temp", corner)[crows]
     else:
         crows = np.zeros(0, dtype=int)
         carc = np.zeros(0)
-    segs = [(s.start, s.stop, np.ascontiguousarray(np.diff(t[s]))) for s in tel.segment_slices()]
-    tread0 = _first_reading(t, rows, meas, t[0])
-    restarts = []
-    for a, b, _ in segs[1:]:
-        inside = (rows >= a) & (rows < b)
-        restarts.append(_first_reading(t, rows[inside], meas[inside], t[a]) if inside.any() else None)
+    t, rows, meas = trace.time, trace.reading_rows, trace.readings
     # the carcass starts near the tread's early mean: a neutral guess; the fit refines it
     window = meas[t[rows] < t[rows[0]] + 30.0]
     guess = float(carc[0]) if carc.size else float(np.mean(window))
     dist = tel.channel("distance") if tel.has("distance") else np.full(len(t), np.nan)
-    return _Run(U, t, segs, rows, meas, crows, carc, tread0, guess, tel.lap_index(), dist, restarts)
-
-
-def _first_reading(t: np.ndarray, rows: np.ndarray, meas: np.ndarray, at: float) -> float:
-    """The tread reading at time ``at``, denoised: a straight line through the readings of the first 0.2 s."""
-    early = t[rows] <= t[rows[0]] + 0.2
-    if early.sum() >= 3:
-        coef = np.polyfit(t[rows][early] - at, meas[early], 1)
-        return float(np.polyval(coef, 0.0))
-    return float(meas[0])
+    return _Run(trace, crows, carc, guess, tel.lap_index(), dist)
 
 
 class _CornerProblem:
     """Residuals and exact Jacobian for one corner over one or more runs."""
 
-    def __init__(self, model: BuiltModel, corner: str, runs: list[_Run], params: Parameters,
+    def __init__(self, sim: Simulator, corner: str, runs: list[_Run], params: Parameters,
                  options: FitOptions) -> None:
-        self.m = model
+        self.sim = sim
+        self.m = model = sim.model
         self.corner = corner
         self.runs = runs
         self.params = params
@@ -323,7 +303,8 @@ class _CornerProblem:
             # the first reading is the sensor's: invert the sensor model at t0
             tread0 = np.empty(nr)
             for i, r in enumerate(self.runs):
-                T0, dp, dc = self.m.tread0_from_reading(r.tread0, carc0[i], r.U[0], p, self.c)
+                T0, dp, dc = self.m.tread0_from_reading(r.trace.tread0_reading, carc0[i], r.trace.inputs[0],
+                                                        p, self.c)
                 tread0[i] = float(T0)
                 derivs[i] = (np.asarray(dp).ravel(), float(dc))
         if with_derivatives:
@@ -348,37 +329,8 @@ class _CornerProblem:
             # d x0 / d theta
             S = np.zeros((m.nx, m.ntheta))
             S[:, m.np:] = np.eye(m.nx)
-            N = len(run.time)
-            X = np.empty((N, m.nx))
-            Y = np.empty(N)
-            SX = np.empty((N, m.nx, m.ntheta)) if with_jac else None
-            DY = np.empty((N, m.ntheta)) if with_jac else None
-            for si, (a, b, dt) in enumerate(run.dt_segments):
-                if si > 0 and self.opt.restart_tread_after_cut and run.restart_readings[si - 1] is not None:
-                    # the carcass (minutes) is carried across the cut; the tread (seconds) restarts
-                    # from the first readings after it, through the sensor model
-                    T0, dp, dc = m.tread0_from_reading(run.restart_readings[si - 1], x[1], run.U[a], p, self.c)
-                    x = x.copy()
-                    x[0] = float(T0)
-                    x[2:] = float(T0)
-                    if with_jac:
-                        S = S.copy()
-                        row = np.zeros(m.ntheta)
-                        row[:m.np] = np.asarray(dp).ravel()
-                        row += float(dc) * S[1]
-                        S[0] = row
-                        S[2:] = row
-                Ua = np.ascontiguousarray(run.U[a:b])
-                if with_jac:
-                    Xs, Ss, Ys, DYs = m._kernels.simulate_sens(Ua, dt, p, self.c, x, S)
-                    SX[a:b] = Ss
-                    DY[a:b] = DYs
-                    S = Ss[-1]
-                else:
-                    Xs, Ys = m._kernels.simulate(Ua, dt, p, self.c, x)
-                X[a:b] = Xs
-                Y[a:b] = Ys
-                x = Xs[-1]
+            out = self.sim.run(run.trace, p, x, S if with_jac else None)
+            X, Y, SX, DY = out.states, out.output, out.state_sens, out.output_sens
             sims.append((X, Y))
             r_t = Y[run.meas_rows] - run.meas
             r_c = (X[run.carc_rows, 1] - run.carc) / self.sigma_c
@@ -422,7 +374,7 @@ class _CornerProblem:
         if self.carcass_fixed is None:
             vals += [float(self.opt.start.get(CARCASS0, r.carcass0_guess)) for r in self.runs]
         if self.opt.estimate_tread0:
-            vals += [r.tread0 for r in self.runs]
+            vals += [r.trace.tread0_reading for r in self.runs]
         lo, hi = self.bounds()
         return np.clip(np.array(vals, dtype=float), lo, hi)
 
@@ -471,8 +423,9 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     for name, value in options.fix.items():
         if name in params:
             params.set(name, value=float(value), vary=False)
-    runs = [_prepare_run(model, tel, corner) for tel in tels]
-    prob = _CornerProblem(model, corner, runs, params, options)
+    sim = Simulator(model, options.gaps)
+    runs = [_prepare_run(sim, tel, corner, params) for tel in tels]
+    prob = _CornerProblem(sim, corner, runs, params, options)
     lo, hi = prob.bounds()
     theta0 = prob.start()
     if prob.n_tread < len(prob.names) + 1:
@@ -574,7 +527,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     for i, (run, (X, Y)) in enumerate(zip(runs, sims)):
         rows = run.meas_rows
         frames.append(pd.DataFrame({
-            "run": i + 1, "time": run.time[rows], "lap": run.lap[rows], "distance": run.distance[rows],
+            "run": i + 1, "time": run.trace.time[rows], "lap": run.lap[rows], "distance": run.distance[rows],
             "measured": run.meas, "modelled": Y[rows], "residual": Y[rows] - run.meas, "carcass": X[rows, 1],
         }))
     res = pd.concat(frames, ignore_index=True)

@@ -48,12 +48,13 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from . import __version__
-from .exceptions import ModelError, ParamsFileError, UntrustedCodeError
+from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
 from .model.options import LEGACY_OPTIONS, ModelOptions
 from .model.parameters import Parameters
+from .model.simulator import GapPolicy
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
 
@@ -159,7 +160,8 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
             "command": command if command is not None else " ".join(["tyrefit"] + sys.argv[1:]),
             "utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "fit_options": {"loss": result.options.loss, "fixed": dict(result.options.fix),
-                            "estimate_tread0": result.options.estimate_tread0},
+                            "estimate_tread0": result.options.estimate_tread0,
+                            "gaps": result.options.gaps.to_dict()},
         },
     }
 
@@ -216,6 +218,21 @@ class ParamsFile:
 
     def initial_state(self, corner: str) -> dict[str, float]:
         return dict(self._corner(corner).initial_state)
+
+    def gap_policy(self) -> GapPolicy:
+        """The gap policy the file was fitted with (``provenance.fit_options.gaps``; the default if absent)."""
+        opts = self.provenance.get("fit_options") if isinstance(self.provenance, dict) else None
+        given = opts.get("gaps") if isinstance(opts, dict) else None
+        if given is None:
+            return GapPolicy()
+        known = set(GapPolicy().to_dict())
+        if not isinstance(given, dict) or set(given) - known:
+            raise ParamsFileError(f"{self.path}: provenance.fit_options.gaps must be a mapping with "
+                                  f"{' and '.join(sorted(known))}, got {_short(given)}")
+        try:
+            return GapPolicy(**given)
+        except FitSetupError as exc:
+            raise ParamsFileError(f"{self.path}: provenance.fit_options.gaps: {exc}") from None
 
     def _corner(self, corner: str) -> CornerParams:
         if corner not in self.corners:

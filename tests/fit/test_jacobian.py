@@ -7,6 +7,7 @@ import pytest
 import tyrefit.io as tio
 from tyrefit.fit import FitOptions, _CornerProblem, _prepare_run
 from tyrefit.model import ThermalModel, effects
+from tyrefit.model.simulator import Simulator
 
 
 def _assert_jacobian_matches_central_differences(prob):
@@ -34,7 +35,8 @@ def test_fit_jacobian_matches_central_differences(synth_cache, extra, estimate_t
     if extra == "sensor_lag":
         params.set("tau_sensor", value=0.3)
     opts = FitOptions(estimate_tread0=estimate_tread0)
-    prob = _CornerProblem(built, "RL", [_prepare_run(built, tel, "RL")], params, opts)
+    sim = Simulator(built)
+    prob = _CornerProblem(sim, "RL", [_prepare_run(sim, tel, "RL", params)], params, opts)
     _assert_jacobian_matches_central_differences(prob)
 
 
@@ -57,5 +59,6 @@ def test_jacobian_exact_across_a_cut(synth_cache, tmp_path):
     built = ThermalModel().add(effects.get("sensor_offset")).build()
     params = built.default_parameters("FL")
     params.set("sensor_offset", value=1.0)
-    prob = _CornerProblem(built, "FL", [_prepare_run(built, tel, "FL")], params, FitOptions())
+    sim = Simulator(built)
+    prob = _CornerProblem(sim, "FL", [_prepare_run(sim, tel, "FL", params)], params, FitOptions())
     _assert_jacobian_matches_central_differences(prob)

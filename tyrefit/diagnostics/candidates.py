@@ -33,7 +33,7 @@ from scipy.optimize import lsq_linear
 from ..model import effects as fx
 from ..model.model import ThermalModel
 from ..model.sensor import Sensor
-from ..model.simulate import model_inputs
+from ..model.simulator import GapPolicy, Simulator
 from ..model.terms import Term
 from .stats import log10_chi2_sf
 from .verdict import OUTSIDE_BOUNDS, WITHIN_BOUNDS, bound_reading
@@ -161,8 +161,9 @@ class Sensitivities:
 
 def sensitivities(tel: "Telemetry", corner: str, base_values: dict[str, float], free: Sequence[str],
                   carcass0: float, tread0: float, candidates: Sequence[Term | Sensor],
-                  base_model: ThermalModel | None = None) -> Sensitivities:
-    """Simulate the baseline + all candidates (neutral) once, with sensitivities."""
+                  base_model: ThermalModel | None = None, gaps: GapPolicy | None = None) -> Sensitivities:
+    """Simulate the baseline + all candidates (neutral) once, with sensitivities, through the one
+    :class:`~tyrefit.model.simulator.Simulator` (so across gaps exactly as the fit)."""
     base_model = base_model or ThermalModel()
     super_model = base_model.add(*candidates) if candidates else base_model
     built = super_model.build()
@@ -179,27 +180,14 @@ def sensitivities(tel: "Telemetry", corner: str, base_values: dict[str, float], 
     for k, v in base_values.items():
         params.set(k, value=v)
     p = np.ascontiguousarray(built.param_vector(params))
-    c = np.ascontiguousarray(built.constants(corner))
-    U = model_inputs(built, tel, corner)
-    x = built.initial_state(tread0, carcass0)
+    sim = Simulator(built, gaps)
+    trace = sim.trace(tel, corner, params)
     S = np.zeros((built.nx, built.ntheta))
     S[:, built.np:] = np.eye(built.nx)
-    N = len(tel.data)
-    DY = np.empty((N, built.ntheta))
-    SX = np.empty((N, built.ntheta))
-    Y = np.empty(N)
-    Xc = np.empty(N)
-    t = tel.time
-    for sl in tel.segment_slices():
-        dt = np.ascontiguousarray(np.diff(t[sl]))
-        Xs, Ss, Ys, DYs = built._kernels.simulate_sens(np.ascontiguousarray(U[sl]), dt, p, c, x, S)
-        DY[sl] = DYs
-        SX[sl] = Ss[:, 1, :]
-        Y[sl] = Ys
-        Xc[sl] = Xs[:, 1]
-        x, S = Xs[-1], Ss[-1]
-    rows = np.flatnonzero(tel.mask("tread_temp", corner))
-    meas = tel.channel("tread_temp", corner)[rows]
+    out = sim.run(trace, p, built.initial_state(tread0, carcass0), S)
+    DY, SX, Y, Xc = out.output_sens, out.state_sens[:, 1, :], out.output, out.states[:, 1]
+    N = len(Y)
+    rows, meas = trace.reading_rows, trace.readings
     pidx = {n: i for i, n in enumerate(built.param_names)}
     cols = [pidx[n] for n in free] + [built.np + 1]
     # tread0 moves the tread and every sensor state together

@@ -31,6 +31,7 @@ from scipy.signal import savgol_filter
 from ..exceptions import TyrefitError
 from ..fit import CornerFit, FitOptions, FitResult, fit
 from ..model.model import ThermalModel
+from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
@@ -159,35 +160,58 @@ class Baseline:
     values: dict[str, float]
     free: list[str]
     source: str
+    #: the gap policy the baseline was fitted with: the diagnosis replays it alike
+    gaps: GapPolicy = field(default_factory=GapPolicy)
+    #: the fitted initial state ({"tread_temp_C", "carcass_temp_C"}), the sha256 of the one recording
+    #: and the laps it was fitted on: a diagnosis of that same recording and laps starts from it
+    initial: dict[str, float] | None = None
+    fitted_on: str = ""
+    laps: tuple[int, ...] = ()
+
+    def initial_for(self, tel: "Telemetry") -> dict[str, float] | None:
+        """The fitted initial state if ``tel`` is the recording (and laps) the baseline was fitted on."""
+        same = bool(self.fitted_on) and self.fitted_on == tel.meta.sha256 and tuple(tel.lap_numbers) == self.laps
+        return dict(self.initial) if same and self.initial else None
 
 
 def baselines(params: "ParamsFile | FitResult", corners: Sequence[str]) -> dict[str, Baseline]:
     out = {}
     if isinstance(params, FitResult):
         m = params.model.model
+        one = params.sources[0]["sha256"] if len(params.sources) == 1 else ""
         for c in corners:
             if c in params.corners:
                 f = params.corners[c]
                 out[c] = Baseline(m, {n: e.value for n, e in f.params.items()},
-                                  [n for n, e in f.params.items() if e.vary], "fit result")
+                                  [n for n, e in f.params.items() if e.vary], "fit result", params.options.gaps,
+                                  dict(f.initial_states[0]), one, tuple(params.laps))
         return out
     m = params.model()
+    gaps = params.gap_policy()
+    inputs = params.provenance.get("inputs") or []
+    one = str(inputs[0].get("sha256") or "") if len(inputs) == 1 and isinstance(inputs[0], dict) else ""
+    laps = tuple(int(v) for v in params.provenance.get("laps_used") or ())
     for c in corners:
         if c in params.corners:
             raw = params.corners[c].raw.get("parameters", {})
             vals = params.parameters(c).valuesdict()
             free = [n for n in vals if bool(raw.get(n, {}).get("vary", True))]
-            out[c] = Baseline(m, vals, free, params.path)
+            out[c] = Baseline(m, vals, free, params.path, gaps, params.initial_state(c) or None, one, laps)
     return out
 
 
 # ----------------------------------------------------------------- pieces
 def _replay(tel, base: Baseline, corner: str) -> CornerFit:
-    # the initial tread is estimated too: a first reading carries the sensor noise, and the
-    # transient it leaves would otherwise look like a missing effect
-    res = fit(tel, model=base.model, corners=[corner],
-              options=FitOptions(fix=dict(base.values), estimate_tread0=True))
-    return res[corner]
+    """The baseline along ``tel``: on the recording it was fitted on, exactly the fit's trajectory;
+    elsewhere with the initial state estimated (the initial tread too: a first reading carries the
+    sensor noise, and the transient it leaves would otherwise look like a missing effect)."""
+    init = base.initial_for(tel)
+    if init is not None:
+        fixed = {**base.values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}
+        options = FitOptions(fix=fixed, gaps=base.gaps)
+    else:
+        options = FitOptions(fix=dict(base.values), estimate_tread0=True, gaps=base.gaps)
+    return fit(tel, model=base.model, corners=[corner], options=options)[corner]
 
 
 def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], dict]:
@@ -199,7 +223,7 @@ def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], di
     for lap in laps:
         try:
             f = fit(tel, model=base.model, corners=[corner], laps=[lap], options=FitOptions(
-                fix=fixed, start=dict(base.values)))[corner]
+                fix=fixed, start=dict(base.values), gaps=base.gaps))[corner]
         except TyrefitError:
             continue
         rows.append(StabilityRow(lap, {n: f.params[n].value for n in base.free},
@@ -326,7 +350,8 @@ def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: S
     if holdout:
         laps = [lp for lp in tel.lap_numbers if lp not in set(holdout)]
     try:
-        res = fit(tel, model=model, corners=[corner], laps=laps, options=FitOptions(fix=fixed, start=start))
+        res = fit(tel, model=model, corners=[corner], laps=laps,
+                  options=FitOptions(fix=fixed, start=start, gaps=base.gaps))
     except TyrefitError as exc:
         return {"error": str(exc)}
     f = res[corner]
@@ -354,7 +379,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     sens = sensitivities(tel, corner, base.values, base.free, cf.initial_states[0]["carcass_temp_C"],
                          cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
                                                                 if e.name not in base.model.term_names],
-                         base_model=base.model)
+                         base_model=base.model, gaps=base.gaps)
     ranked = score_tests(sens, n_tests, plausible=plausible_steps(cand_effects))
     # identifiability: how much of the candidate's signal survives a refit of p1-p3
     ranked = [_with_identifiability(c) for c in ranked]
