@@ -33,6 +33,7 @@ def best_of(fn, n=3):
 def main() -> None:
     import tyrefit.io as tio
     from tyrefit.fit import _prepare_run, fit
+    from tyrefit.model.simulator import Simulator
     from tyrefit.model import TABLE1, ThermalModel
     from tyrefit.synth.generator import generate
 
@@ -69,7 +70,7 @@ def main() -> None:
         t_ref = 0.0
         ratios = []
         for c in ("FL", "FR", "RL", "RR"):
-            run = _prepare_run(built, tel, c)
+            run = _prepare_run(Simulator(built), tel, c, built.default_parameters(c))
             t0 = time.perf_counter()
             sol, rmse_ref = fit_reference(tel, c, TABLE1[c], res[c].initial_states[0]["tread_temp_C"],
                                           run.carcass0_guess)

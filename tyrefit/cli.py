@@ -320,6 +320,21 @@ def _progress(total: int, description: str):
                     console=err_console, transient=True)
 
 
+def gap_line(plans: list[dict]) -> str:
+    """'gaps: 33 integrated, tread re-anchored (longest 0.9 s); ...' for the runs of one corner, or ''."""
+    counts: dict[str, list] = {}
+    for plan in plans:
+        for action, d in plan["gaps"].items():
+            entry = counts.setdefault(action, [0, 0.0])
+            entry[0] += d["count"]
+            entry[1] = max(entry[1], d["longest_s"])
+    if not counts:
+        return ""
+    tau = ", ".join(f"{plan['tread_time_constant_s']:.1f}" for plan in plans)
+    parts = [f"{n} {action} (longest {longest:.2g} s)" for action, (n, longest) in counts.items()]
+    return f"gaps (tread time constant {tau} s): " + "; ".join(parts)
+
+
 def print_fit_tables(result) -> None:
     from rich.table import Table
 
@@ -349,6 +364,9 @@ def print_fit_tables(result) -> None:
         if strong:
             console.print("  strongly correlated: " + ", ".join(f"{a}/{b} {r:+.2f}" for _, a, b, r in sorted(strong, reverse=True))
                           + f" (condition number {f.condition_number:.3g})", highlight=False)
+        gap_text = gap_line(f.gaps)
+        if gap_text:
+            console.print(f"  {gap_text}", highlight=False)
     for c, why in result.skipped.items():
         console.print(f"[yellow]{c} skipped:[/yellow] {why}", highlight=False)
 
@@ -373,6 +391,12 @@ def fit(
     model_option: Optional[list[str]] = typer.Option(
         None, "--model-option", help="Departure from the printed equations, NAME=VALUE (docs/model.md), "
         "e.g. c_s_beyond_alpha_c=saturate (repeatable)."),
+    tread_after_gap: str = typer.Option(
+        "reanchor", "--tread-after-gap", help="After a gap cut from the data: reanchor the tread to the next "
+        "readings, or bridge (keep the integrated tread); docs/telemetry.md."),
+    integrate_gaps: float = typer.Option(
+        10.0, "--integrate-gaps-up-to", help="Integrate through gaps up to this many tread time constants "
+        "(inputs bridged); longer gaps carry the states."),
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     import time
@@ -386,9 +410,12 @@ def fit(
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
     _guard([*files, map_, *_code_files(add)], {"-o": out, "--report": report_},
            {"--plot": (plot, [f"fit_{c}.png" for c in ("FL", "FR", "RL", "RR")])})
-    options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
-                         loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals)
     from .model.options import ModelOptions
+    from .model.simulator import GapPolicy
+
+    options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
+                         loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
+                         gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))
 
     model_options = ModelOptions.parse(model_option) if model_option else None
     tels = _load_all(files, map_)

@@ -123,6 +123,8 @@ class CornerFit:
     #: Jacobian of the weighted tread residuals at the solution, columns ``jacobian_names``
     jacobian: np.ndarray
     jacobian_names: list[str]
+    #: per run: the tread time constant the gaps were judged against and what was done across them
+    gaps: list[dict] = field(default_factory=list)
 
     def parameters(self) -> Parameters:
         """Fitted values as :class:`Parameters` (ready to simulate)."""
@@ -152,6 +154,7 @@ class CornerFit:
             "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
                     "per_lap_rmse_C": dict(self.per_lap_rmse), "n_samples": self.n_samples,
                     "converged": self.converged, "message": self.message, "nfev": self.nfev},
+            "gaps": list(self.gaps),
         }
 
     def fit_report(self, min_correl: float = 0.3) -> str:
@@ -541,6 +544,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         per_lap_rmse=per_lap, n_samples=int(e.size), converged=converged, message=str(message),
         nfev=int(sol.nfev), cost=float(sol.cost), residuals=res, covariance=cov,
         jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
+        gaps=[r.trace.gap_summary() for r in runs],
     )
 
 

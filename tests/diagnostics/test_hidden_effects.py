@@ -95,11 +95,14 @@ def test_absorbed_carcass_effects_are_flagged(synth_cache, name):
 
 @pytest.mark.parametrize("seed", [11, 12, 13, 14, 15])
 def test_clean_data_raises_no_false_alarm(synth_cache, seed):
+    """Data from the printed equations, each lap driven differently (the generator's default
+    LapVariation: grip, fuel, driver margins), five seeds: verdict clean on every corner."""
     path, _ = synth_cache(3, seed=seed)
     tel = tio.load(path)
     diag = diagnose(tel, fit(tel), stability=False)
     for c in CORNERS:
         cd = diag[c]
+        assert cd.verdict == "clean", (c, cd.reasoning)
         assert not cd.missing_effect, (c, cd.reasoning)
         assert "nothing to add" in cd.advice[0]
 

@@ -152,3 +152,22 @@ def test_the_gap_policy_is_recorded_and_checked(gapped, tmp_path):
 def test_a_bad_gap_policy_is_refused(kw, message):
     with pytest.raises(FitSetupError, match=message.replace("(", r"\(")):
         GapPolicy(**kw)
+
+
+def test_the_cli_takes_the_gap_policy_and_says_what_it_did(gapped, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(sys.executable).with_name("tyrefit")
+    src = gapped.meta.source
+    proc = subprocess.run([str(script), "fit", src, "--corners", "FL", "--fix", "p2=0.02", "--fix", "p3=180",
+                           "-o", str(tmp_path / "p.yaml")], capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    n = sum(1 for _ in gapped.meta.segments) - 1
+    assert "gaps (tread time constant" in proc.stdout and f"{n} integrated, tread re-anchored" in proc.stdout
+    bad = subprocess.run([str(script), "fit", src, "--tread-after-gap", "jump", "-o", str(tmp_path / "q.yaml")],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert bad.returncode == 2
+    assert "gap policy: tread_after_gap 'jump' is unknown; use one of reanchor, bridge" in bad.stderr + bad.stdout
+    assert "Traceback" not in bad.stderr and not (tmp_path / "q.yaml").exists()
