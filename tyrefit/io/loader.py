@@ -1,10 +1,10 @@
 """``tyrefit.io.load``: one entry point for every telemetry file.
 
-The format is recognised from the content, not the file name: MCAP files start
-with the magic bytes ``\\x89MCAP0\\r\\n``; anything else must be CSV text
-(canonical, or a MoTeC i2 export recognised by its ``Format,MoTeC CSV File``
-first line).  Only regular files are read: a folder, a named pipe, a device
-or a socket is refused before it is opened, and so are broken symbolic links.
+The format is recognised from the content, not the file name, by the readers
+registered in :mod:`tyrefit.io.readers` (MCAP by its magic bytes, a MoTeC i2
+export by its ``Format,MoTeC CSV File`` first line, anything else must be CSV
+text).  Only regular files are read: a folder, a named pipe, a device or a
+socket is refused before it is opened, and so are broken symbolic links.
 """
 
 from __future__ import annotations
@@ -20,10 +20,8 @@ from typing import Any, Mapping
 from ..exceptions import FileFormatError
 from .align import build_telemetry, convert_units
 from .channel_map import ChannelMap, preset, resolve_channel_map
-from .csv import first_text_line, is_motec, read_csv
-from .csv_text import sniff_text
-from .mcap import MAGIC, read_mcap
 from .raw import Diagnostics, RawRecording
+from .readers import reader_for
 from .telemetry import Telemetry
 
 ChannelMapSpec = ChannelMap | str | Path | Mapping[str, Any] | None
@@ -110,34 +108,26 @@ def _open_check(path: Path) -> bytes:
 
 
 def detect_format(path: str | Path) -> str:
-    """``"mcap"``, ``"motec-csv"`` or ``"csv"`` from the file's content."""
+    """The name of the registered reader that reads the file (``"mcap"``, ``"motec-csv"``, ``"csv"``, ...)."""
     path = Path(path)
-    head = _open_check(path)
-    if head.startswith(MAGIC):
-        return "mcap"
-    if MAGIC.startswith(head):
-        raise FileFormatError(f"{path}: MCAP file cut off inside its magic bytes")
-    sniff_text(path, head)
-    return "motec-csv" if is_motec(first_text_line(head)) else "csv"
+    return reader_for(path, _open_check(path)).name
 
 
 def read_raw(path: str | Path, channel_map: ChannelMapSpec = None,
              diag: Diagnostics | None = None) -> tuple[RawRecording, ChannelMap]:
     """Read a file into raw channels (own time stamps, declared units), with the resolved map.
 
-    A MoTeC CSV loaded without a channel map uses the ``motec_example`` preset.
+    A file loaded without a channel map uses its reader's default preset, if any
+    (``motec_example`` for a MoTeC CSV).
     """
     path = Path(path)
     diag = diag or Diagnostics()
-    fmt = detect_format(path)
-    if fmt == "motec-csv" and channel_map is None:
-        cmap = preset("motec_example").with_defaults()
+    reader = reader_for(path, _open_check(path))
+    if reader.default_map is not None and channel_map is None:
+        cmap = preset(reader.default_map).with_defaults()
     else:
         cmap = resolve_channel_map(channel_map)
-    if fmt == "mcap":
-        rec = read_mcap(path, cmap, diag)
-    else:
-        rec = read_csv(path, cmap)
+    rec = reader.read(path, cmap, diag)
     rec.sha256 = sha256_of(path)
     return rec, cmap
 
