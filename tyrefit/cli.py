@@ -252,27 +252,15 @@ def parse_corners(text: Optional[str]) -> Optional[list[str]]:
     return corners
 
 
-def build_model(add: Optional[list[str]], tel=None):
+def build_model(add: Optional[list[str]], tel):
     """The baseline model plus --add effects (library names or path.py:Name)."""
     from .model import ThermalModel
     from .model import effects as fx
+    from .model.data import DataContext
 
-    extra = []
-    for spec in add or []:
-        cfg = {}
-        if spec == "track_temp_profile" and tel is not None:
-            cfg["lap_length"] = lap_length_of(tel)
-        extra.append(fx.get(spec, **cfg))
+    data = DataContext.of(tel)
+    extra = [fx.get(spec).configure(data) for spec in add or []]
     return ThermalModel().add(*extra) if extra else ThermalModel()
-
-
-def lap_length_of(tel) -> float:
-    import numpy as np
-
-    if tel.has("distance"):
-        d = tel.channel("distance")
-        return float(np.nanmax(d))
-    return 4600.0
 
 
 TRUST_HELP = "Allow the user terms (Python code) that the parameter file names to run."

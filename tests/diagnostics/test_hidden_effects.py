@@ -25,11 +25,9 @@ IDENTIFIABLE = ["sensor_lag", "sensor_offset", "track_temp_offset", "track_temp_
 
 
 def _effect(name, tel):
-    if name == "track_temp_profile":
-        from tyrefit.diagnostics.candidates import lap_length
+    from tyrefit.model.data import DataContext
 
-        return effects.get(name, lap_length=lap_length(tel))
-    return effects.get(name)
+    return effects.get(name).configure(DataContext.of(tel))
 
 
 def _magnitude(name, params):

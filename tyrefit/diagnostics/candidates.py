@@ -31,6 +31,7 @@ from scipy import stats as _st
 from scipy.optimize import lsq_linear
 
 from ..model import effects as fx
+from ..model.data import DataContext, NotApplicable
 from ..model.model import ThermalModel
 from ..model.sensor import Sensor
 from ..model.simulator import GapPolicy, Simulator
@@ -43,16 +44,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def lap_length(tel: "Telemetry") -> float:
-    """Lap length [m] from the distance channel (largest distance reached in complete laps)."""
-    if not tel.has("distance"):
-        return float("nan")
-    d = tel.channel("distance")
-    lap = tel.lap_index()
-    complete = [lp.lap for lp in tel.meta.laps if lp.complete]
-    sel = np.isin(lap, complete) if complete else np.ones(d.size, bool)
-    if not sel.any():
-        sel = np.ones(d.size, bool)
-    return float(np.nanmax(d[sel]))
+    """Lap length [m] (:meth:`Telemetry.lap_length`)."""
+    return tel.lap_length()
 
 
 def plausible_steps(effects) -> dict[str, np.ndarray]:
@@ -74,18 +67,14 @@ def library(tel: "Telemetry", names: Sequence[str] | None = None,
             extra: Sequence[Term | Sensor | str] = ()) -> list[Term | Sensor]:
     """Candidate effects for a recording: the library (or ``names``) plus user terms."""
     out: list[Term | Sensor] = []
-    L = lap_length(tel)
+    data = DataContext.of(tel)
     for name in (names if names is not None else fx.names()):
-        if name == "track_temp_profile":
-            if not np.isfinite(L):
-                continue  # needs a distance channel
-            out.append(fx.get(name, lap_length=L))
-        elif name == "ambient_drift" and not tel.has("speed"):
-            continue
-        else:
-            out.append(fx.get(name))
+        try:
+            out.append(fx.get(name).configure(data))
+        except NotApplicable:
+            continue  # e.g. a lap-position effect on a recording without distance
     for e in extra:
-        out.append(fx.resolve(e) if isinstance(e, str) else e)
+        out.append((fx.resolve(e) if isinstance(e, str) else e).configure(data))
     return out
 
 

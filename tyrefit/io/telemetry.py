@@ -186,6 +186,18 @@ class Telemetry:
             )
         return self.select_rows(np.isin(self.lap_index(), sorted(wanted)))
 
+    def lap_length(self) -> float:
+        """Lap length [m]: the largest distance reached in complete laps (all laps if none is
+        complete); NaN without a distance channel."""
+        if not self.has("distance"):
+            return float("nan")
+        d = self.channel("distance")
+        complete = [lp.lap for lp in self.meta.laps if lp.complete]
+        sel = np.isin(self.lap_index(), complete) if complete else np.ones(d.size, bool)
+        if not sel.any() or not np.isfinite(d[sel]).any():
+            sel = np.isfinite(d)
+        return float(np.max(d[sel])) if sel.any() else float("nan")
+
     def segment_slices(self) -> list[slice]:
         segs = self.meta.segments or [(0, len(self.data))]
         return [slice(a, b) for a, b in segs]

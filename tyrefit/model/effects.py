@@ -24,11 +24,19 @@ convection_scale      tread         -k_conv * G_conv (T_tread - T_amb)          
 
 Write ``tyrefit.model.effects.get("name")`` for a fresh instance, ``names()``
 for the list, and ``resolve("path/to/file.py:MyTerm")`` for a user's own term.
+
+A new effect is one class decorated with :func:`register` (the built-ins
+register the same way).  One that needs something from the data (a lap length)
+overrides ``configure(data)`` (:class:`~tyrefit.model.data.DataContext`): the
+CLI, the candidate library and the synthetic generator all call it, and it
+raises :class:`~tyrefit.model.data.NotApplicable` when the recording lacks what
+the effect needs.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,12 +45,26 @@ from typing import Callable, ClassVar
 import casadi as ca
 
 from ..exceptions import ModelError
+from .data import DataContext, NotApplicable
 from .parameters import Parameter
 from .sensor import Sensor
 from .terms import Context, Term
 
 STEFAN_BOLTZMANN = 5.670374419e-8  # W m^-2 K^-4
 KELVIN = 273.15
+
+
+#: name -> class of every registered effect, in registration order (built-ins first)
+_REGISTRY: dict[str, Callable[..., Term | Sensor]] = {}
+
+
+def register(cls: type) -> type:
+    """Add a Term or Sensor class to the library (usable as a decorator)."""
+    if not getattr(cls, "name", ""):
+        raise ModelError(f"{cls.__name__} needs a `name` to be registered")
+    _REGISTRY[cls.name] = cls
+    return cls
+
 
 
 class Effect:
@@ -64,6 +86,7 @@ class Effect:
         return {}
 
 
+@register
 class BrakeHeat(Effect, Term):
     """Brake heat soaking through the rim into the carcass (or the tread).
 
@@ -96,6 +119,7 @@ class BrakeHeat(Effect, Term):
         return x.p("k_brake") * x.q("brake_power")
 
 
+@register
 class Hysteresis(Effect, Term):
     """Rolling-loss (hysteresis) heating of the carcass, Q = k_hyst * Fz * |u_n|.
 
@@ -117,6 +141,7 @@ class Hysteresis(Effect, Term):
         return x.p("k_hyst") * x.q("fz_pos") * x.q("un_abs")
 
 
+@register
 class Radiation(Effect, Term):
     """Thermal radiation of the tread to the surroundings at ambient temperature.
 
@@ -140,99 +165,7 @@ class Radiation(Effect, Term):
         return x.p("emissivity") * STEFAN_BOLTZMANN * x.q("A_tot") * (tk**4 - ta**4)
 
 
-class TrackTempOffset(Effect, Term):
-    """The track under the tyre is hotter (or colder) than the track-temperature channel says.
-
-    Q = G_track * dT_track into the tread, G_track = h_tt A_cp.  Plausible when the
-    track sensor sits in the shade, on a different surface, or the rubbered race
-    line runs hotter than the track at large.
-    """
-
-    name = "track_temp_offset"
-    symbol = "Q_dTtrack"
-    into = {"tread": +1}
-    parameters = (Parameter("dT_track", 0.0, (-40.0, 40.0), "K", "track temperature under the tyre minus the channel"),)
-    primary = "dT_track"
-    default_magnitude = 8.0
-    plausible = "track sensor in the shade or off the racing line"
-
-    def heat(self, x: Context) -> ca.SX:
-        return x.q("G_track") * x.p("dT_track")
-
-
-class TrackTempProfile(Effect, Term):
-    """Track temperature varying with position on the lap (sun and shade, surface types).
-
-    dT_track(s) = a cos(2 pi s / L) + b sin(2 pi s / L) with s the distance into the
-    lap and L the lap length; Q = G_track * dT_track into the tread.  Plausible on
-    tracks with shaded sections or different tarmac.
-    """
-
-    name = "track_temp_profile"
-    symbol = "Q_Ttrack(s)"
-    into = {"tread": +1}
-    parameters = (
-        Parameter("track_cos", 0.0, (-40.0, 40.0), "K", "track temperature, cosine of lap position"),
-        Parameter("track_sin", 0.0, (-40.0, 40.0), "K", "track temperature, sine of lap position"),
-    )
-    primary = "track_cos"
-    default_magnitude = 6.0
-    plausible = "shaded sections, mixed surfaces, a hot pit straight"
-
-    def __init__(self, lap_length: float = 4600.0) -> None:
-        if not lap_length > 0:
-            raise ModelError(f"track_temp_profile needs a positive lap length, got {lap_length}")
-        self.lap_length = float(lap_length)
-        super().__init__()
-
-    def config(self) -> dict:
-        return {"lap_length": self.lap_length}
-
-    def heat(self, x: Context) -> ca.SX:
-        phase = 2 * ca.pi * x.u("distance") / self.lap_length
-        return x.q("G_track") * (x.p("track_cos") * ca.cos(phase) + x.p("track_sin") * ca.sin(phase))
-
-
-class AmbientDrift(Effect, Term):
-    """Air and track temperature drifting linearly in time from the start of the recording.
-
-    dT(t) = rate * t for both; Q = (G_conv + G_track) * rate * t into the tread.
-    Plausible over long stints when the sun comes out or sets and the logged
-    temperatures are constants from a weather station.
-    """
-
-    name = "ambient_drift"
-    symbol = "Q_drift"
-    into = {"tread": +1}
-    parameters = (Parameter("drift_rate", 0.0, (-0.1, 0.1), "K s^-1", "drift of air and track temperature"),)
-    primary = "drift_rate"
-    default_magnitude = 5e-3
-    plausible = "long runs with changing weather, constant logged temperatures"
-
-    def heat(self, x: Context) -> ca.SX:
-        return (x.q("G_conv") + x.q("G_track")) * x.p("drift_rate") * x.u("time")
-
-
-class ConvectionScale(Effect, Term):
-    """More (or less) forced convection than the flat-plate correlation of eq. 6 gives.
-
-    Q = k_conv * G_conv * (T_tread - T_amb) as an extra loss: the convective loss is
-    (1 + k_conv) times the model's.  Plausible in the wake of other cars, with
-    wheel-rotation effects, brake-duct flow over the tyre.
-    """
-
-    name = "convection_scale"
-    symbol = "Q_conv+"
-    into = {"tread": -1}
-    parameters = (Parameter("k_conv", 0.0, (-0.9, 5.0), "1", "extra convection as a share of eq. 6"),)
-    primary = "k_conv"
-    default_magnitude = 0.3
-    plausible = "wake of other cars, rotation-enhanced or brake-duct cooling"
-
-    def heat(self, x: Context) -> ca.SX:
-        return x.p("k_conv") * x.q("G_conv") * (x.T_tread - x.u("ambient_temp"))
-
-
+@register
 class SensorLag(Effect, Sensor):
     """First-order lag of the IR tread sensor: tau dy/dt = T - y.
 
@@ -262,6 +195,7 @@ class SensorLag(Effect, Sensor):
         return x.state("y")
 
 
+@register
 class SensorOffset(Effect, Sensor):
     """Sensor offset: y = T + offset (calibration drift, a dirty lens, a reflection).
 
@@ -288,6 +222,7 @@ class SensorOffset(Effect, Sensor):
         return y + x.p("sensor_gain") * signal if self.gain else y
 
 
+@register
 class SensorGain(Effect, Sensor):
     """Sensor gain error, y = (1 + g) T (a wrong emissivity setting scales the reading).
 
@@ -306,10 +241,111 @@ class SensorGain(Effect, Sensor):
         return (1.0 + x.p("sensor_gain")) * signal
 
 
-_REGISTRY: dict[str, Callable[..., Term | Sensor]] = {
-    cls.name: cls for cls in (BrakeHeat, Hysteresis, Radiation, SensorLag, SensorOffset, SensorGain,
-                              TrackTempOffset, TrackTempProfile, AmbientDrift, ConvectionScale)
-}
+@register
+class TrackTempOffset(Effect, Term):
+    """The track under the tyre is hotter (or colder) than the track-temperature channel says.
+
+    Q = G_track * dT_track into the tread, G_track = h_tt A_cp.  Plausible when the
+    track sensor sits in the shade, on a different surface, or the rubbered race
+    line runs hotter than the track at large.
+    """
+
+    name = "track_temp_offset"
+    symbol = "Q_dTtrack"
+    into = {"tread": +1}
+    parameters = (Parameter("dT_track", 0.0, (-40.0, 40.0), "K", "track temperature under the tyre minus the channel"),)
+    primary = "dT_track"
+    default_magnitude = 8.0
+    plausible = "track sensor in the shade or off the racing line"
+
+    def heat(self, x: Context) -> ca.SX:
+        return x.q("G_track") * x.p("dT_track")
+
+
+@register
+class TrackTempProfile(Effect, Term):
+    """Track temperature varying with position on the lap (sun and shade, surface types).
+
+    dT_track(s) = a cos(2 pi s / L) + b sin(2 pi s / L) with s the distance into the
+    lap and L the lap length; Q = G_track * dT_track into the tread.  Plausible on
+    tracks with shaded sections or different tarmac.
+    """
+
+    name = "track_temp_profile"
+    symbol = "Q_Ttrack(s)"
+    into = {"tread": +1}
+    parameters = (
+        Parameter("track_cos", 0.0, (-40.0, 40.0), "K", "track temperature, cosine of lap position"),
+        Parameter("track_sin", 0.0, (-40.0, 40.0), "K", "track temperature, sine of lap position"),
+    )
+    primary = "track_cos"
+    default_magnitude = 6.0
+    plausible = "shaded sections, mixed surfaces, a hot pit straight"
+
+    def __init__(self, lap_length: float = 4600.0) -> None:
+        if not lap_length > 0:
+            raise ModelError(f"track_temp_profile needs a positive lap length, got {lap_length}")
+        self.lap_length = float(lap_length)
+        super().__init__()
+
+    def config(self) -> dict:
+        return {"lap_length": self.lap_length}
+
+    def configure(self, data: DataContext) -> "TrackTempProfile":
+        data.require(self.name, "distance", "the position on the lap")
+        if not (math.isfinite(data.lap_length) and data.lap_length > 0):
+            raise NotApplicable(f"{self.name} needs the lap length; the distance channel gives none")
+        return TrackTempProfile(lap_length=data.lap_length)
+
+    def heat(self, x: Context) -> ca.SX:
+        phase = 2 * ca.pi * x.u("distance") / self.lap_length
+        return x.q("G_track") * (x.p("track_cos") * ca.cos(phase) + x.p("track_sin") * ca.sin(phase))
+
+
+@register
+class AmbientDrift(Effect, Term):
+    """Air and track temperature drifting linearly in time from the start of the recording.
+
+    dT(t) = rate * t for both; Q = (G_conv + G_track) * rate * t into the tread.
+    Plausible over long stints when the sun comes out or sets and the logged
+    temperatures are constants from a weather station.
+    """
+
+    name = "ambient_drift"
+    symbol = "Q_drift"
+    into = {"tread": +1}
+    parameters = (Parameter("drift_rate", 0.0, (-0.1, 0.1), "K s^-1", "drift of air and track temperature"),)
+    primary = "drift_rate"
+    default_magnitude = 5e-3
+    plausible = "long runs with changing weather, constant logged temperatures"
+
+    def configure(self, data: DataContext) -> "AmbientDrift":
+        data.require(self.name, "speed", "the convection it scales")
+        return self
+
+    def heat(self, x: Context) -> ca.SX:
+        return (x.q("G_conv") + x.q("G_track")) * x.p("drift_rate") * x.u("time")
+
+
+@register
+class ConvectionScale(Effect, Term):
+    """More (or less) forced convection than the flat-plate correlation of eq. 6 gives.
+
+    Q = k_conv * G_conv * (T_tread - T_amb) as an extra loss: the convective loss is
+    (1 + k_conv) times the model's.  Plausible in the wake of other cars, with
+    wheel-rotation effects, brake-duct flow over the tyre.
+    """
+
+    name = "convection_scale"
+    symbol = "Q_conv+"
+    into = {"tread": -1}
+    parameters = (Parameter("k_conv", 0.0, (-0.9, 5.0), "1", "extra convection as a share of eq. 6"),)
+    primary = "k_conv"
+    default_magnitude = 0.3
+    plausible = "wake of other cars, rotation-enhanced or brake-duct cooling"
+
+    def heat(self, x: Context) -> ca.SX:
+        return x.p("k_conv") * x.q("G_conv") * (x.T_tread - x.u("ambient_temp"))
 
 
 def names() -> list[str]:
@@ -335,14 +371,6 @@ def get(name: str, **config) -> Term | Sensor:
 
 def effect_class(name: str) -> type:
     return _REGISTRY[name]
-
-
-def register(cls: type) -> type:
-    """Add a Term or Sensor class to the library (usable as a decorator)."""
-    if not getattr(cls, "name", ""):
-        raise ModelError(f"{cls.__name__} needs a `name` to be registered")
-    _REGISTRY[cls.name] = cls
-    return cls
 
 
 def file_sha256(path: str | Path) -> str:

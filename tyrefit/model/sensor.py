@@ -9,13 +9,16 @@ the lagged value through the offset.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import casadi as ca
 
 from ..exceptions import ModelError
 from .parameters import Parameter
 from .terms import Context
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .data import DataContext
 
 
 class Sensor(ABC):
@@ -44,6 +47,10 @@ class Sensor(ABC):
 
     def config(self) -> dict:
         return {}
+
+    def configure(self, data: "DataContext") -> "Sensor":
+        """This sensor set up for a recording; the default needs nothing and returns itself."""
+        return self
 
     def __add__(self, other: "Sensor") -> "SensorChain":
         return SensorChain([self, other])

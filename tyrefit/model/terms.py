@@ -62,7 +62,7 @@ is undefined or unphysical:
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Callable, ClassVar, Mapping
+from typing import TYPE_CHECKING, Callable, ClassVar, Mapping
 
 import casadi as ca
 
@@ -70,6 +70,9 @@ from ..exceptions import ModelError
 from .constants import air_polynomials
 from .options import C_S_BEYOND_ALPHA_C, CS_SATURATE, ModelOptions
 from .parameters import Parameter
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .data import DataContext
 
 BALANCES = ("tread", "carcass")
 
@@ -312,6 +315,13 @@ class Term(ABC):
     def config(self) -> dict:
         """Constructor options that change the expression (part of the model's identity)."""
         return {}
+
+    def configure(self, data: "DataContext") -> "Term":
+        """This term set up for a recording (e.g. its lap length); raise ``NotApplicable`` if it cannot be.
+
+        The default needs nothing from the data and returns the term itself.
+        """
+        return self
 
     def describe(self) -> str:
         doc = (type(self).__doc__ or "").strip().splitlines()

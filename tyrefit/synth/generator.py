@@ -22,9 +22,10 @@ import yaml
 
 from .. import __version__
 from ..exceptions import ModelError
-from ..io.schema import CORNERS
+from ..io.schema import CHANNELS, CORNERS
 from ..model import effects as fx
 from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C, TABLE1
+from ..model.data import DataContext
 from ..model.model import ThermalModel
 from ..model.simulate import frame_inputs, simulate_arrays
 from .errors import SynthError
@@ -133,9 +134,9 @@ def truth_model(effect_magnitudes: Mapping[str, float], lap_length: float,
     for term, vals in extra_terms:
         extra.append(term)
         values[term.name] = {**{p.name: p.value for p in term.parameters}, **{k: float(v) for k, v in vals.items()}}
+    data = DataContext(lap_length, frozenset(CHANNELS))
     for name, mag in effect_magnitudes.items():
-        cfg = {"lap_length": lap_length} if name == "track_temp_profile" else {}
-        e = fx.get(name, **cfg)
+        e = fx.get(name).configure(data)
         extra.append(e)
         vals = {p.name: p.value for p in e.parameters}
         vals[e.primary] = float(mag)
