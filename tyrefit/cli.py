@@ -27,14 +27,11 @@ app = typer.Typer(
 console = Console()
 err_console = Console(stderr=True)
 
-_state = {"debug": False}
-
-
 @app.callback()
 def _main(
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
 ) -> None:
-    _state["debug"] = debug
+    """tyrefit: fit tyre thermal models to telemetry (``--debug`` is read by :func:`main`)."""
 
 
 def print_warnings(messages: list[str]) -> None:

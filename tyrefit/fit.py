@@ -417,8 +417,7 @@ def _check_options(options: FitOptions, built: BuiltModel) -> None:
                 raise FitSetupError(f"{kind} {name}={v:g} is outside the bounds of {name}, [{lo:g}, {hi:g}] {unit}")
 
 
-def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions,
-                progress: Callable[[str], None] | None = None) -> CornerFit:
+def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions) -> CornerFit:
     params = model.default_parameters(corner)
     for name, value in options.start.items():
         if name in params:

@@ -78,14 +78,11 @@ class Parameters(Mapping[str, Parameter]):
     def copy(self) -> "Parameters":
         return Parameters(self._p.values())
 
-    def values(self) -> list[float]:  # type: ignore[override]
-        return [p.value for p in self._p.values()]
-
     def valuesdict(self) -> dict[str, float]:
         return {n: p.value for n, p in self._p.items()}
 
     def vector(self) -> np.ndarray:
-        return np.array(self.values(), dtype=float)
+        return np.array([p.value for p in self._p.values()], dtype=float)
 
     def updated(self, values: Mapping[str, float]) -> "Parameters":
         """A copy with new values (names must exist)."""

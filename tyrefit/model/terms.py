@@ -25,13 +25,13 @@ a :meth:`Term.heat` expression written with the :class:`Context` (states, inputs
 parameters, constants and the shared intermediate quantities)::
 
     class KerbHeat(Term):
-        "Heat from kerb strikes: proportional to the vertical load rate."
+        "Heat from kerb strikes: proportional to the wheel load above a threshold."
         name = "kerb_heat"
         into = {"tread": +1}
-        parameters = (Parameter("k_kerb", 0.0, (0, 10), "J m^-1", "heat per unit Fz-rate"),)
+        parameters = (Parameter("k_kerb", 0.0, (0, 1), "W N^-1", "heat per newton of load above 6 kN"),)
 
         def heat(self, x):
-            return x.p("k_kerb") * x.smooth_abs(x.u("fz_rate"))
+            return x.p("k_kerb") * x.smooth_pos(x.u("fz") - 6000.0, 1.0)
 
 Departures from the printed equations
 -------------------------------------
