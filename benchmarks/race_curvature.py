@@ -28,20 +28,21 @@ def block_hessians(model, grid, W, lam_g, part):
     """(K+1, n, n) Hessians of ``part(wf . f, wh . h)`` per node, weighted by the multipliers."""
     import casadi as ca
 
-    nx, K, ds = model.nx, grid.K, grid.ds
+    lay = model.layout
+    nx, nh, K, ds = lay.nx, model.nh, grid.K, grid.ds
     lam_def = lam_g[:nx * K].reshape(K, nx).T
-    lam_h = lam_g[nx * K: nx * K + 5 * (K + 1)].reshape(K + 1, 5).T
+    lam_h = lam_g[nx * K: nx * K + nh * (K + 1)].reshape(K + 1, nh).T
     # x_{k+1} - x_k - ds/2 (f_k + f_{k+1}): node k's f is weighted by -ds/2 (lam_{k-1} + lam_k)
     wf = np.zeros((nx, K + 1))
     wf[:, :-1] -= 0.5 * ds * lam_def
     wf[:, 1:] -= 0.5 * ds * lam_def
-    xs, us, q = ca.SX.sym("x", nx), ca.SX.sym("u"), ca.SX.sym("q", 4)
-    wfs, whs = ca.SX.sym("wf", nx), ca.SX.sym("wh", 5)
+    xs, us, q = ca.SX.sym("x", nx), ca.SX.sym("u"), ca.SX.sym("q", lay.nq)
+    wfs, whs = ca.SX.sym("wf", nx), ca.SX.sym("wh", nh)
     f, h = model.node_function(xs, us, q)
     z = ca.vertcat(xs, us)
     hess = ca.Function("H", [xs, us, q, wfs, whs], [ca.hessian(part(wfs, f, whs, h), z)[0]]).map(K + 1)
-    out = np.asarray(hess(W[:nx], W[nx:nx + 1], grid.node_params(model.wear_scale), wf, lam_h))
-    return out.reshape(nx + 1, K + 1, nx + 1).transpose(1, 0, 2)
+    out = np.asarray(hess(W[:nx], W[lay.u:lay.u + 1], grid.node_params(model.wear_scale), wf, lam_h))
+    return out.reshape(lay.nv, K + 1, lay.nv).transpose(1, 0, 2)
 
 
 def main() -> None:
@@ -57,11 +58,11 @@ def main() -> None:
     from tyrefit.fit import fit
     from tyrefit.io import load
     from tyrefit.model.grip import load_compound
-    from tyrefit.race import RaceOptions
-    from tyrefit.race.model import F_SCALE, RaceModel
-    from tyrefit.race.ocp import Grid, IpoptSettings, solve_nlp
-    from tyrefit.race.solve import _first_guess, _initial_state
-    from tyrefit.synth.track import Track
+    from tyrefit.race import Grid, IpoptSettings, RaceModel, RaceOptions
+    from tyrefit.race.guess import first_guess
+    from tyrefit.race.layout import CONTROL
+    from tyrefit.race.ocp import solve_nlp
+    from tyrefit.vehicle import Track
 
     if a.params:
         pf = params.load(a.params)
@@ -71,18 +72,19 @@ def main() -> None:
         pf = params.load(path)
     model = RaceModel(pf, load_compound("supersoft"), wear=False)
     lap = Grid.for_step(Track.catalunya(), a.grid, 1)
-    x0 = _initial_state(model, RaceOptions(laps=1, wear=False))
-    r = solve_nlp(model, lap, _first_guess(model, lap, x0), x0=x0, periodic=True,
+    lay = model.layout
+    x0 = RaceOptions(laps=1, wear=False).initial_state(model)
+    r = solve_nlp(model, lap, first_guess(model, lap, x0), x0=x0, periodic=True,
                   settings=IpoptSettings(stall_iter=0))
     print(f"periodic lap, {lap.ds:.2f} m grid: {r.status} after {r.iterations} iterations, {r.objective:.3f} s")
     names = model.state_names + ["F"]
     parts = {
         "whole node": lambda wf, f, wh, h: ca.dot(wf, f) + ca.dot(wh, h),
         "friction circles, power": lambda wf, f, wh, h: ca.dot(wh, h),
-        "speed dynamics": lambda wf, f, wh, h: wf[0] * f[0],
-        "time (1/v)": lambda wf, f, wh, h: wf[1] * f[1],
-        "tread temperatures": lambda wf, f, wh, h: ca.dot(wf[2:6], f[2:6]),
-        "carcass temperatures": lambda wf, f, wh, h: ca.dot(wf[6:10], f[6:10]),
+        "speed dynamics": lambda wf, f, wh, h: ca.dot(wf[lay.slice("v")], f[lay.slice("v")]),
+        "time (1/v)": lambda wf, f, wh, h: ca.dot(wf[lay.slice("t")], f[lay.slice("t")]),
+        "tread temperatures": lambda wf, f, wh, h: ca.dot(wf[lay.slice("tread")], f[lay.slice("tread")]),
+        "carcass temperatures": lambda wf, f, wh, h: ca.dot(wf[lay.slice("carcass")], f[lay.slice("carcass")]),
     }
     print(f"{'part':26s} {'nodes < 0':>10s} {'min eig':>10s}  negative curvature along")
     worst = None
@@ -96,16 +98,16 @@ def main() -> None:
         print(f"{label:26s} {int(np.sum(e[:, 0] < -1e-9)):5d}/{lap.K + 1:<4d} {e[:, 0].min():10.3g}  {desc}")
         if worst is None:
             worst = e[:, 0]
-    x = r.W[:-1] * model.x_scale[:, None]
-    force = r.W[-1] * F_SCALE
-    rows, _ = model.diagnostics_function.map(lap.K + 1)(x, force[None, :], lap.node_params(model.wear_scale))
-    share = np.asarray(rows)[4 * 6:4 * 7]
+    x = r.W[:lay.nx] * lay.x_scale[:, None]
+    force = r.W[lay.u] * CONTROL.scale
+    share = model.wheels(x, force, lap.node_params(model.wear_scale))["share"]
+    v, tread = x[lay.index("v")], x[lay.slice("tread")]
     print("\nnodes with the most negative curvature (whole node, scaled variables):")
     print(f"{'s [m]':>7s} {'min eig':>9s} {'v [m/s]':>8s} {'F [N]':>8s}  share FL FR RL RR     tread FL FR RL RR [degC]")
     for k in np.argsort(worst)[:a.top]:
-        print(f"{lap.s[k]:7.0f} {worst[k]:9.2f} {x[0, k]:8.1f} {force[k]:8.0f}  "
+        print(f"{lap.s[k]:7.0f} {worst[k]:9.2f} {v[k]:8.1f} {force[k]:8.0f}  "
               + " ".join(f"{s:.3f}" for s in share[:, k]) + "    "
-              + " ".join(f"{t:5.1f}" for t in x[2:6, k]))
+              + " ".join(f"{t:5.1f}" for t in tread[:, k]))
 
 
 if __name__ == "__main__":

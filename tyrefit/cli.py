@@ -776,7 +776,7 @@ def race(
     pf = P.load(params_, trust_terms=trust_terms)
     trk = None
     if track:
-        from .synth.track import Track
+        from .vehicle import Track
 
         trk = Track.from_csv(track)
     opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,

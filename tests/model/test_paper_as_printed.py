@@ -19,8 +19,7 @@ from tyrefit.model.options import C_S_BEYOND_ALPHA_C, CS_LINE, CS_SATURATE, OPTI
 from tyrefit.model.terms import Context
 from tyrefit.synth.generator import generate
 from tyrefit.synth.lapsim import LapVariation
-from tyrefit.synth.tyre import Tyre
-from tyrefit.synth.vehicle import Car
+from tyrefit.vehicle import Car, Tyre
 
 CORNERS = ("FL", "FR", "RL", "RR")
 SATURATE = {C_S_BEYOND_ALPHA_C: CS_SATURATE}

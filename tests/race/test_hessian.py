@@ -9,13 +9,11 @@ import numpy as np
 import pytest
 
 from tyrefit.model.grip import load_compound
-from tyrefit.race import ocp
-from tyrefit.race.errors import RaceError
+from tyrefit.race import NODE_PARAMS, Grid, IpoptSettings, RaceError, RaceModel, RaceOptions, ocp
+from tyrefit.race.guess import first_guess
 from tyrefit.race.hessian import ConvexifiedHessian
-from tyrefit.race.model import RaceModel
-from tyrefit.race.ocp import Grid, IpoptSettings, solve_nlp
-from tyrefit.race.solve import RaceOptions, _first_guess, _initial_state
-from tyrefit.synth.track import Track
+from tyrefit.race.ocp import solve_nlp
+from tyrefit.vehicle import Track
 
 from .conftest import FAST
 
@@ -49,8 +47,8 @@ def test_blocks_are_the_exact_hessian_of_the_lagrangian(pf, monkeypatch, resets)
     Hessian of lam_f * f + lam_g . g of the assembled NLP -- also across a pit stop's jump rows."""
     model = RaceModel(pf, load_compound("supersoft"), wear=True)
     grid = Grid(Track.catalunya(), 40, 2)
-    x0 = _initial_state(model, RaceOptions(laps=2))
-    guess = _first_guess(model, grid, x0)
+    x0 = RaceOptions(laps=2).initial_state(model)
+    guess = first_guess(model, grid, x0)
     rec = _Recorder()
     monkeypatch.setattr(ocp, "nlp_solver", rec)
     solve_nlp(model, grid, guess, x0=x0, settings=replace(FAST, stall_iter=0, compile="none"), resets=resets)
@@ -115,7 +113,7 @@ def test_the_convexified_hessians_lap_is_a_stationary_point_for_the_exact_hessia
     assert conv.stats["hessian"] == "convexified" and conv.success
     assert float(np.max(sol.wheels["share"])) < 1.0 + 1e-5
     settings = replace(FAST, hessian="exact")
-    exact = solve_nlp(sol.model, conv.grid, conv.W, x0=_initial_state(sol.model, RaceOptions(laps=1, wear=False)),
+    exact = solve_nlp(sol.model, conv.grid, conv.W, x0=RaceOptions(laps=1, wear=False).initial_state(sol.model),
                       periodic=True, settings=settings, lam=(conv.lam_x, conv.lam_g), warm=True)
     assert exact.stats["hessian"] == "exact" and exact.success
     allowed = settings.stall_gap + settings.stall_iter * settings.stall_tol
@@ -133,16 +131,18 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
 
     model = RaceModel(pf, load_compound("supersoft"), wear=True)
     fn, S = node_hessian_function(model)
-    nx, n = model.nx, 7
+    nx, nh, nq, n = model.nx, model.nh, model.layout.nq, 7
     rng = np.random.default_rng(5)
     X = 0.8 + 0.1 * rng.random((n, nx))
     U = 0.1 * rng.standard_normal(n)
-    Q = np.column_stack([0.01 * rng.standard_normal(n), 100.0 * np.arange(n), np.ones(n), np.ones(n)])
-    WF, WH = rng.standard_normal((n, nx)), rng.standard_normal((n, 5))
+    q = {"kappa": 0.01 * rng.standard_normal(n), "distance": 100.0 * np.arange(n), "lap": np.ones(n),
+         "wear_scale": np.ones(n)}
+    Q = np.column_stack([q[name] for name in NODE_PARAMS])
+    WF, WH = rng.standard_normal((n, nx)), rng.standard_normal((n, nh))
     monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
-    fast = NodeBlocks(fn, S, nx, 5, threads=2)
+    fast = NodeBlocks(fn, S, nx, nh, nq, threads=2)
     assert fast.lib is not None and len(list(tmp_path.rglob("tyrefit_race_node_hess_*.so"))) == 1
-    vm = NodeBlocks(fn, S, nx, 5, opt_level=None)
+    vm = NodeBlocks(fn, S, nx, nh, nq, opt_level=None)
     B = fast(X, U, Q, WF, WH)
     assert B.shape == (n, S.size, S.size) and np.abs(B).max() > 1e-3
     np.testing.assert_allclose(B, vm(X, U, Q, WF, WH), rtol=1e-12, atol=1e-12 * np.abs(B).max())
@@ -153,6 +153,6 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
     monkeypatch.setattr(mc, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
     with pytest.warns(TyrefitWarning, match="compiling the race Hessian's node blocks with false failed, "
                                             "using the CasADi VM instead"):
-        slow = NodeBlocks(fn, S, nx, 5, opt_level="-O0")
+        slow = NodeBlocks(fn, S, nx, nh, nq, opt_level="-O0")
     assert slow.lib is None
     np.testing.assert_allclose(slow(X, U, Q, WF, WH), B, rtol=1e-12, atol=1e-12 * np.abs(B).max())

@@ -6,9 +6,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 from tyrefit.model.grip import load_compound
-from tyrefit.race.model import RaceModel
-from tyrefit.race.ocp import Grid, IpoptSettings, problem_key
-from tyrefit.synth.track import Track
+from tyrefit.race import Grid, IpoptSettings, RaceModel
+from tyrefit.race.ocp import problem_key
+from tyrefit.vehicle import Track
 
 
 def test_problem_key_separates_what_is_compiled_in(pf):

@@ -62,6 +62,23 @@ def test_fine_grid_check_at_5m(pf):
     assert chk.max_speed_diff < 0.5
 
 
+def test_resimulation_fits_new_tyres_at_a_pit_stop(pf):
+    """A two-lap race with a stop after lap 1: the re-simulation restarts the tyres at the stop, as
+    the optimiser does, so the second stint's temperatures and wear track the solution as closely as
+    the first stint's (without the reset they would carry on from the worn, hot tyres)."""
+    opts = RaceOptions(laps=2, ds=50.0, wear=True, wear_scale=4.0, pit_laps=(1,), pit_loss=20.0, ipopt=FAST)
+    sol = solve_race(pf, opts)
+    chk = resimulate(sol, 5)
+    lay, n = sol.model.layout, sol.grid.n
+    x0 = opts.initial_state(sol.model)
+    np.testing.assert_array_equal(chk.x[lay.tyre_rows, 5 * n], x0[lay.tyre_rows])
+    assert sol.race_time == pytest.approx(sol.total_time + 20.0)
+    tyre = chk.x[lay.tyre_rows, ::5] - sol.x[lay.tyre_rows]
+    first, second = np.abs(tyre[:, :n + 1]).max(axis=1), np.abs(tyre[:, n:]).max(axis=1)
+    np.testing.assert_allclose(second, first, rtol=0.1, atol=0.1)  # without the reset: 2.4 mm of wear off
+    assert np.max(np.abs(chk.lap_time_diff)) < 0.5
+
+
 def test_artificial_wear_slows_the_car(pf):
     """Wear scaled so that the tyre would be worn out within one lap: the car slows to make it last."""
     base = solve_race(pf, RaceOptions(laps=1, ds=GRID, wear=True, wear_scale=1.0, ipopt=FAST))

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tyrefit.race.ocp import _Progress
+from tyrefit.race.ipopt import IterationMonitor
 
 
 def _callback(**kw):
     # two variables (x0 in [0, 10], x1 free), one inequality g <= 0, one equality g = 0
-    return _Progress(2, 2, np.array([-np.inf, 0.0]), np.array([0.0, 0.0]), None, lbx=np.array([0.0, -np.inf]),
+    return IterationMonitor(2, 2, np.array([-np.inf, 0.0]), np.array([0.0, 0.0]), None, lbx=np.array([0.0, -np.inf]),
                      ubx=np.array([10.0, np.inf]), **kw)
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tyrefit.race.vehicle import SmoothCar
-from tyrefit.synth.vehicle import Car
+from tyrefit.vehicle import Car
 
 
 def _wheels_fn(sc: SmoothCar):

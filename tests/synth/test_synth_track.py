@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tyrefit.exceptions import TyrefitError
-from tyrefit.synth import Track, TrackError
+from tyrefit.vehicle import Track, TrackError
 
 
 def write_circle(path, radius, spacing=5.0, *, header="# x_m,y_m", extra_column=False, repeat_first=False):

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tyrefit.synth import SynthError, Tyre
+from tyrefit.vehicle import Tyre, VehicleError
 
 
 def test_friction_is_load_sensitive_in_the_f1_range():
@@ -68,5 +68,5 @@ def test_default_curve_is_concave_and_soft():
                                 dict(mu_nominal=float("nan")), dict(load_sensitivity=-0.1),
                                 dict(shape=1.9, stiffness_ratio=6.0)])
 def test_bad_parameters_are_refused(kw):
-    with pytest.raises(SynthError):
+    with pytest.raises(VehicleError):
         Tyre(**kw)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tyrefit.synth import Car, SynthError
+from tyrefit.vehicle import Car, VehicleError
 
 CAR = Car()
 G = CAR.gravity
@@ -88,9 +88,9 @@ def test_wheel_speeds_and_brake_power():
 
 
 def test_bad_car_parameters():
-    with pytest.raises(SynthError, match="weight_front"):
+    with pytest.raises(VehicleError, match="weight_front"):
         Car(weight_front=1.2)
-    with pytest.raises(SynthError, match="mass"):
+    with pytest.raises(VehicleError, match="mass"):
         Car(mass=-1.0)
-    with pytest.raises(SynthError, match="diff_lock"):
+    with pytest.raises(VehicleError, match="diff_lock"):
         Car(diff_lock=2.0)

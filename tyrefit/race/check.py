@@ -3,7 +3,8 @@
 The optimal control ``F(s)`` is interpolated linearly between the nodes (as
 the trapezoidal transcription assumes) and the states are integrated from the
 solution's initial state with classical Runge-Kutta on a grid ``factor``
-times finer, with the track curvature sampled on that grid.  Reported:
+times finer, with the track curvature sampled on that grid; at a pit stop the
+tyre states restart from the initial state, as in the optimisation.  Reported:
 
 * per-lap time difference, re-simulated minus optimised [s];
 * the worst friction-circle share between (and at) nodes minus 1 -- the
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .ocp import Grid
+from .grid import Grid
 
 __all__ = ["CheckResult", "resimulate"]
 
@@ -32,6 +33,7 @@ class CheckResult:
     max_speed_diff: float          #: m/s at the nodes
     max_tread_diff: float          #: degC at the nodes
     s_worst: float                 #: distance of the worst share [m]
+    x: np.ndarray | None = None    #: re-simulated states (nx, K+1) on the fine grid
 
     @property
     def ellipse_violation(self) -> float:
@@ -47,10 +49,10 @@ class CheckResult:
 
 
 def _step_function(model) -> ca.Function:
-    nx = model.nx
+    nx, nq = model.nx, model.layout.nq
     x = ca.SX.sym("x", nx)
     F0, F1 = ca.SX.sym("F0"), ca.SX.sym("F1")
-    q0, qm, q1 = ca.SX.sym("q0", 4), ca.SX.sym("qm", 4), ca.SX.sym("q1", 4)
+    q0, qm, q1 = ca.SX.sym("q0", nq), ca.SX.sym("qm", nq), ca.SX.sym("q1", nq)
     h = ca.SX.sym("h")
     f = model.diagnostics_function
     Fm = 0.5 * (F0 + F1)
@@ -69,21 +71,20 @@ def _step_function(model) -> ca.Function:
 def simulate_controls(model, grid: Grid, x_start: np.ndarray, force: np.ndarray,
                       resets: tuple[int, ...] = ()) -> np.ndarray:
     """States (nx, K+1) from ``x_start`` under the control ``force`` (K+1 nodes, linear between
-    them), one RK4 step per grid interval; at the nodes in ``resets`` the tyre states (all but
-    speed and time) restart from ``x_start`` (new tyres)."""
+    them), one RK4 step per grid interval; at the nodes in ``resets`` the tyre states (the
+    layout's tyre blocks) restart from ``x_start`` (new tyres)."""
     step = _step_function(model)
     q = grid.node_params(model.wear_scale)
+    q_mid = grid.midpoint_params(model.wear_scale)
     h = grid.ds
-    s_mid = grid.s[:-1] + 0.5 * h
-    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2:, :-1]])
+    tyre = model.layout.tyre_rows
+    x_start = np.asarray(x_start, float)
     bounds = [0, *sorted(resets), grid.K]
     X = np.empty((model.nx, grid.K + 1))
-    x = np.asarray(x_start, float).copy()
+    x = x_start.copy()
     for a, b in zip(bounds[:-1], bounds[1:]):
         if a:
-            keep = x[:2].copy()
-            x = np.asarray(x_start, float).copy()
-            x[:2] = keep
+            x[tyre] = x_start[tyre]
         X[:, a] = x
         sim = step.mapaccum("sim", b - a)
         seg = np.asarray(sim(x, force[None, a:b], force[None, a + 1:b + 1], q[:, a:b], q_mid[:, a:b],
@@ -94,32 +95,21 @@ def simulate_controls(model, grid: Grid, x_start: np.ndarray, force: np.ndarray,
 
 
 def resimulate(solution, factor: int = 5) -> CheckResult:
-    """Re-simulate ``solution`` (a :class:`~tyrefit.race.solve.RaceSolution`) on a grid ``factor`` x finer."""
+    """Re-simulate ``solution`` (a :class:`~tyrefit.race.solve.RaceSolution`) on a grid ``factor`` x finer,
+    with its pit stops."""
     model, grid = solution.model, solution.grid
-    fine = Grid(grid.track, grid.n * factor, grid.laps)
-    h = fine.ds
+    fine = grid.refined(factor)
     F_fine = np.interp(fine.s, grid.s, solution.force)
-    q = fine.node_params(model.wear_scale)
-    # midpoints: curvature and distance at s + h/2, lap of the step's start
-    s_mid = fine.s[:-1] + 0.5 * h
-    q_mid = np.vstack([grid.track.curvature_at(s_mid), q[1, :-1] + 0.5 * h, q[2:, :-1]])
-    step = _step_function(model)
-    sim = step.mapaccum("sim", fine.K)
-    X = np.asarray(sim(solution.x[:, 0], F_fine[None, :-1], F_fine[None, 1:], q[:, :-1], q_mid, q[:, 1:], h))
-    X = np.hstack([solution.x[:, :1], X])
-    diag = model.diagnostics_function.map(fine.K + 1)
-    rows, _ = diag(X, F_fine[None, :], q)
-    rows = np.asarray(rows)
-    i_share = list(model.diagnostic_names).index("share")
-    share = rows[4 * i_share:4 * i_share + 4]
+    X = simulate_controls(model, fine, solution.x[:, 0], F_fine, solution.options.pit_nodes(fine))
+    share = model.wheels(X, F_fine, fine.node_params(model.wear_scale))["share"]
     worst = np.unravel_index(int(np.argmax(share)), share.shape)
     t_fine = X[model.index("t"), :: fine.n]
     lap_diff = np.diff(t_fine) - solution.lap_times
     nodes = X[:, ::factor]
-    it = [model.index(f"tread_{c}") for c in ("FL", "FR", "RL", "RR")]
+    iv, it = model.index("v"), model.layout.rows("tread")
     return CheckResult(
         factor=factor, lap_time_diff=lap_diff, max_share=float(share.max()),
         max_share_nodes=float(solution.wheels["share"].max()),
-        max_speed_diff=float(np.max(np.abs(nodes[0] - solution.x[0]))),
+        max_speed_diff=float(np.max(np.abs(nodes[iv] - solution.x[iv]))),
         max_tread_diff=float(np.max(np.abs(nodes[it] - solution.x[it]))),
-        s_worst=float(fine.s[worst[1]]))
+        s_worst=float(fine.s[worst[1]]), x=X)

@@ -3,10 +3,9 @@
 Why
     The Lagrangian is not convex where a cold tyre is at its friction limit: there the
     frictional heat rises steeply with speed and the tread-temperature multipliers value that
-    heat (``benchmarks/race_curvature.py``: every node block has a negative eigenvalue, down
-    to -68).  IPOPT then adds ``delta * I`` to the *whole* Hessian in nearly every iteration
-    (``delta`` 1e-3 to 0.3), which damps the Newton step in every direction and at every node:
-    15 laps at 5 m needed 144 iterations, with the race time crawling for the last ~100.
+    heat (``benchmarks/race_curvature.py`` measures the negative eigenvalues of the node
+    blocks).  IPOPT then adds ``delta * I`` to the *whole* Hessian in nearly every iteration,
+    which damps the Newton step in every direction and at every node, and the race time crawls.
 
 What
     The Hessian is block diagonal, one ``(nx+1) x (nx+1)`` block per node (the trapezoidal
@@ -20,10 +19,7 @@ What
     Jacobian, the gradient and the convergence test are exact, so a converged point is a KKT
     point of the original problem; only the path to it changes.
 
-Measured (benchmarks/bench_race.py, docs/race.md), exact -> convexified: 15 laps at 5 m, race
-stage 144 -> 45 iterations (234-265 s -> 80 s in all); one periodic lap at 5 m 64 + 98 -> 37 + 46;
-a 15-lap stint with wear at 25 m 55 + 54 + 330 -> 25 + 42 + 64.  The converged laps are feasible
-and slightly faster (82.440 against 82.450 s at 5 m): a neighbouring local optimum.
+What it changes in iterations and run time: docs/race.md (measured by benchmarks/bench_race.py).
 
 The node blocks come from one CasADi function (the Hessian of ``w_f . f + w_h . h`` for one
 node), evaluated by a compiled C loop cached like the NLP (:class:`NodeBlocks`); the
@@ -45,8 +41,9 @@ from ..exceptions import TyrefitWarning
 
 __all__ = ["ConvexifiedHessian", "NodeBlocks", "node_hessian_function"]
 
-#: C loop over the nodes: node k's inputs at X + k*NX, U + k, Q + 4k, WF + k*NX, WH + k*NH (row-major
-#: (K+1, n) arrays), its dense m x m block (column-major) at B + k*M*M
+#: C loop over the nodes: node k's inputs at X + k*NX, U + k, Q + k*NQ, WF + k*NX, WH + k*NH (row-major
+#: (K+1, n) arrays), its dense m x m block (column-major) at B + k*M*M; the sizes are #defines written
+#: from the race model's layout
 _DRIVER = r"""
 #include <stdlib.h>
 int tf_blocks(long long k0, long long k1, const double* X, const double* U, const double* Q,
@@ -59,7 +56,7 @@ int tf_blocks(long long k0, long long k1, const double* X, const double* U, cons
   double* w = (double*) malloc(sizeof(double) * (n_w + 1));
   if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return 1; }
   for (k = k0; k < k1; ++k) {
-    arg[0] = X + k * TF_NX; arg[1] = U + k; arg[2] = Q + 4 * k; arg[3] = WF + k * TF_NX; arg[4] = WH + k * TF_NH;
+    arg[0] = X + k * TF_NX; arg[1] = U + k; arg[2] = Q + k * TF_NQ; arg[3] = WF + k * TF_NX; arg[4] = WH + k * TF_NH;
     res[0] = B + k * TF_M * TF_M;
     flag |= race_node_hess(arg, res, iw, w, 0);
   }
@@ -76,7 +73,7 @@ def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
     restricted to the variables that enter it nonlinearly (``B`` is dense ``len(S) x len(S)``;
     the time state, for one, enters linearly)."""
     nx = model.nx
-    xs, us, q = ca.SX.sym("xs", nx), ca.SX.sym("us"), ca.SX.sym("q", 4)
+    xs, us, q = ca.SX.sym("xs", nx), ca.SX.sym("us"), ca.SX.sym("q", model.layout.nq)
     fs, h = model.node_function(xs, us, q)
     wf, wh = ca.SX.sym("wf", nx), ca.SX.sym("wh", h.shape[0])
     B, _ = ca.hessian(ca.dot(wf, fs) + ca.dot(wh, h), ca.vertcat(xs, us))
@@ -88,19 +85,19 @@ def node_hessian_function(model) -> tuple[ca.Function, np.ndarray]:
 
 
 class NodeBlocks:
-    """``NodeBlocks(fn, S, nx, nh)(X, U, Q, WF, WH) -> B (K+1, m, m)``: ``fn`` (see
+    """``NodeBlocks(fn, S, nx, nh, nq)(X, U, Q, WF, WH) -> B (K+1, m, m)``: ``fn`` (see
     :func:`node_hessian_function`) evaluated at every node.  A C loop compiled and cached on disk
     and called through ctypes (which releases the GIL, so ``threads`` halves of the nodes run in
     parallel) -- CasADi's own map spends more time converting its 10^5-10^6 numbers between NumPy
     and CasADi than computing them.  Without a C compiler (or ``opt_level=None``) the mapped CasADi
     function."""
 
-    def __init__(self, fn: ca.Function, S: np.ndarray, nx: int, nh: int, *, opt_level: str | None = "-O1",
-                 threads: int = 1) -> None:
+    def __init__(self, fn: ca.Function, S: np.ndarray, nx: int, nh: int, nq: int, *,
+                 opt_level: str | None = "-O1", threads: int = 1) -> None:
         from ..model.compile import find_compiler
         from .compiled import _FLAGS, _cached_library
 
-        self.fn, self.m, self.nx, self.nh = fn, int(np.size(S)), nx, nh
+        self.fn, self.m, self.nx, self.nh, self.nq = fn, int(np.size(S)), nx, nh, nq
         self.threads = max(1, int(threads))
         self.lib = None
         self._pool: ThreadPoolExecutor | None = None
@@ -115,8 +112,8 @@ class NodeBlocks:
             gen.add(fn)
             gen.generate(str(tmp) + os.sep)
             c_file = tmp / "race_node_hess.c"
-            c_file.write_text(c_file.read_text() + f"\n#define TF_NX {nx}\n#define TF_NH {nh}\n#define TF_M {self.m}\n"
-                              + _DRIVER)
+            sizes = "".join(f"#define TF_{k} {v}\n" for k, v in (("NX", nx), ("NH", nh), ("NQ", nq), ("M", self.m)))
+            c_file.write_text(c_file.read_text() + "\n" + sizes + _DRIVER)
             return c_file
 
         target, err = _cached_library(write, "race_node_hess", cc, [opt_level, *_FLAGS])
@@ -139,7 +136,7 @@ class NodeBlocks:
         return list(self._pool.map(fn, parts))
 
     def __call__(self, X, U, Q, WF, WH) -> np.ndarray:
-        """Row-major node arrays (K+1, nx), (K+1,), (K+1, 4), (K+1, nx), (K+1, nh)."""
+        """Row-major node arrays (K+1, nx), (K+1,), (K+1, nq), (K+1, nx), (K+1, nh)."""
         n = X.shape[0]
         m = self.m
         if self.lib is None:
@@ -161,11 +158,11 @@ class NodeBlocks:
 class ConvexifiedHessian(ca.Callback):
     """IPOPT's ``hess_lag``: ``(x, p, lam_f, lam_g) -> triu(H)`` with every node block convexified.
 
-    Layout (that of :func:`tyrefit.race.ocp.solve_nlp`): variables ``(nx+1, K+1)`` column-major
+    Layout (that of :func:`tyrefit.race.ocp.solve_nlp`): variables ``(nv, K+1)`` column-major
     (node-major in ``x``); constraints start with the ``nx x K`` defects (interval-major) then
     the ``nh x (K+1)`` path constraints (node-major); the rest is linear.  ``node_hess, S``: as
     returned by :func:`node_hessian_function` (compiled or not); ``mrow`` (nx, K) is 1 where a
-    defect row follows the ODE and 0 on a pit stop's jump rows (linear); ``q`` (4, K+1) the node
+    defect row follows the ODE and 0 on a pit stop's jump rows (linear); ``q`` (nq, K+1) the node
     parameters; ``rate`` the Hessian coefficient ``2 w ds a^2`` of the control-rate penalty
     ``w ds sum((a dU)^2)`` on the control (the last node variable).
     """

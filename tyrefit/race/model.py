@@ -1,6 +1,6 @@
 """The race model: car + fitted thermal model + wear + grip, as one smooth function of distance.
 
-States (per node, SI units and degC), in this order::
+States (per node, SI units and degC), in the order of :class:`~tyrefit.race.layout.RaceLayout`::
 
     v [m/s], t [s], T_tread FL..RR [degC], T_carcass FL..RR [degC], w FL..RR [mm]
 
@@ -24,16 +24,16 @@ the ambient and track temperatures of the race, the distance into the lap
 term needing any other channel (e.g. ``brake_temp``) cannot be used in the
 optimiser and raises :class:`RaceError`.
 
-Path constraints (``h <= 0``): the share of each wheel's friction circle
-minus 1 (the circle radius is ``grip(T_tread, w) mu(Fz) Fz``) and the power
-``F v / P - 1``.
+Path constraints ``h``: the declared :class:`~tyrefit.race.constraints.NodeConstraint` objects
+(built in: the share of each wheel's friction circle minus 1, the circle radius being
+``grip(T_tread, w) mu(Fz) Fz``, and the power ``F v / P - 1``, both ``<= 0``; a user's own are
+added with ``RaceModel(..., constraints=...)``).
 
-Node parameters ``q`` (known at every node, not optimised): curvature [1/m],
-distance into the lap [m], lap number, and the factor on the wear rate (a
-parameter, so that one compiled problem serves every wear scale).
+Node parameters ``q`` (known at every node, not optimised):
+:data:`~tyrefit.race.layout.NODE_PARAMS`.
 
-Scaling: the optimiser works on ``x / X_SCALE`` and ``F / F_SCALE`` (all of
-order 1) and on ``d(x/X_SCALE)/ds`` per metre.
+Scaling: the optimiser works on ``x / scale`` and ``F / F_SCALE`` (the scales of the layout's
+blocks, all of order 1) and on ``d(x/scale)/ds`` per metre.
 """
 
 from __future__ import annotations
@@ -52,17 +52,15 @@ from ..exceptions import TyrefitWarning
 from ..io.schema import CORNERS
 from ..model.grip import Compound
 from ..params import ParamsFile
-from ..synth.vehicle import Car
+from ..vehicle import Car
+from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack_constraints
 from .errors import RaceError
+from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
 from .vehicle import SmoothCar
 
 __all__ = ["RaceModel", "F_SCALE"]
 
-F_SCALE = 1.0e4  # N
-V_SCALE = 50.0  # m/s
-T_SCALE = 100.0  # degC
-TIME_SCALE = 100.0  # s
-W_SCALE = 1.0  # mm
+F_SCALE = CONTROL.scale  # N
 
 #: inputs of a thermal model the race model can supply (per node or per wheel)
 SUPPLIED_INPUTS = ("speed", "wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio",
@@ -73,12 +71,15 @@ class RaceModel:
     """Smooth race dynamics for one compound, from a parameter file and a car.
 
     ``wear=False`` drops the wear states and evaluates the grip at the peak of
-    the compound's wear curve (the paper's "no wear" case).
+    the compound's wear curve (the paper's "no wear" case).  ``constraints``: node constraints
+    added to the built-in ones (:mod:`tyrefit.race.constraints`).
     """
 
     def __init__(self, pf: ParamsFile, compound: Compound, *, car: Car | None = None, wear: bool = True,
-                 ambient_temp: float = 25.0, track_temp: float = 35.0, wear_scale: float = 1.0) -> None:
+                 ambient_temp: float = 25.0, track_temp: float = 35.0, wear_scale: float = 1.0,
+                 constraints: tuple[NodeConstraint, ...] = ()) -> None:
         self.pf = pf
+        self.constraints = (*BUILTIN, *constraints)
         self.compound = compound
         #: total factor on the wear rate (the compound's own ``wear_scale`` times this); it enters
         #: the problem as a node parameter, so changing it does not rebuild the compiled problem
@@ -88,6 +89,7 @@ class RaceModel:
         self.car = car if car is not None else Car()
         self.smooth_car = SmoothCar(self.car)
         self.wear = bool(wear)
+        self.layout = RaceLayout(self.wear)
         self.ambient_temp = float(ambient_temp)
         self.track_temp = float(track_temp)
         self.built = pf.build()
@@ -115,34 +117,44 @@ class RaceModel:
     # ------------------------------------------------------------------ layout
     @property
     def state_names(self) -> list[str]:
-        names = ["v", "t"] + [f"tread_{c}" for c in CORNERS] + [f"carcass_{c}" for c in CORNERS]
-        if self.wear:
-            names += [f"wear_{c}" for c in CORNERS]
-        return names
+        return self.layout.state_names
 
     @property
     def nx(self) -> int:
-        return len(self.state_names)
+        return self.layout.nx
 
-    @cached_property
+    @property
     def x_scale(self) -> np.ndarray:
-        s = [V_SCALE, TIME_SCALE] + [T_SCALE] * 8 + ([W_SCALE] * 4 if self.wear else [])
-        return np.array(s, dtype=float)
+        return self.layout.x_scale
 
     def index(self, name: str) -> int:
-        return self.state_names.index(name)
+        return self.layout.index(name)
+
+    @property
+    def nh(self) -> int:
+        """Rows of the path constraints ``h`` at a node."""
+        return sum(self._constraint_sizes)
+
+    def path_bounds(self, grid, midpoints: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds of ``h`` at the nodes of ``grid`` ``(nh, K+1)`` (``midpoints``: between them)."""
+        return path_bounds(self.constraints, self._constraint_sizes, grid, midpoints)
+
+    @property
+    def _constraint_sizes(self) -> list[int]:
+        return self._node[1]
 
     # ------------------------------------------------------------------ symbolic
     def _expressions(self, x, F, q):
-        """Unscaled: state x (nx), force F, node params q -> (dx/ds, h, extras dict)."""
-        v, t = x[0], x[1]
-        tread = [x[2 + i] for i in range(4)]
-        carc = [x[6 + i] for i in range(4)]
-        wear = [x[10 + i] for i in range(4)] if self.wear else [None] * 4
-        kappa, dist, lap, wear_scale = q[0], q[1], q[2], q[3]
+        """Unscaled: state x (nx), force F, node params q -> (dx/ds, h, per-wheel outputs, rows of each constraint)."""
+        lay = self.layout
+        xb = lay.split(x)
+        v, t, tread, carc = xb["v"], xb["t"], xb["tread"], xb["carcass"]
+        wear = xb["wear"] if self.wear else [None] * lay.nw
+        qb = lay.params(q)
+        kappa, dist, lap, wear_scale = qb["kappa"], qb["distance"], qb["lap"], qb["wear_scale"]
         g = self.compound.grip
         grip = [g.factor(tread[i], wear[i]) if self.wear else g.peak * g.temperature_factor(tread[i])
-                for i in range(4)]
+                for i in range(lay.nw)]
         wh = self.smooth_car.wheels(v, F, kappa, grip)
         nxm = self.built.nx
         dtread, dcarc, dwear, qfr = [], [], [], []
@@ -162,19 +174,26 @@ class RaceModel:
                 dwear.append(wear_scale * self._unit_wear.rate(tread[i], q_frict) / v)
         drag = self.smooth_car.drag(v)
         dv = (F - drag) / (self.car.mass * v)
-        dxds = ca.vertcat(dv, 1.0 / v, *dtread, *dcarc, *dwear)
-        h = ca.vertcat(*[s - 1.0 for s in wh["share"]], F * v / self.car.power - 1.0)
-        extras = {"grip": grip, "q_frict": qfr, **wh}
-        return dxds, h, extras
+        dxds = ca.vertcat(*lay.stack({"v": dv, "t": 1.0 / v, "tread": dtread, "carcass": dcarc, "wear": dwear}))
+        wheels = {"grip": grip, "q_frict": qfr, **wh}
+        rows, sizes = stack_constraints(self.constraints, NodeValues(xb, F, qb, wheels, self.car))
+        return dxds, ca.vertcat(*rows), wheels, sizes
+
+    def _symbols(self) -> tuple[ca.SX, ca.SX, ca.SX]:
+        """Symbols of one node: scaled states (nx), scaled control, node parameters (nq)."""
+        return ca.SX.sym("xs", self.nx), ca.SX.sym("us"), ca.SX.sym("q", self.layout.nq)
 
     @cached_property
+    def _node(self) -> tuple[ca.Function, list[int]]:
+        xs, us, q = self._symbols()
+        dx, h, _, sizes = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
+        fn = ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
+        return fn, sizes
+
+    @property
     def node_function(self) -> ca.Function:
         """Scaled node function ``(xs, us, q) -> (dxs/ds, h)``, SX."""
-        xs = ca.SX.sym("xs", self.nx)
-        us = ca.SX.sym("us")
-        q = ca.SX.sym("q", 4)
-        dx, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
-        return ca.Function("node", [xs, us, q], [dx / ca.DM(self.x_scale), h], ["xs", "us", "q"], ["fs", "h"])
+        return self._node[0]
 
     def compiled_node_function(self, opt_level: str = "-O1", *, second_derivatives: bool = False) -> ca.Function:
         """The node function, compiled, for large problems where compiling the whole NLP would take
@@ -183,17 +202,16 @@ class RaceModel:
         Without ``second_derivatives`` (the convexified Hessian needs none, see :mod:`.hessian`):
         the node function and its Jacobian as one C library, cached on disk under a fingerprint of
         the serialised node function and loaded as a CasADi ``external`` (CasADi derives the NLP's
-        constraint Jacobian from ``jac_node``).  About 1 s of gcc once per model, 0.3 s to load
-        afterwards, against 3-6 s of just-in-time compiling on every run.  With
-        ``second_derivatives`` (the exact Hessian): compiled just in time, its derivatives too when
-        CasADi asks for them (their C code is about 7x larger: 15 s of gcc).  Falls back to the
-        CasADi virtual machine, with a warning, when the compiler fails."""
+        constraint Jacobian from ``jac_node``), compiled once per model instead of just in time on
+        every run.  With ``second_derivatives`` (the exact Hessian): compiled just in time, its
+        derivatives too when CasADi asks for them.  Falls back to the CasADi virtual machine, with a
+        warning, when the compiler fails (compile times: docs/race.md)."""
         key = ("node", opt_level, second_derivatives)
         if key in self._jit:
             return self._jit[key]
         f = self.node_function
         if second_derivatives:
-            xs, us, q = ca.SX.sym("xs", self.nx), ca.SX.sym("us"), ca.SX.sym("q", 4)
+            xs, us, q = self._symbols()
             fs, h = f(xs, us, q)
             self._jit[key] = ca.Function("node_jit", [xs, us, q], [fs, h], ["xs", "us", "q"], ["fs", "h"],
                                          {"jit": True, "compiler": "shell",
@@ -231,28 +249,28 @@ class RaceModel:
             from .hessian import NodeBlocks, node_hessian_function
 
             f, S = node_hessian_function(self)
-            nh = self.path_function.size1_out(0)
-            self._jit[key] = (NodeBlocks(f, S, self.nx, nh, opt_level=opt_level, threads=threads), S)
+            self._jit[key] = (NodeBlocks(f, S, self.nx, self.nh, self.layout.nq, opt_level=opt_level,
+                                         threads=threads), S)
         return self._jit[key]
 
     @cached_property
     def path_function(self) -> ca.Function:
         """Scaled ``(xs, us, q) -> h`` only (for the extra check between nodes)."""
-        xs = ca.SX.sym("xs", self.nx)
-        us = ca.SX.sym("us")
-        q = ca.SX.sym("q", 4)
-        _, h, _ = self._expressions(xs * ca.DM(self.x_scale), us * F_SCALE, q)
-        return ca.Function("path", [xs, us, q], [h], ["xs", "us", "q"], ["h"])
+        xs, us, q = self._symbols()
+        return ca.Function("path", [xs, us, q], [self.node_function(xs, us, q)[1]], ["xs", "us", "q"], ["h"])
 
     @cached_property
     def diagnostics_function(self) -> ca.Function:
-        """Unscaled ``(x, F, q) -> per-wheel quantities`` (rows: fz, fx, fy, slip_angle, slip_ratio,
-        wheel_vx, share, grip, q_frict; 4 columns each, stacked) and dx/ds."""
-        x = ca.SX.sym("x", self.nx)
-        F = ca.SX.sym("F")
-        q = ca.SX.sym("q", 4)
-        dx, h, ex = self._expressions(x, F, q)
-        rows = [ca.vertcat(*ex[k]) for k in self.diagnostic_names]
+        """Unscaled ``(x, F, q) -> (per-wheel outputs, dx/ds)``: the outputs of
+        :data:`~tyrefit.race.layout.WHEEL_OUTPUTS` stacked, one row per corner each (see
+        :meth:`RaceLayout.unstack_wheels <tyrefit.race.layout.RaceLayout.unstack_wheels>`)."""
+        x, F, q = ca.SX.sym("x", self.nx), ca.SX.sym("F"), ca.SX.sym("q", self.layout.nq)
+        dx, _, wheels, _ = self._expressions(x, F, q)
+        rows = [ca.vertcat(*wheels[k]) for k in WHEEL_OUTPUTS]
         return ca.Function("diag", [x, F, q], [ca.vertcat(*rows), dx])
 
-    diagnostic_names = ("fz", "fx", "fy", "slip_angle", "slip_ratio", "wheel_vx", "share", "grip", "q_frict")
+    def wheels(self, x: np.ndarray, force: np.ndarray, q: np.ndarray) -> dict:
+        """Per-wheel outputs ``{name: (corners, nodes)}`` at unscaled states ``x`` (nx, n), forces
+        (n,) and node parameters ``q`` (nq, n)."""
+        rows, _ = self.diagnostics_function.map(x.shape[1])(x, np.asarray(force)[None, :], q)
+        return self.layout.unstack_wheels(rows)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -30,7 +30,7 @@ import pandas as pd
 
 from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
-from ..synth.track import Track
+from ..vehicle import Track
 from .errors import RaceError
 from .solve import RaceOptions, RaceSolution, solve_race
 

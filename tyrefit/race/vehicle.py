@@ -1,6 +1,6 @@
-"""A smooth (CasADi-friendly) version of the synthetic generator's car for the optimiser.
+"""A smooth (CasADi-friendly) version of the car of :mod:`tyrefit.vehicle` for the optimiser.
 
-The car is :class:`tyrefit.synth.vehicle.Car` (same mass, aero, geometry,
+The car is :class:`tyrefit.vehicle.Car` (same mass, aero, geometry,
 power, brake bias, roll balance, differential, tyre); its parameters are read
 from the ``Car`` instance, the formulas are re-written here with smooth
 functions so that IPOPT can differentiate them twice.  Given speed ``v``
@@ -18,12 +18,10 @@ functions so that IPOPT can differentiate them twice.  Given speed ``v``
   by ``brake_bias``, equal left and right -- as ``Car.forces`` but smooth at
   ``F = 0``;
 * slips: the inverse of the tyre's combined Magic-Formula curve
-  (:meth:`tyrefit.synth.tyre.Tyre.slips`) with its Newton iteration unrolled
-  (:data:`NEWTON_STEPS` steps from the same monotone start; from the fourth step on
-  the error is at rounding level, 2e-16 in the normalised slip at force shares
-  up to 0.999, three steps leave 8e-9; four steps saved only 4 % of the function
-  evaluations and changed IPOPT's path: 15 laps at 5 m took 191 instead of 185
-  iterations) and the share of the friction circle saturated
+  (:meth:`tyrefit.vehicle.Tyre.slips`) with its Newton iteration unrolled
+  (:data:`NEWTON_STEPS` steps from the same monotone start: the error is at
+  rounding level in the normalised slip at force shares up to 0.999; why six
+  and not fewer: docs/race.md) and the share of the friction circle saturated
   smoothly below ``RHO_SAT = 0.999`` (so iterates outside the circle keep a
   finite slip; at share 0.98 the change is 1e-4);
 * wheel speeds ``u_n = v (1 - kappa y_i)`` (the yaw-rate correction of each
@@ -43,7 +41,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..synth.vehicle import Car
+from ..io.schema import CORNERS
+from ..vehicle import FRONT, Car
 
 __all__ = ["SmoothCar", "NEWTON_STEPS", "RHO_SAT"]
 
@@ -99,18 +98,19 @@ class SmoothCar:
         fz = [0.5 * z_front - dz_front, 0.5 * z_front + dz_front,
               0.5 * z_rear - dz_rear, 0.5 * z_rear + dz_rear]
         z_axle = [z_front, z_front, z_rear, z_rear]
-        fy = [(wf if i < 2 else 1.0 - wf) * m * ay * fz[i] / z_axle[i] for i in range(4)]
+        wheels = range(len(CORNERS))
+        fy = [(wf if FRONT[i] else 1.0 - wf) * m * ay * fz[i] / z_axle[i] for i in wheels]
         drive = _smooth_pos(F, _F_EPS)
         brake = F - drive
         fx = []
-        for i in range(4):
-            if i < 2:
+        for i in wheels:
+            if FRONT[i]:
                 fx.append(brake * 0.5 * c.brake_bias)
             else:
                 share = (1.0 - c.diff_lock) * 0.5 + c.diff_lock * fz[i] / z_axle[i]
                 fx.append(drive * share + brake * 0.5 * (1.0 - c.brake_bias))
         out = {"fz": fz, "fx": fx, "fy": fy, "slip_angle": [], "slip_ratio": [], "wheel_vx": [], "share": []}
-        for i in range(4):
+        for i in wheels:
             alpha, kap, share = self.slips(fx[i], fy[i], fz[i], grip[i])
             out["slip_angle"].append(alpha)
             out["slip_ratio"].append(kap)

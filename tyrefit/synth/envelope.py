@@ -11,7 +11,7 @@ At each speed ``v`` of a grid the envelope holds
 
 "Allow" means that no tyre uses more than ``limit`` of its friction circle,
 ``hypot(Fx, Fy) <= limit * grip * mu(Fz) * Fz``, with the wheel forces of
-:meth:`Car.forces <tyrefit.synth.vehicle.Car.forces>` (load transfer, brake
+:meth:`Car.forces <tyrefit.vehicle.Car.forces>` (load transfer, brake
 bias, differential).  The engine power limit is applied by the lap passes.
 The boundaries are found elementwise by Illinois (regula falsi) steps.
 """
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..vehicle import Car
 from .errors import SynthError
-from .vehicle import Car
 
 __all__ = ["Envelope", "apex_speed_sq", "build_envelope", "build_envelopes"]
 

@@ -1,4 +1,7 @@
-"""Errors of the synthetic-telemetry generator (user-fixable, see :mod:`tyrefit.exceptions`)."""
+"""Errors of the synthetic-telemetry generator (user-fixable, see :mod:`tyrefit.exceptions`).
+
+Car, tyre and track errors are :class:`tyrefit.vehicle.VehicleError` and :class:`tyrefit.vehicle.TrackError`.
+"""
 
 from __future__ import annotations
 
@@ -6,8 +9,4 @@ from ..exceptions import TyrefitError
 
 
 class SynthError(TyrefitError):
-    """A generator setting is out of range (car parameter, lap count, rate, variation)."""
-
-
-class TrackError(SynthError):
-    """A track file cannot be read or does not describe a usable closed circuit."""
+    """A generator setting is out of range (lap count, rate, variation)."""

@@ -1,7 +1,7 @@
 """Quasi-steady-state lap simulation and the kinematics/forces part of synthetic stints.
 
-The car (:class:`~tyrefit.synth.vehicle.Car`) drives a closed track
-(:class:`~tyrefit.synth.track.Track`) at the limit of a g-g-v envelope built
+The car (:class:`~tyrefit.vehicle.Car`) drives a closed track
+(:class:`~tyrefit.vehicle.Track`) at the limit of a g-g-v envelope built
 from its own four tyres: at each speed the largest lateral acceleration with
 no tyre force along the path (``ay_max``, "apex limit"), and for each share
 ``r = |ay| / ay_max`` of it the largest traction and braking accelerations
@@ -44,11 +44,10 @@ import pandas as pd
 from scipy.ndimage import gaussian_filter1d
 
 from ..io.schema import CORNERS
+from ..vehicle import Car, Track, WheelStates
+from ..vehicle import sliding_power as wheel_sliding_power
 from .envelope import Envelope, apex_speed_sq, build_envelopes
 from .errors import SynthError
-from .track import Track
-from .vehicle import Car, WheelStates
-from .vehicle import sliding_power as wheel_sliding_power
 
 __all__ = ["LapVariation", "StintSolution", "solve_stint", "simulate_stint", "sliding_power",
            "STINT_COLUMNS", "WHEEL_CHANNELS"]

@@ -1,4 +1,4 @@
-"""Tyre of the synthetic car: load-sensitive friction and a Pacejka-like slip curve.
+"""Tyre of the car: load-sensitive friction and a Pacejka-like slip curve.
 
 Friction
     peak friction coefficient, linear in load and higher at low load::
@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SynthError
+from .errors import VehicleError
 
 __all__ = ["Tyre"]
 
@@ -66,7 +66,7 @@ _NEWTON_ITERS = 30
 
 @dataclass(frozen=True)
 class Tyre:
-    """Friction and slip-curve knobs of the synthetic tyre.
+    """Friction and slip-curve knobs of the tyre.
 
     Attributes
     ----------
@@ -112,10 +112,10 @@ class Tyre:
         }
         bad = [k for k, ok in checks.items() if not (ok and math.isfinite(getattr(self, k)))]
         if bad:
-            raise SynthError("tyre parameter(s) out of range: "
+            raise VehicleError("tyre parameter(s) out of range: "
                              + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad))
         if self.curvature_e > 1.0:
-            raise SynthError(f"tyre stiffness_ratio={self.stiffness_ratio} is too high for shape C={self.shape}: "
+            raise VehicleError(f"tyre stiffness_ratio={self.stiffness_ratio} is too high for shape C={self.shape}: "
                              "the Magic-Formula curvature E would exceed 1")
 
     @property

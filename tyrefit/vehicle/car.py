@@ -27,7 +27,7 @@ Longitudinal force ``Fx``
 
 Signs: x forward, y to the left, yaw rate ``r = v kappa`` counter-clockwise.
 ``Fx > 0`` drives, ``Fx < 0`` brakes; ``Fy > 0`` to the left; slip angle and
-slip ratio follow the signs of ``Fy`` and ``Fx`` (see :mod:`tyrefit.synth.tyre`).
+slip ratio follow the signs of ``Fy`` and ``Fx`` (see :mod:`tyrefit.vehicle.tyre`).
 """
 
 from __future__ import annotations
@@ -38,12 +38,13 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from ..io.schema import CORNERS
-from .errors import SynthError
+from .errors import VehicleError
 from .tyre import Tyre
 
-__all__ = ["Car", "WheelStates", "sliding_power"]
+__all__ = ["Car", "FRONT", "WheelStates", "sliding_power"]
 
-_FRONT = np.array([True, True, False, False])
+#: the front wheels, in corner order
+FRONT = np.array([True, True, False, False])
 _LEFT = np.array([True, False, True, False])
 
 
@@ -124,7 +125,7 @@ class Car:
     gravity:
         g [m/s^2].
     tyre:
-        the four tyres (:class:`~tyrefit.synth.tyre.Tyre`).
+        the four tyres (:class:`~tyrefit.vehicle.tyre.Tyre`).
     """
 
     mass: float = 740.0
@@ -153,7 +154,7 @@ class Car:
         if not 0.0 <= self.diff_lock <= 1.0:
             bad.append("diff_lock")
         if bad:
-            raise SynthError("car parameter(s) out of range: "
+            raise VehicleError("car parameter(s) out of range: "
                              + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
                              + " (masses, lengths, areas and power > 0; shares in (0, 1); diff_lock in [0, 1])")
         if not isinstance(self.tyre, Tyre):
@@ -214,8 +215,8 @@ class Car:
         drive = np.maximum(fx_total, 0.0)[..., None]
         brake = np.minimum(fx_total, 0.0)[..., None]
         rear_share = (1.0 - self.diff_lock) * 0.5 + self.diff_lock * fz / np.where(z_axle != 0, z_axle, 1.0)
-        drive_split = np.where(_FRONT, 0.0, rear_share)
-        brake_split = np.where(_FRONT, 0.5 * self.brake_bias, 0.5 * (1.0 - self.brake_bias))
+        drive_split = np.where(FRONT, 0.0, rear_share)
+        brake_split = np.where(FRONT, 0.5 * self.brake_bias, 0.5 * (1.0 - self.brake_bias))
         fx = drive * drive_split + brake * brake_split
         return fx, fy, fz
 
@@ -252,6 +253,6 @@ class Car:
         tan_rear = 0.5 * (np.tan(slip_angle[..., 2]) + np.tan(slip_angle[..., 3]))
         vy_front = v * (self.wheelbase * kappa_path - tan_rear)
         u_front = np.hypot(vx, vy_front[..., None]) * np.cos(slip_angle)
-        wheel_vx = np.where(_FRONT, u_front, vx)
+        wheel_vx = np.where(FRONT, u_front, vx)
         brake_power = np.maximum(-fx, 0.0) * wheel_vx * (1.0 + slip_ratio)
         return WheelStates(fz, fx, fy, slip_angle, slip_ratio, wheel_vx, brake_power)
