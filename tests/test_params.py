@@ -31,6 +31,10 @@ def test_round_trip_values_model_and_simulation(written):
     assert [s.name for s in pf.model().sensors] == ["sensor_offset"]
     for c in ("FL", "RR"):
         assert pf.parameters(c).valuesdict() == pytest.approx({n: e.value for n, e in res[c].params.items()})
+        # the one value type: the file gives back the fit's Parameter, standard error and note included
+        for n, e in res[c].params.items():
+            back = pf.parameters(c)[n]
+            assert (back.stderr, back.vary, back.note, back.unit) == (pytest.approx(e.stderr), e.vary, e.note, e.unit)
         st = pf.initial_state(c)
         a = simulate(tel, c, pf.parameters(c), model=pf.model(), tread0=st["tread_temp_C"],
                      carcass0=st["carcass_temp_C"])
@@ -64,6 +68,8 @@ def _mutate(out, tmp_path, fn):
     (lambda d: d["corners"]["FL"]["parameters"]["p3"].update(unit="m/s"), "cannot be converted"),
     (lambda d: d["corners"]["FL"].pop("initial_state"), "corners.FL: missing key 'initial_state'"),
     (lambda d: d["model"].update(terms=["friction", "warp_drive"]), "unknown effect 'warp_drive'"),
+    (lambda d: d["corners"]["FL"]["parameters"]["p2"].update(vary="no"),
+     "corners.FL.parameters.p2.vary: 'no' is not true or false"),
 ])
 def test_validation_messages(written, tmp_path, change, message):
     _, _, out = written

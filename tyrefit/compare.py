@@ -60,15 +60,14 @@ def score(pf: "ParamsFile", tel: "Telemetry", corner: str, holdout: Sequence[int
     in_hold = np.isin(lap, list(holdout))
     n = int(in_fit.sum())
     ssr = float(np.sum(r[in_fit] ** 2))
-    raw = pf.corners[corner].raw.get("parameters", {})
-    k = sum(1 for n_ in values if raw.get(n_, {}).get("vary", True)) + 2  # + initial carcass and tread
+    fitted = pf.parameters(corner)
+    k = len(fitted.free) + 2  # + initial carcass and tread
     aic = n * math.log(ssr / n) + 2 * k
     bic = n * math.log(ssr / n) + k * math.log(n)
     new = {}
     for n_ in values:
         if reference_params is not None and n_ not in reference_params:
-            new[n_] = {"value": values[n_], "stderr": pf.corners[corner].stderr.get(n_),
-                       "unit": raw.get(n_, {}).get("unit", "")}
+            new[n_] = {"value": values[n_], "stderr": fitted[n_].stderr, "unit": fitted[n_].unit}
     return ModelScore(label, float(np.sqrt(ssr / n)),
                       float(np.sqrt(np.mean(r[in_hold] ** 2))) if in_hold.any() else None, n, k, aic, bic, new, res)
 

@@ -82,26 +82,13 @@ class FitOptions:
 
 
 @dataclass(frozen=True)
-class ParamEstimate:
-    name: str
-    value: float
-    stderr: float | None
-    unit: str
-    bounds: tuple[float, float]
-    vary: bool
-    at_bound: bool
-    #: why there is no standard error ("fixed", "at lower bound", "not estimable: ...")
-    note: str = ""
-    init: float = math.nan
-
-
-@dataclass(frozen=True)
 class CornerFit:
     """The frozen result of one corner's fit."""
 
     corner: str
     model: BuiltModel
-    params: dict[str, ParamEstimate]
+    #: the fitted parameters (value, stderr, init, note, at_bound), in the model's order
+    params: Parameters
     #: per run: {"tread_temp_C": ..., "carcass_temp_C": ...}
     initial_states: list[dict[str, float]]
     correlation_names: list[str]
@@ -127,11 +114,8 @@ class CornerFit:
     gaps: list[dict] = field(default_factory=list)
 
     def parameters(self) -> Parameters:
-        """Fitted values as :class:`Parameters` (ready to simulate)."""
-        p = self.model.default_parameters(self.corner)
-        for name, est in self.params.items():
-            p.set(name, value=est.value)
-        return p
+        """The fitted parameters (a copy, ready to simulate)."""
+        return self.params.copy()
 
     def value(self, name: str) -> float:
         if name in self.params:
@@ -145,9 +129,7 @@ class CornerFit:
     def summary(self) -> dict:
         return {
             "corner": self.corner,
-            "parameters": {n: {"value": e.value, "stderr": e.stderr, "unit": e.unit, "bounds": list(e.bounds),
-                               "at_bound": e.at_bound, "vary": e.vary, "note": e.note}
-                           for n, e in self.params.items()},
+            "parameters": {n: e.to_dict() for n, e in self.params.items()},
             "initial_states": self.initial_states,
             "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
                             "condition_number": self.condition_number},
@@ -503,7 +485,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     else:
         cond = math.nan
 
-    estimates: dict[str, ParamEstimate] = {}
+    estimates = Parameters()
     for n in model.param_names:
         pdef = params[n]
         if n in names:
@@ -516,11 +498,10 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
             note = notes.get(n, note)
             se = float(std[i]) if math.isfinite(std[i]) else None
             value = float(lo[i] if note == "at lower bound" else hi[i] if note == "at upper bound" else theta[i])
-            estimates[n] = ParamEstimate(n, value, se, pdef.unit, pdef.bounds, True,
-                                         bool(active[i]), note, float(theta0[i]))
+            estimates.add(pdef.with_(value=value, vary=True, stderr=se, note=note, init=float(theta0[i]),
+                                     at_bound=bool(active[i])))
         else:
-            estimates[n] = ParamEstimate(n, pdef.value, None, pdef.unit, pdef.bounds, False, False, "fixed",
-                                         pdef.value)
+            estimates.add(pdef.with_(vary=False, stderr=None, note="fixed", init=pdef.value, at_bound=False))
     _, carc0, tread0 = prob.unpack(theta)
     initial = [{"tread_temp_C": float(tread0[i]), "carcass_temp_C": float(carc0[i])} for i in range(len(runs))]
 

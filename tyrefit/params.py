@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from . import __version__
+from ._version import __version__
 from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
@@ -125,14 +125,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
                    base: str | os.PathLike | None = None) -> dict:
     corners: dict[str, Any] = {}
     for c, f in result.corners.items():
-        params = {}
-        for n, e in f.params.items():
-            entry = {"value": e.value, "stderr": _num(e.stderr), "unit": e.unit,
-                     "bounds": [_num(e.bounds[0]), _num(e.bounds[1])], "at_bound": bool(e.at_bound),
-                     "vary": bool(e.vary)}
-            if e.note:
-                entry["note"] = e.note
-            params[n] = _Flow(entry)
+        params = {n: _Flow(e.to_dict()) for n, e in f.params.items()}
         block: dict[str, Any] = {
             "parameters": params,
             "initial_state": _Flow(f.initial_states[0]),
@@ -178,8 +171,8 @@ def write(result: "FitResult", path: str | os.PathLike, *, command: str | None =
 @dataclass(frozen=True)
 class CornerParams:
     corner: str
-    values: dict[str, float]
-    stderr: dict[str, float | None]
+    #: the file's parameters (value, stderr, vary, note) on the model's declarations
+    params: Parameters
     initial_state: dict[str, float]
     fit: dict
     raw: dict
@@ -206,15 +199,8 @@ class ParamsFile:
         return self.model().build()
 
     def parameters(self, corner: str) -> Parameters:
-        """The model's parameters for one corner, with the file's values."""
-        cp = self._corner(corner)
-        params = self.model().default_parameters(corner)
-        for name in params:
-            if name not in cp.values:
-                raise ParamsFileError(f"{self.path}: corners.{corner}.parameters has no {name!r} "
-                                      f"(the model {self.model_block.get('terms')} needs it)")
-            params.set(name, value=cp.values[name])
-        return params
+        """The model's parameters for one corner, with the file's values and standard errors (a copy)."""
+        return self._corner(corner).params.copy()
 
     def initial_state(self, corner: str) -> dict[str, float]:
         return dict(self._corner(corner).initial_state)
@@ -449,8 +435,7 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
                 raise ParamsFileError(f"{cw}: missing key {key!r}")
         entries = _mapping(block["parameters"], f"{cw}.parameters", "parameter name -> {value, unit, ...}")
         defaults = tm.default_parameters(c)
-        values: dict[str, float] = {}
-        stderr: dict[str, float | None] = {}
+        fitted = Parameters()
         for name in defaults:
             entry = entries.get(name)
             pw = f"{cw}.parameters.{name}"
@@ -467,11 +452,16 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
             if not lo <= value <= hi:
                 raise ParamsFileError(f"{pw}.value: {value:g} is outside the bounds of {name}, [{lo:g}, {hi:g}] "
                                       f"{defaults[name].unit}; the file is damaged or not from this model")
-            values[name] = value
             se = _number(entry.get("stderr"), f"{pw}.stderr", allow_none=True)
             if se is not None and se < 0:
                 raise ParamsFileError(f"{pw}.stderr: {se:g} is negative")
-            stderr[name] = None if se is None else se * factor
+            vary = entry.get("vary", True)
+            if not isinstance(vary, bool):
+                raise ParamsFileError(f"{pw}.vary: {_short(vary)} is not true or false")
+            note = entry.get("note", "")
+            fitted.add(defaults[name].with_(value=value, stderr=None if se is None else se * factor, vary=vary,
+                                            note=str(note) if isinstance(note, (str, int, float)) else "",
+                                            at_bound=bool(entry.get("at_bound", False))))
         init = _mapping(block["initial_state"], f"{cw}.initial_state", "tread_temp_C, carcass_temp_C")
         state: dict[str, float] = {}
         for key, v in init.items():
@@ -486,5 +476,5 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
                 raise ParamsFileError(f"{cw}.initial_state: missing key {key!r}")
         fit_block = block.get("fit") or {}
         _mapping(fit_block, f"{cw}.fit", "fit statistics")
-        corners[c] = CornerParams(c, values, stderr, state, dict(fit_block), block)
+        corners[c] = CornerParams(c, fitted, state, dict(fit_block), block)
     return ParamsFile(where, model_block, corners, dict(provenance), data, trust_terms=trust_terms)

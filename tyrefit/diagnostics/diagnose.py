@@ -193,10 +193,9 @@ def baselines(params: "ParamsFile | FitResult", corners: Sequence[str]) -> dict[
     laps = tuple(int(v) for v in params.provenance.get("laps_used") or ())
     for c in corners:
         if c in params.corners:
-            raw = params.corners[c].raw.get("parameters", {})
-            vals = params.parameters(c).valuesdict()
-            free = [n for n in vals if bool(raw.get(n, {}).get("vary", True))]
-            out[c] = Baseline(m, vals, free, params.path, gaps, params.initial_state(c) or None, one, laps)
+            fitted = params.parameters(c)
+            out[c] = Baseline(m, fitted.valuesdict(), fitted.free, params.path, gaps, params.initial_state(c) or None,
+                              one, laps)
     return out
 
 

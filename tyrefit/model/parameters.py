@@ -13,10 +13,12 @@ from ..exceptions import ModelError
 
 @dataclass(frozen=True)
 class Parameter:
-    """One named model parameter.
+    """One named model parameter, declared or fitted: the one value type of tyrefit.
 
     ``bounds`` are inclusive physical limits used by the fitter; ``vary=False``
-    holds the parameter at ``value``.
+    holds the parameter at ``value``.  A fitted parameter also carries its
+    standard error, the value the fit started from, whether it ended on a bound,
+    and a note saying why it has no standard error.
     """
 
     name: str
@@ -25,6 +27,14 @@ class Parameter:
     unit: str = "1"
     description: str = ""
     vary: bool = True
+    #: the fit's standard error (None: not estimated, held, or on a bound)
+    stderr: float | None = None
+    #: why there is no standard error ("fixed", "at lower bound", "not estimable: ...")
+    note: str = ""
+    #: the value the fit started from (NaN: not fitted)
+    init: float = math.nan
+    #: the fit ended on a bound
+    at_bound: bool = False
 
     def __post_init__(self) -> None:
         lo, hi = self.bounds
@@ -35,6 +45,19 @@ class Parameter:
 
     def with_(self, **changes) -> "Parameter":
         return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """value, stderr, unit, bounds, at_bound, vary (and note when there is one); non-finite -> None."""
+        out = {"value": self.value, "stderr": _finite(self.stderr), "unit": self.unit,
+               "bounds": [_finite(self.bounds[0]), _finite(self.bounds[1])], "at_bound": bool(self.at_bound),
+               "vary": bool(self.vary)}
+        if self.note:
+            out["note"] = self.note
+        return out
+
+
+def _finite(v: float | None) -> float | None:
+    return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
 class Parameters(Mapping[str, Parameter]):

@@ -73,12 +73,18 @@ def _write(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
-def _param_table(cf: "CornerFit") -> str:
+def _param_rows(params) -> list[str]:
+    """The table head and one row per parameter (value, stderr, unit, note) of a Parameters."""
     rows = ["<table><tr><th class=l>parameter</th><th>value</th><th>± stderr</th><th class=l>unit</th>"
             "<th class=l>note</th></tr>"]
-    for e in cf.params.values():
+    for e in params.values():
         rows.append(f"<tr><td class=l>{_e(e.name)}</td><td>{_fmt(e.value, '.6g')}</td><td>{_fmt(e.stderr, '.3g')}</td>"
                     f"<td class=l>{_e(e.unit)}</td><td class=l>{_e(e.note)}</td></tr>")
+    return rows
+
+
+def _param_table(cf: "CornerFit") -> str:
+    rows = _param_rows(cf.params)
     for i, st in enumerate(cf.initial_states):
         rows.append(f"<tr><td class=l>initial carcass{'' if len(cf.initial_states) == 1 else f' run {i + 1}'}</td>"
                     f"<td>{st['carcass_temp_C']:.2f}</td><td></td><td class=l>°C</td><td class=l>estimated</td></tr>")
@@ -284,13 +290,7 @@ def _diagnosis_section(cd: "CornerDiagnosis") -> str:
 
 def _file_param_table(pf, corner: str) -> str:
     cp = pf.corners[corner]
-    raw = cp.raw.get("parameters", {})
-    rows = ["<table><tr><th class=l>parameter</th><th>value</th><th>± stderr</th><th class=l>unit</th>"
-            "<th class=l>note</th></tr>"]
-    for n, v in cp.values.items():
-        rows.append(f"<tr><td class=l>{_e(n)}</td><td>{_fmt(v, '.6g')}</td><td>{_fmt(cp.stderr.get(n), '.3g')}</td>"
-                    f"<td class=l>{_e(raw.get(n, {}).get('unit', ''))}</td><td class=l>{_e(raw.get(n, {}).get('note', ''))}"
-                    "</td></tr>")
+    rows = _param_rows(cp.params)
     rows.append("</table>")
     corr = cp.raw.get("correlation")
     if corr and corr.get("names"):
