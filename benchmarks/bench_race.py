@@ -101,7 +101,7 @@ def child(case: str, params_path: str, grid: float, laps: int, stint_laps: int, 
                    for s in sol.stages],
         "lap_times_s": [round(float(v), 3) for v in lt], "delta_s": [round(float(v - lt.min()), 3) for v in lt],
         "fastest_lap": int(np.argmin(lt)) + 1, "fastest_lap_s": round(float(lt.min()), 3),
-        "check": chk.summary(), "paper": PAPER,
+        "check": chk.to_dict(), "paper": PAPER,
     })
     if out:
         write_results(sol, Path(out) / case, chk)

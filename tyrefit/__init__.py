@@ -12,7 +12,7 @@ The handful of names most users need::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 _LAZY = {
     "load": ("tyrefit.io", "load"),

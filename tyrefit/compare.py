@@ -10,6 +10,7 @@ import numpy as np
 
 from .exceptions import TyrefitError
 from .fit import FitOptions, fit
+from .io.schema import CORNERS
 
 if TYPE_CHECKING:  # pragma: no cover
     from .io.telemetry import Telemetry
@@ -28,7 +29,7 @@ class ModelScore:
     new_parameters: dict
     residuals: object  # DataFrame of the whole recording
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {"label": self.label, "rmse_fit": self.rmse_fit, "rmse_holdout": self.rmse_holdout,
                 "n_fit": self.n_fit, "k": self.k, "aic": self.aic, "bic": self.bic,
                 "new_parameters": self.new_parameters}
@@ -72,8 +73,22 @@ def score(pf: "ParamsFile", tel: "Telemetry", corner: str, holdout: Sequence[int
                       float(np.sqrt(np.mean(r[in_hold] ** 2))) if in_hold.any() else None, n, k, aic, bic, new, res)
 
 
+@dataclass(frozen=True)
+class Comparison:
+    """Per corner, the score of every parameter file (the reference first)."""
+
+    corners: dict[str, list[ModelScore]]
+    holdout: tuple[int, ...]
+
+    def __getitem__(self, corner: str) -> list[ModelScore]:
+        return self.corners[corner]
+
+    def to_dict(self) -> dict:
+        return {c: {"models": [m.to_dict() for m in ms], "verdict": verdict(ms)} for c, ms in self.corners.items()}
+
+
 def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequence[int] = (),
-            corners: Sequence[str] | None = None) -> dict[str, list[ModelScore]]:
+            corners: Sequence[str] | None = None) -> Comparison:
     """Score every parameter file per corner; the first is the reference."""
     if len(files) < 2:
         raise TyrefitError("compare needs at least two parameter files (the baseline first)")
@@ -81,7 +96,7 @@ def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequenc
     if missing:
         raise TyrefitError(f"held-out lap(s) {missing} are not in {tel.meta.source}; laps: {tel.lap_numbers}")
     common = set.intersection(*[set(f.corners) for f in files]) & set(tel.corners)
-    wanted = [c for c in (corners or ("FL", "FR", "RL", "RR")) if c in common]
+    wanted = [c for c in (corners or CORNERS) if c in common]
     if not wanted:
         raise TyrefitError("no corner is in every parameter file and usable in the recording")
     out: dict[str, list[ModelScore]] = {}
@@ -93,7 +108,7 @@ def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequenc
                 e["name"] for e in pf.model_block.get("effects", [])) or pf.path
             rows.append(score(pf, tel, c, holdout, f"{label} [{pf.path}]", ref if i else None))
         out[c] = rows
-    return out
+    return Comparison(out, tuple(holdout))
 
 
 def verdict(rows: list[ModelScore], min_gain: float = 0.01) -> str:

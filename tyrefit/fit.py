@@ -30,11 +30,13 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .exceptions import FitSetupError, FitWarning, TelemetryError
+from .exceptions import FitError, FitSetupError, FitWarning, TelemetryError
+from .io.schema import CORNERS
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import BuiltModel, ThermalModel
 from .model.parameters import Parameters
 from .model.simulator import GapPolicy, Simulator, Trace
+from .printfuncs import corner_report, fit_report
 
 if TYPE_CHECKING:  # pragma: no cover
     from .io.telemetry import Telemetry
@@ -126,11 +128,21 @@ class CornerFit:
             return self.initial_states[0]["tread_temp_C"]
         raise KeyError(name)
 
-    def summary(self) -> dict:
+    def _initial_stderr(self, run: int) -> float | None:
+        """Standard error of run ``run``'s estimated initial carcass (None when held or not estimable)."""
+        key = CARCASS0 if len(self.initial_states) == 1 else f"{CARCASS0}[{run + 1}]"
+        if key not in self.correlation_names:
+            return None
+        j = self.correlation_names.index(key)
+        var = float(self.covariance[j, j])
+        return math.sqrt(var) if math.isfinite(var) and var >= 0 else None
+
+    def to_dict(self) -> dict:
         return {
             "corner": self.corner,
             "parameters": {n: e.to_dict() for n, e in self.params.items()},
-            "initial_states": self.initial_states,
+            "initial_states": [dict(st, carcass_stderr_C=self._initial_stderr(i))
+                               for i, st in enumerate(self.initial_states)],
             "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
                             "condition_number": self.condition_number},
             "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
@@ -140,35 +152,8 @@ class CornerFit:
         }
 
     def fit_report(self, min_correl: float = 0.3) -> str:
-        lines = [f"[[Corner {self.corner}]]",
-                 f"    converged:  {self.converged} ({self.message})",
-                 f"    samples:    {self.n_samples}",
-                 f"    RMSE:       {self.rmse:.3f} degC   bias {self.bias:+.3f} degC   max |error| {self.max_error:.3f} degC",
-                 f"    evaluations: {self.nfev}"]
-        if self.per_lap_rmse:
-            lines.append("    per lap RMSE: " + ", ".join(f"{k}: {v:.3f}" for k, v in self.per_lap_rmse.items()))
-        lines.append("[[Variables]]")
-        for e in self.params.values():
-            if e.stderr is not None and math.isfinite(e.stderr):
-                rel = f" ({100 * e.stderr / abs(e.value):.2f}%)" if e.value else ""
-                unc = f" +/- {e.stderr:.4g}{rel}"
-            else:
-                unc = f" ({e.note})" if e.note else ""
-            lines.append(f"    {e.name:<12s} {e.value:12.6g}{unc}  [{e.unit}]")
-        for i, st in enumerate(self.initial_states):
-            lines.append(f"    run {i + 1} initial: tread {st['tread_temp_C']:.2f} degC, carcass {st['carcass_temp_C']:.2f} degC")
-        pairs = []
-        n = len(self.correlation_names)
-        for i in range(n):
-            for j in range(i + 1, n):
-                r = self.correlation[i, j]
-                if math.isfinite(r) and abs(r) >= min_correl:
-                    pairs.append((abs(r), self.correlation_names[i], self.correlation_names[j], r))
-        lines.append(f"[[Correlations]] (unreported correlations are < {min_correl:.3f}; "
-                     f"condition number {self.condition_number:.3g})")
-        for _, a, b, r in sorted(pairs, reverse=True):
-            lines.append(f"    C({a}, {b}) = {r:+.4f}")
-        return "\n".join(lines)
+        """The fit as text (:func:`tyrefit.printfuncs.corner_report`)."""
+        return corner_report(self.to_dict(), min_correl)
 
 
 @dataclass(frozen=True)
@@ -190,13 +175,19 @@ class FitResult:
         return self.corners[corner]
 
     def fit_report(self) -> str:
-        parts = [c.fit_report() for c in self.corners.values()]
-        for c, why in self.skipped.items():
-            parts.append(f"[[Corner {c}]] skipped: {why}")
-        return "\n\n".join(parts)
+        """Every corner's fit as text (:func:`tyrefit.printfuncs.fit_report`)."""
+        return fit_report(self.to_dict())
 
-    def summary(self) -> dict:
-        return {"corners": {c: f.summary() for c, f in self.corners.items()}, "skipped": dict(self.skipped),
+    def require_converged(self) -> None:
+        """FitError naming the corners whose fit did not converge, and why."""
+        bad = [c for c, f in self.corners.items() if not f.converged]
+        if bad:
+            reasons = "; ".join(f"{c}: {self.corners[c].message}" for c in bad)
+            raise FitError(f"the fit did not converge for {', '.join(bad)} ({reasons}); no parameter file written "
+                           "(use --force to write it marked converged: false)")
+
+    def to_dict(self) -> dict:
+        return {"corners": {c: f.to_dict() for c, f in self.corners.items()}, "skipped": dict(self.skipped),
                 "laps": list(self.laps), "sources": list(self.sources)}
 
 
@@ -559,10 +550,10 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
     usable = set.intersection(*[set(t.corners) for t in tels])
     for t in tels:
         skipped.update(t.meta.unusable_corners)
-    wanted = list(corners) if corners is not None else ["FL", "FR", "RL", "RR"]
+    wanted = list(corners) if corners is not None else list(CORNERS)
     todo = []
     for c in wanted:
-        if c not in ("FL", "FR", "RL", "RR"):
+        if c not in CORNERS:
             raise FitSetupError(f"unknown corner {c!r}; use FL, FR, RL, RR")
         if c in usable:
             todo.append(c)

@@ -29,7 +29,7 @@ from typing import IO, Any, Iterable, Iterator
 from .exceptions import OutputError
 
 __all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text", "check_outputs", "output_folder",
-           "check_file_output"]
+           "check_file_output", "jsonable", "json_text"]
 
 PathLike = str | os.PathLike
 
@@ -184,3 +184,30 @@ def atomic_write_bytes(path: PathLike, data: bytes) -> None:
 def atomic_write_text(path: PathLike, text: str) -> None:
     """Write ``text`` as UTF-8 to ``path`` atomically (see :func:`atomic_open`)."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def jsonable(obj):
+    """``obj`` with numpy scalars as Python numbers, tuples as lists, keys as strings and NaN/inf as None."""
+    import math
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def json_text(obj, indent: int | None = 1) -> str:
+    """Strict JSON text of a result's ``to_dict()`` (NaN and inf written as null)."""
+    import json
+
+    return json.dumps(jsonable(obj), indent=indent)

@@ -55,6 +55,7 @@ from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
 from .model.options import LEGACY_OPTIONS, ModelOptions
 from .model.parameters import Parameters
 from .model.simulator import GapPolicy
+from .io.schema import CORNERS
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
 
@@ -63,7 +64,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 SCHEMA_NAME = "tyrefit.params"
 SCHEMA_VERSION = 1
-CORNER_NAMES = ("FL", "FR", "RL", "RR")
+CORNER_NAMES = CORNERS
 
 
 # ------------------------------------------------------------------ writing

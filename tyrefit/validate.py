@@ -29,7 +29,7 @@ class Replay:
     fitted_rmse: float | None
     fit: CornerFit  #: the replay as a fit with every parameter held (residual series, plots)
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
                 "n_samples": self.n_samples, "carcass0_C": self.carcass0, "fitted_rmse_C": self.fitted_rmse}
 

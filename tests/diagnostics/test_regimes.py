@@ -14,7 +14,7 @@ import casadi as ca
 import pytest
 
 import tyrefit.io as tio
-from tyrefit.cli import _jsonable
+from tyrefit.outputs import jsonable as _jsonable
 from tyrefit.diagnostics import diagnose
 from tyrefit.diagnostics.regimes import CARCASS, SENSOR, TREAD
 from tyrefit.fit import fit
@@ -139,7 +139,7 @@ def test_clean_data_has_no_significant_regime(synth_cache):
 
 
 def test_json_and_report_carry_the_regimes(slip):
-    summary = json.loads(json.dumps(_jsonable(slip.summary())))
+    summary = json.loads(json.dumps(_jsonable(slip.to_dict())))
     corner = summary["corners"][CORNER]
     regs = corner["regimes"]
     assert regs and {"channel", "range", "share", "p_value"} <= set(regs[0])

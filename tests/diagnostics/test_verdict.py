@@ -12,7 +12,8 @@ import casadi as ca
 import pytest
 
 import tyrefit.io as tio
-from tyrefit.cli import _jsonable, main
+from tyrefit.cli import main
+from tyrefit.outputs import jsonable as _jsonable
 from tyrefit.diagnostics import diagnose
 from tyrefit.diagnostics.verdict import noise_floor
 from tyrefit.fit import fit
@@ -82,7 +83,7 @@ def test_clean_data_is_clean(synth_cache, seed):
 
 def test_library_effect_is_explained_and_an_underflowing_p_keeps_its_statistic(synth_cache):
     diag, _ = _diagnose(synth_cache, seed=33, effects={"track_temp_offset": None})
-    summary = json.loads(json.dumps(_jsonable(diag.summary())))
+    summary = json.loads(json.dumps(_jsonable(diag.to_dict())))
     for c in CORNERS:
         cd = diag[c]
         assert cd.verdict == "explained", (c, cd.reasoning)
@@ -110,7 +111,7 @@ def test_effect_outside_the_library_is_not_explained(synth_cache):
 
 def test_leading_reading_puts_sensor_lag_outside_its_bounds(synth_cache):
     diag, _ = _diagnose(synth_cache, seed=35, extra_terms=((LeadingSensor(), (("tau_lead", 0.4),)),))
-    summary = _jsonable(diag.summary())
+    summary = _jsonable(diag.to_dict())
     for c in CORNERS:
         cd = diag[c]
         lag = next(x for x in cd.candidates if x.name == "sensor_lag")

@@ -116,7 +116,7 @@ class Candidate:
     #: log10 of the (uncorrected) p-value, finite where the p-value underflows
     log10_p_value: float | None = None
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {
             "name": self.name, "parameters": self.parameters, "estimate": self.estimate,
             "predicted_rmse_C": self.predicted_rmse_C, "direction": self.direction,

@@ -29,6 +29,7 @@ from scipy import stats as _st
 from scipy.signal import savgol_filter
 
 from ..exceptions import TyrefitError
+from ..io.schema import CORNERS
 from ..fit import CornerFit, FitOptions, FitResult, fit
 from ..model.model import ThermalModel
 from ..model.simulator import GapPolicy
@@ -109,7 +110,7 @@ class CornerDiagnosis:
         """Share of the structured variance the best refit removes (None without a refit)."""
         return self.judgement.explained_share
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {
             "rmse_C": self.rmse_C, "bias_C": self.bias_C, "max_error_C": self.max_error_C,
             "per_lap_rmse_C": dict(self.per_lap_rmse_C), "n_samples": self.n_samples,
@@ -119,13 +120,14 @@ class CornerDiagnosis:
             "stability": [{"lap": r.lap, "values": r.values, "stderr": r.stderr, "rmse_C": r.rmse_C}
                           for r in self.stability],
             "drift": self.drift, "missing_heat": self.missing_heat,
-            "candidates": [c.summary() for c in self.candidates],
+            "candidates": [c.to_dict() for c in self.candidates],
             "missing_effect": self.missing_effect, "verdict": self.verdict, "noise_floor_C": self.noise_floor_C,
             "structured_variance_C2": self.judgement.structured_variance_C2,
             "explained_share": self.explained_share, "best_effect": self.judgement.best_effect,
             "best_refit_rmse_C": self.judgement.best_refit_rmse_C,
             "reasoning": list(self.reasoning), "advice": list(self.advice),
-            "discovered": self.discovered.summary() if self.discovered is not None else None,
+            "discovered": (None if self.discovered is None else
+                           dict(self.discovered.summary(), text=self.discovered.describe())),
             "regimes": [g.summary() for g in self.regimes], "missing_heat_location": self.missing_heat_location,
             "missing_heat_location_evidence": self.regime_analysis.summary(),
         }
@@ -142,13 +144,13 @@ class Diagnosis:
     def __getitem__(self, corner: str) -> CornerDiagnosis:
         return self.corners[corner]
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {"source": self.source, "params": self.params_source,
                 "thresholds": {"whiteness_alpha": self.thresholds.whiteness_alpha,
                                "candidate_alpha": self.thresholds.candidate_alpha,
                                "bonferroni_tests": self.n_tests,
                                "floor_margin": FLOOR_MARGIN, "meaningful_share": MEANINGFUL_SHARE},
-                "corners": {c: d.summary() for c, d in self.corners.items()}}
+                "corners": {c: d.to_dict() for c, d in self.corners.items()}}
 
 
 # ----------------------------------------------------------------- baseline
@@ -326,7 +328,7 @@ def _lags(tel, corner: str, cf: CornerFit, max_lag_s: float = 2.0) -> tuple[dict
     for col in tel.data.columns:
         if col.startswith(("tread_temp", "carcass_temp")) or col == "lap":
             continue
-        if "_" in col and col.rsplit("_", 1)[1] in ("FL", "FR", "RL", "RR") and not col.endswith(corner):
+        if "_" in col and col.rsplit("_", 1)[1] in CORNERS and not col.endswith(corner):
             continue
         v = tel.data[col].to_numpy(dtype=float)[rows]
         if not np.all(np.isfinite(v)) or np.ptp(v) == 0:
@@ -426,7 +428,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     ``holdout_laps`` (default: the last complete lap, the other complete laps fitted).
     """
     th = thresholds or S.Thresholds()
-    wanted = [c for c in (corners or ("FL", "FR", "RL", "RR")) if c in tel.corners]
+    wanted = [c for c in (corners or CORNERS) if c in tel.corners]
     bases = baselines(params, wanted)
     if not bases:
         raise TyrefitError("no corner of the parameter file matches a usable corner of the recording")

@@ -4,7 +4,7 @@
 >>> from tyrefit.race import RaceOptions, solve_race, resimulate, write_results
 >>> pf = params.load("fitted.yaml")
 >>> sol = solve_race(pf, RaceOptions(laps=15, ds=5.0, wear=False), compound="supersoft")
->>> sol.lap_times, resimulate(sol).summary()
+>>> sol.lap_times, resimulate(sol).to_dict()
 
 Modules: :mod:`.layout` (the problem's shape: state blocks, node parameters, per-wheel
 outputs), :mod:`.vehicle` (smooth car), :mod:`.model` (dynamics in distance),

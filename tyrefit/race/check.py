@@ -40,7 +40,7 @@ class CheckResult:
         """Worst violation of the friction ellipse on the fine grid, as a share (0.01 = 1 %)."""
         return max(0.0, self.max_share - 1.0)
 
-    def summary(self) -> dict:
+    def to_dict(self) -> dict:
         return {"factor": self.factor, "lap_time_diff_s": [float(v) for v in self.lap_time_diff],
                 "max_abs_lap_time_diff_s": float(np.max(np.abs(self.lap_time_diff))),
                 "ellipse_violation": float(self.ellipse_violation), "max_share": float(self.max_share),

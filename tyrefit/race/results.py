@@ -88,11 +88,12 @@ def summary(sol, check=None, *, params_path: str | None = None) -> dict:
         "paper": dict(PAPER),
     }
     if check is not None:
-        out["check"] = check.summary()
+        out["check"] = check.to_dict()
     return out
 
 
-def _csv_text(df: pd.DataFrame) -> str:
+def csv_text(df: pd.DataFrame) -> str:
+    """A table as CSV text (6 significant digits, no index)."""
     buf = io.StringIO()
     df.to_csv(buf, index=False, float_format="%.6g")
     return buf.getvalue()
@@ -103,9 +104,9 @@ def write_results(sol, folder: str | Path, check=None, *, plots: bool = True,
     """Write ``laps.csv``, ``race.yaml``, ``traces.csv`` and (``plots``) the figures into ``folder``."""
     folder = output_folder(folder, "race output folder")
     written = []
-    atomic_write_text(folder / "laps.csv", _csv_text(lap_table(sol)))
+    atomic_write_text(folder / "laps.csv", csv_text(lap_table(sol)))
     written.append(folder / "laps.csv")
-    atomic_write_text(folder / "traces.csv", _csv_text(traces(sol)))
+    atomic_write_text(folder / "traces.csv", csv_text(traces(sol)))
     written.append(folder / "traces.csv")
     text = yaml.safe_dump(summary(sol, check, params_path=params_path), sort_keys=False, width=120)
     atomic_write_text(folder / "race.yaml", text)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from . import plots
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from .. import __version__
+from .._version import __version__
 from ..exceptions import ModelError
 from ..io.schema import CHANNELS, CORNERS
 from ..model import effects as fx

@@ -1,0 +1,170 @@
+"""Commands on telemetry: inspect, fit, simulate, synth."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from ..report import terminal as show
+from .app import app, console, err_console
+from .common import (TRUST_HELP, build_model, code_files, guard, load_all, parse_assignments, parse_corners,
+                     parse_laps, per_corner, progress, save_plots)
+
+MAP_HELP = "Channel map (YAML file or preset name)."
+
+
+@app.command()
+def inspect(
+    file: str = typer.Argument(..., help="Telemetry file (MCAP or CSV)."),
+    map_: Optional[str] = typer.Option(None, "--map", help="Channel map: YAML file or preset name "
+                                                           "(canonical, motec_example)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report as JSON on stdout."),
+) -> None:
+    """Show what a telemetry file holds: channels, rates, units, gaps, laps, quality warnings."""
+    from ..exceptions import TelemetryError
+    from ..io.inspect import inspect_file
+    from ..outputs import json_text
+
+    report = inspect_file(file, map_)
+    if as_json:
+        typer.echo(json_text(report, indent=2))
+    else:
+        show.inspect(console, report)
+    if report["error"]:
+        raise TelemetryError(report["error"])
+
+
+@app.command()
+def fit(
+    files: list[str] = typer.Argument(..., help="Telemetry file(s); several files are runs sharing parameters."),
+    map_: Optional[str] = typer.Option(None, "--map", help=MAP_HELP),
+    corners: Optional[str] = typer.Option(None, "--corners", help="Corners to fit, e.g. FL,RR (default all)."),
+    laps: Optional[str] = typer.Option(None, "--laps", help="Laps to fit, e.g. 2-6 (both ends included)."),
+    fix: Optional[list[str]] = typer.Option(None, "--fix", help="Hold a parameter, e.g. --fix p2=0 (repeatable)."),
+    start: Optional[list[str]] = typer.Option(None, "--start", help="Starting value, e.g. --start p3=300."),
+    add: Optional[list[str]] = typer.Option(None, "--add", help="Extra effect: library name or file.py:Name."),
+    loss: str = typer.Option("linear", "--loss", help="linear, soft_l1, huber, cauchy (robust to spikes)."),
+    estimate_tread0: bool = typer.Option(False, "--estimate-tread0", help="Estimate the initial tread too."),
+    output: Optional[str] = typer.Option(None, "-o", "--output", help="Parameter YAML (default <file>.params.yaml)."),
+    plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
+    force: bool = typer.Option(False, "--force", help="Write the parameter file even if a fit did not converge."),
+    max_evals: int = typer.Option(200, "--max-evals", help="Most model evaluations per corner."),
+    report_: Optional[str] = typer.Option(None, "--report", help="Also write an HTML report here."),
+    model_option: Optional[list[str]] = typer.Option(
+        None, "--model-option", help="Departure from the printed equations, NAME=VALUE (docs/model.md), "
+        "e.g. c_s_beyond_alpha_c=saturate (repeatable)."),
+    tread_after_gap: str = typer.Option(
+        "reanchor", "--tread-after-gap", help="After a gap cut from the data: reanchor the tread to the next "
+        "readings, or bridge (keep the integrated tread); docs/telemetry.md."),
+    integrate_gaps: float = typer.Option(
+        10.0, "--integrate-gaps-up-to", help="Integrate through gaps up to this many tread time constants "
+        "(inputs bridged); longer gaps carry the states."),
+) -> None:
+    """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
+    from .. import params as P
+    from ..fit import FitOptions
+    from ..fit import fit as run_fit
+    from ..model.options import ModelOptions
+    from ..model.simulator import GapPolicy
+
+    t0 = time.perf_counter()
+    out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
+    guard([*files, map_, *code_files(add)], {"-o": out, "--report": report_}, {"--plot": (plot, per_corner("fit"))})
+    options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
+                         loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
+                         gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))
+    model_options = ModelOptions.parse(model_option) if model_option else None
+    tels = load_all(files, map_)
+    model = build_model(add, tels[0])
+    model = model.with_options(model_options) if model_options is not None else model
+    wanted = parse_corners(corners)
+    n = len(wanted or tels[0].corners)
+    with progress(n, "fitting") as prog:
+        task = prog.add_task("fitting corners", total=n)
+        result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
+                         progress=lambda c: prog.advance(task))
+    show.fit(console, result.to_dict())
+    if plot:
+        from ..report.plots import fit_figure
+
+        save_plots({f"fit_{c}.png": fit_figure(f) for c, f in result.corners.items()}, plot)
+        console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
+    if not force:
+        result.require_converged()
+    P.write(result, out)
+    console.print(f"parameters written to {out} ({time.perf_counter() - t0:.1f} s)", highlight=False)
+    if report_:
+        from ..report.html import fit_report_html
+
+        fit_report_html(result, tels, report_)
+        console.print(f"report written to {report_}", highlight=False)
+
+
+@app.command()
+def simulate(
+    file: str = typer.Argument(..., help="Telemetry file to replay the parameters over."),
+    params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
+    map_: Optional[str] = typer.Option(None, "--map", help=MAP_HELP),
+    laps: Optional[str] = typer.Option(None, "--laps", help="Laps to compare, e.g. 2-6."),
+    carcass0: Optional[float] = typer.Option(None, "--carcass0", help="Initial carcass [°C] (default from the file)."),
+    plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
+    as_json: bool = typer.Option(False, "--json", help="Print the RMSE table as JSON."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
+) -> None:
+    """Replay fitted parameters over another recording (validation) and print the RMSE per corner."""
+    from .. import params as P
+    from ..outputs import json_text
+    from ..validate import replay
+
+    guard([file, params_, map_], folders={"--plot": (plot, per_corner("simulate"))})
+    pf = P.load(params_, trust_terms=trust_terms)
+    tel = load_all([file], map_)[0]
+    rows = replay(pf, tel, laps=parse_laps(laps), carcass0=carcass0)
+    table = {c: r.to_dict() for c, r in rows.items()}
+    if as_json:
+        typer.echo(json_text(table, indent=2))
+        return
+    show.replay(console, table, f"{file} replayed with {params_}")
+    if plot:
+        from ..report.plots import fit_figure
+
+        save_plots({f"simulate_{c}.png": fit_figure(r.fit, title=f"{c} replayed: RMSE {r.rmse:.2f} °C "
+                                                                 f"(fitted {r.fitted_rmse or float('nan'):.2f} °C)")
+                    for c, r in rows.items()}, plot)
+
+
+@app.command()
+def synth(
+    output: Optional[str] = typer.Option(None, "-o", "--output", help="Output .mcap or .csv file."),
+    laps: int = typer.Option(1, "--laps", help="Number of laps (a continuous stint)."),
+    effect: Optional[list[str]] = typer.Option(None, "--effect", help="Hidden effect NAME[=magnitude] (repeatable)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (laps, noise, dropouts)."),
+    noise: float = typer.Option(0.5, "--noise", help="Tread sensor noise [°C]."),
+    temp_rate: float = typer.Option(50.0, "--temp-rate", help="Tread sensor rate [Hz]."),
+    rate: float = typer.Option(100.0, "--rate", help="Force/grid rate [Hz]."),
+    carcass: bool = typer.Option(False, "--carcass", help="Also log a carcass (TPMS) temperature."),
+    dropouts: float = typer.Option(0.0, "--dropouts", help="Share of tread readings lost in bursts."),
+    list_effects: bool = typer.Option(False, "--list-effects", help="List the effects and exit."),
+    no_truth: bool = typer.Option(False, "--no-truth", help="Do not write the .truth.yaml file beside it."),
+) -> None:
+    """Generate synthetic telemetry with known thermal truth and optional hidden effects."""
+    from dataclasses import asdict
+
+    from ..exceptions import TyrefitError
+    from ..model import effects as fx
+    from ..synth.generator import SensorSpec, generate
+
+    if list_effects:
+        show.effects(console, [asdict(fx.info(name)) for name in fx.names()])
+        return
+    if not output:
+        raise TyrefitError("tyrefit synth needs -o FILE (.mcap or .csv)")
+    guard([], {"-o": output, "truth file": None if no_truth else output + ".truth.yaml"})
+    spec = SensorSpec(noise_C=noise, rate_hz=temp_rate, carcass=carcass, dropout_share=dropouts)
+    with err_console.status(f"simulating {laps} lap(s)…"):
+        syn = generate(laps, seed=seed, effects=effect, sensor=spec, rate_hz=rate)
+        paths = syn.write(output, truth_file=not no_truth)
+    show.synth(console, [str(p) for p in paths], syn.figures())

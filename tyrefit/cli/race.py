@@ -1,0 +1,96 @@
+"""Commands that race the fitted tyres: race, strategy."""
+
+from __future__ import annotations
+
+import time
+from typing import Optional
+
+import typer
+
+from ..report import terminal as show
+from .app import app, console, err_console
+from .common import TRUST_HELP, guard, parse_laps
+
+PARAMS_HELP = "Parameter YAML written by tyrefit fit."
+RACE_FILES = ("laps.csv", "traces.csv", "race.yaml")
+
+
+def _solver_status(status):
+    """An IPOPT iteration callback that updates a rich status line."""
+    t0 = time.perf_counter()
+
+    def report(stage: str, it: int, obj: float, viol: float) -> None:
+        status.update(f"[bold]{stage}[/bold]: IPOPT iteration {it}, objective {obj:.5g}, "
+                      f"constraint violation {viol:.1e}, {time.perf_counter() - t0:.0f} s")
+
+    return report
+
+
+@app.command()
+def race(
+    params_: str = typer.Option(..., "--params", help=PARAMS_HELP),
+    laps: int = typer.Option(15, "--laps", help="Number of laps."),
+    compound: str = typer.Option("supersoft", "--compound", help="Compound name (supersoft, medium) or YAML file."),
+    no_wear: bool = typer.Option(False, "--no-wear", help="No tyre wear (grip at the wear curve's peak)."),
+    wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compound's wear rate."),
+    grid: float = typer.Option(5.0, "--grid", help="Grid step along the race line [m]."),
+    tread0: float = typer.Option(60.0, "--tread0", help="Initial tread temperature [°C]."),
+    carcass0: float = typer.Option(60.0, "--carcass0", help="Initial carcass temperature [°C]."),
+    wear0: float = typer.Option(0.0, "--wear0", help="Initial wear [mm]."),
+    track: Optional[str] = typer.Option(None, "--track", help="Track CSV (x_m,y_m rows); default Catalunya."),
+    check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer (0: skip)."),
+    output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
+) -> None:
+    """Minimum race time over N laps with tyre temperatures (and wear) managed by the optimiser."""
+    from .. import params as P
+    from ..race import RaceOptions, resimulate, solve_race, write_results
+    from ..race.results import summary
+    from ..vehicle import Track
+
+    guard([params_, track, compound], folders={"-o": (output, RACE_FILES)})
+    pf = P.load(params_, trust_terms=trust_terms)
+    trk = Track.from_csv(track) if track else None
+    opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,
+                       wear_scale=wear_scale)
+    with err_console.status("building the race problem…") as status:
+        sol = solve_race(pf, opts, compound=compound, track=trk, progress=_solver_status(status))
+        chk = resimulate(sol, check) if check else None
+        status.update("writing results…")
+        write_results(sol, output, chk, params_path=params_)
+    show.race(console, summary(sol, chk, params_path=params_), output)
+
+
+@app.command()
+def strategy(
+    params_: str = typer.Option(..., "--params", help=PARAMS_HELP),
+    race_laps: int = typer.Option(..., "--race-laps", help="Laps of the race."),
+    pit_loss: float = typer.Option(20.0, "--pit-loss", help="Time lost by a pit stop [s]."),
+    compound: Optional[list[str]] = typer.Option(None, "--compound", help="Compound(s) to choose from "
+                                                                          "(repeatable; default supersoft, medium)."),
+    max_stops: int = typer.Option(2, "--max-stops", help="Largest number of stops considered."),
+    lengths: Optional[str] = typer.Option(None, "--lengths", help="Stint lengths to solve, e.g. 1-10 or 2,4,6,8 "
+                                                                  "(others interpolated; default 1..race laps)."),
+    two_compounds: bool = typer.Option(False, "--two-compounds", help="Use at least two compounds (F1 rule)."),
+    wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compounds' wear rates."),
+    grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),
+    tread0: float = typer.Option(60.0, "--tread0", help="Tread temperature of new tyres [°C]."),
+    carcass0: float = typer.Option(60.0, "--carcass0", help="Carcass temperature of new tyres [°C]."),
+    output: str = typer.Option(..., "-o", "--output", help="Output folder."),
+    trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
+) -> None:
+    """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
+    from .. import params as P
+    from ..race import RaceOptions
+    from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
+
+    guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
+    pf = P.load(params_, trust_terms=trust_terms)
+    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
+    with err_console.status("solving stints…") as status:
+        result = run_strategy(pf, race_laps, compound or ["supersoft", "medium"], pit_loss, options=opts,
+                              max_stops=max_stops, two_compounds=two_compounds,
+                              lengths=parse_laps(lengths, "--lengths"),
+                              progress=lambda msg: status.update(f"solving stints: {msg}"))
+    write_strategy(result, output)
+    show.strategy(console, result.to_dict(), output)

@@ -1,0 +1,63 @@
+"""Plain-text reports, fed by the results' ``to_dict()`` (as lmfit's ``printfuncs``).
+
+:func:`fit_report` is what ``CornerFit.fit_report()`` and ``FitResult.fit_report()``
+print.  It reads only plain dicts, so a fit written to YAML and read back, or sent
+over the wire by a batch, prints the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def _correlation_pairs(corr: dict, min_correl: float) -> list[tuple[float, str, str, float]]:
+    names, matrix = corr["names"], corr["matrix"]
+    pairs = []
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            r = matrix[i][j]
+            if r is not None and math.isfinite(r) and abs(r) >= min_correl:
+                pairs.append((abs(r), names[i], names[j], r))
+    return sorted(pairs, reverse=True)
+
+
+def corner_report(d: dict, min_correl: float = 0.3) -> str:
+    """One corner's fit (``CornerFit.to_dict()``) as text: statistics, variables, correlations."""
+    s = d["fit"]
+    lines = [f"[[Corner {d['corner']}]]",
+             f"    converged:  {s['converged']} ({s['message']})",
+             f"    samples:    {s['n_samples']}",
+             f"    RMSE:       {s['rmse_C']:.3f} degC   bias {s['bias_C']:+.3f} degC   "
+             f"max |error| {s['max_error_C']:.3f} degC",
+             f"    evaluations: {s['nfev']}"]
+    if s["per_lap_rmse_C"]:
+        lines.append("    per lap RMSE: " + ", ".join(f"{k}: {v:.3f}" for k, v in s["per_lap_rmse_C"].items()))
+    lines.append("[[Variables]]")
+    for name, e in d["parameters"].items():
+        se = e["stderr"]
+        if se is not None and math.isfinite(se):
+            rel = f" ({100 * se / abs(e['value']):.2f}%)" if e["value"] else ""
+            unc = f" +/- {se:.4g}{rel}"
+        else:
+            unc = f" ({e['note']})" if e.get("note") else ""
+        lines.append(f"    {name:<12s} {e['value']:12.6g}{unc}  [{e['unit']}]")
+    for i, st in enumerate(d["initial_states"]):
+        lines.append(f"    run {i + 1} initial: tread {st['tread_temp_C']:.2f} degC, "
+                     f"carcass {st['carcass_temp_C']:.2f} degC")
+    corr = d["correlation"]
+    cond = corr["condition_number"]
+    lines.append(f"[[Correlations]] (unreported correlations are < {min_correl:.3f}; "
+                 f"condition number {cond if cond is None else format(cond, '.3g')})")
+    for _, a, b, r in _correlation_pairs(corr, min_correl):
+        lines.append(f"    C({a}, {b}) = {r:+.4f}")
+    return "\n".join(lines)
+
+
+def fit_report(d: dict, min_correl: float = 0.3) -> str:
+    """A whole fit (``FitResult.to_dict()``): every corner, then the corners skipped and why."""
+    parts = [corner_report(c, min_correl) for c in d["corners"].values()]
+    parts += [f"[[Corner {c}]] skipped: {why}" for c, why in d["skipped"].items()]
+    return "\n\n".join(parts)
+
+
+__all__ = ["corner_report", "fit_report"]
