@@ -15,7 +15,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from tyrefit.model import Parameter, Term
+from tyrefit.model import Parameter, Sensor, Term
 
 CORNERS = ("FL", "FR", "RL", "RR")
 
@@ -43,6 +43,16 @@ class HotPatch(Term):
         return x.p("k_bench_patch") * 0.5 * (ca.tanh((s - 1500.0) / 5.0) - ca.tanh((s - 2100.0) / 5.0))
 
 
+class SpeedReading(Sensor):
+    """The IR sensor reads high by 0.08 K per m/s above 55 m/s (a hidden sensor effect for the benchmark)."""
+
+    name = "bench_speed_reading"
+    parameters = (Parameter("k_bench_reading", 0.0, (0.0, 1.0), "K s m^-1", "reading error per m/s"),)
+
+    def output(self, x, signal):
+        return signal + x.p("k_bench_reading") * x.smooth_pos(x.u("speed") - 55.0, 0.5)
+
+
 def main() -> None:
     import tyrefit.io as tio
     from tyrefit.diagnostics import diagnose
@@ -52,7 +62,8 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp(prefix="tyrefit-bench-"))
     cases = {"none": [], "slip_load": [(SlipLoadHeat(), {"k_bench_slip": 1e6})],
-             "hot_patch": [(HotPatch(), {"k_bench_patch": 1500.0})]}
+             "hot_patch": [(HotPatch(), {"k_bench_patch": 1500.0})],
+             "speed_reading": [(SpeedReading(), {"k_bench_reading": 0.08})]}
     for label, extra in cases.items():
         path = tmp / f"{label}.mcap"
         generate(4, seed=3, extra_terms=extra).write(path, truth_file=False)
@@ -67,7 +78,7 @@ def main() -> None:
         t0 = time.perf_counter()
         diagnose(tel, res, stability=False)
         t_diag = time.perf_counter() - t0
-        print(f"hidden effect {label:10s}: discover 4 corners first {times[0]:.2f} s (may compile), "
+        print(f"hidden effect {label:13s}: discover 4 corners first {times[0]:.2f} s (may compile), "
               f"warm {times[1]:.2f} s; diagnose (no stability) {t_diag:.2f} s; "
               f"sum {times[1] + t_diag:.2f} s   target <= 20 s")
         for c, d in found.items():

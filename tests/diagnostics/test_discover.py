@@ -1,7 +1,8 @@
-"""Discovery (issue 14, item 6): sparse regression of the missing tread heat, written as a Term.
+"""Discovery (issue 14, items 6 and 7): sparse regressions of the missing tread heat and of the
+missed reading, written as a Term or a Sensor.
 
-Hidden effects are user terms defined here (not in the library).  The generator's tread
-sensor noise is 0.5 degC; a discovered term that is right brings the held-out RMSE within
+Hidden effects are user terms and sensors defined here (not in the library).  The generator's
+tread sensor noise is 0.5 degC; a discovered term that is right brings the held-out RMSE within
 10 % of it.
 """
 
@@ -12,13 +13,16 @@ import numpy as np
 import pytest
 
 import tyrefit.io as tio
+import tyrefit.params as tparams
 from tyrefit.cli import main
-from tyrefit.diagnostics.discover import CLASS_NAME, FILE_NAME, Discovery, discover, discover_corners, term_source
+from tyrefit.diagnostics.discover import (CLASS_NAME, FILE_NAME, Discovery, TermSpec, discover, discover_corners,
+                                          module_source, term_source)
 from tyrefit.diagnostics.features import Feature, FeatureTerm, feature_library
+from tyrefit.diagnostics.reading import reading_library
 from tyrefit.diagnostics.sparse import stlsq
 from tyrefit.exceptions import TyrefitError
 from tyrefit.fit import fit
-from tyrefit.model import Parameter, Term, ThermalModel
+from tyrefit.model import Parameter, Sensor, Term, ThermalModel
 from tyrefit.model.effects import resolve
 from tyrefit.model.simulate import model_inputs
 
@@ -34,6 +38,9 @@ PATCH = (1500.0, 2100.0)
 K_PATCH = 1500.0
 #: strength of the hidden load-squared heat [W kN^-2]
 K_LOAD = 30.0
+#: the IR sensor reads high above this speed [m/s], by this much per m/s [K s m^-1]
+V_GLARE = 55.0
+K_GLARE = 0.08
 
 
 class SlipLoadHeat(Term):
@@ -71,6 +78,16 @@ class HotPatch(Term):
         return x.p("k_patch_test") * 0.5 * (ca.tanh((s - PATCH[0]) / 5.0) - ca.tanh((s - PATCH[1]) / 5.0))
 
 
+class SpeedGlare(Sensor):
+    """The IR sensor reads high at speed: y = T + k max(speed - 55 m/s, 0) (an effect in the reading)."""
+
+    name = "test_speed_glare"
+    parameters = (Parameter("k_glare_test", 0.0, (0.0, 1.0), "K s m^-1", "reading error per m/s above 55 m/s"),)
+
+    def output(self, x, signal):
+        return signal + x.p("k_glare_test") * x.smooth_pos(x.u("speed") - V_GLARE, 0.5)
+
+
 def _stint(synth_cache, extra):
     path, syn = synth_cache(4, seed=3, extra_terms=extra)
     tel = tio.load(path)
@@ -78,11 +95,16 @@ def _stint(synth_cache, extra):
     return path, tel, base
 
 
+def _discovered(synth_cache, tmp_path_factory, extra, label):
+    """(path, telemetry, Discovery) of FL on a 4-lap stint hiding ``extra``, discovered.py in a fresh folder."""
+    path, tel, base = _stint(synth_cache, extra)
+    out = tmp_path_factory.mktemp(f"discover_{label}")
+    return path, tel, discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=out)
+
+
 @pytest.fixture(scope="module")
 def slip_case(synth_cache, tmp_path_factory):
-    path, tel, base = _stint(synth_cache, [(SlipLoadHeat(), {"k_slip_test": K_SLIP})])
-    out = tmp_path_factory.mktemp("discover_slip")
-    return path, tel, discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=out)
+    return _discovered(synth_cache, tmp_path_factory, [(SlipLoadHeat(), {"k_slip_test": K_SLIP})], "slip")
 
 
 def test_slip_load_heat_is_discovered_refitted_and_kept(slip_case):
@@ -94,6 +116,9 @@ def test_slip_load_heat_is_discovered_refitted_and_kept(slip_case):
     assert d.holdout_rmse_C <= 1.1 * NOISE, d
     assert d.baseline_holdout_rmse_C > 1.5 * NOISE
     assert d.features == ("alpha_ramp2_sq_load",), d.features
+    # a heat-balance effect stays a tread heat: its heat explains the reading better than any sensor form
+    assert d.kind == "term", d.form_cv_error_C
+    assert d.form_cv_error_C["term"] < d.form_cv_error_C["sensor"]
     assert d.coefficients["k_alpha_ramp2_sq_load"] == pytest.approx(K_SLIP, rel=0.1)
     assert d.coefficients["alpha_ramp2_sq_load_th"] == pytest.approx(ALPHA_0, abs=0.005)
     summary = d.summary()
@@ -102,13 +127,8 @@ def test_slip_load_heat_is_discovered_refitted_and_kept(slip_case):
     assert summary["class"] == CLASS_NAME
 
 
-def test_written_term_loads_and_fits_through_the_cli(slip_case, tmp_path, capsys):
-    path, tel, d = slip_case
-    assert d.file is not None and d.file.endswith(FILE_NAME)
-    term = resolve(f"{d.file}:{CLASS_NAME}")
-    assert isinstance(term, Term) and term.name == f"discovered_{CORNER}"
-    # the written defaults are the refitted values
-    assert {p.name: p.value for p in term.parameters} == pytest.approx(d.coefficients)
+def _fit_with_cli(path, d, tmp_path, capsys):
+    """``tyrefit fit PATH --laps 1-3 --add FILE:Discovered -o p.yaml``: must exit 0; the parameter file."""
     out = tmp_path / "p.yaml"
     try:
         main(["fit", str(path), "--corners", CORNER, "--laps", "1-3", "--add", f"{d.file}:{CLASS_NAME}",
@@ -118,7 +138,61 @@ def test_written_term_loads_and_fits_through_the_cli(slip_case, tmp_path, capsys
         code = exc.code if isinstance(exc.code, int) else 1
     _, err = capsys.readouterr()
     assert code == 0, err
+    return out
+
+
+def test_written_term_loads_and_fits_through_the_cli(slip_case, tmp_path, capsys):
+    path, tel, d = slip_case
+    assert d.file is not None and d.file.endswith(FILE_NAME)
+    term = resolve(f"{d.file}:{CLASS_NAME}")
+    assert isinstance(term, Term) and not isinstance(term, Sensor) and term.name == f"discovered_{CORNER}"
+    # the written defaults are the refitted values
+    assert {p.name: p.value for p in term.parameters} == pytest.approx(d.coefficients)
+    out = _fit_with_cli(path, d, tmp_path, capsys)
     assert out.is_file()
+
+
+@pytest.fixture(scope="module")
+def glare_case(synth_cache, tmp_path_factory):
+    return _discovered(synth_cache, tmp_path_factory, [(SpeedGlare(), {"k_glare_test": K_GLARE})], "glare")
+
+
+def test_sensor_reading_effect_is_discovered_as_a_sensor(glare_case):
+    """An IR sensor reading high by k (speed - v0)+: the sensor form wins the lap-wise cross-validation,
+    its coefficient and threshold come back, and the held-out laps fall to the noise floor."""
+    _, _, d = glare_case
+    assert d.kind == "sensor", d.form_cv_error_C
+    assert d.form_cv_error_C["sensor"] < d.form_cv_error_C["term"] < d.form_cv_error_C["none"]
+    assert d.kept, d.why
+    assert d.channels == ("speed",), d.expression
+    assert d.features == ("speed_ramp1",), d.features
+    assert d.coefficients["k_speed_ramp1"] == pytest.approx(K_GLARE, rel=0.1)
+    assert d.coefficients["speed_ramp1_th"] == pytest.approx(V_GLARE, abs=1.0)
+    assert d.baseline_holdout_rmse_C > 1.5 * NOISE
+    assert d.holdout_rmse_C <= 1.1 * d.noise_floor_C, d
+    assert d.holdout_rmse_C <= 1.1 * NOISE, d
+    summary = d.summary()
+    for key in ("expression", "file", "class", "refit_rmse_C", "holdout_rmse_C", "kept", "why"):
+        assert key in summary
+    assert summary["kind"] == "sensor" and summary["class"] == CLASS_NAME
+    assert d.describe().startswith(f"corner {CORNER}: reading = T_tread + k_speed_ramp1")
+
+
+def test_written_sensor_loads_through_add_and_fits(glare_case, tmp_path, capsys):
+    """DIR/discovered.py holds a Sensor that ``--add`` (resolve) loads and ``tyrefit fit`` refits."""
+    path, tel, d = glare_case
+    assert d.file is not None and d.file.endswith(FILE_NAME)
+    sensor = resolve(f"{d.file}:{CLASS_NAME}")
+    assert isinstance(sensor, Sensor) and sensor.name == f"discovered_{CORNER}"
+    assert {p.name: p.value for p in sensor.parameters} == pytest.approx(d.coefficients)
+    res = fit(tel, model=ThermalModel().add(sensor), corners=[CORNER], laps=FIT_LAPS)[CORNER]
+    assert res.converged
+    assert res.params["k_speed_ramp1"].value == pytest.approx(K_GLARE, rel=0.1)
+    assert res.rmse <= 1.1 * NOISE
+    out = _fit_with_cli(path, d, tmp_path, capsys)
+    pf = tparams.load(out, trust_terms=True)
+    assert [s.name for s in pf.model().sensors] == [f"discovered_{CORNER}"]
+    assert pf.parameters(CORNER)["k_speed_ramp1"].value == pytest.approx(K_GLARE, rel=0.1)
 
 
 def test_load_squared_heat_is_discovered(synth_cache):
@@ -151,6 +225,7 @@ def test_hot_stretch_of_track_is_discovered_by_position(synth_cache, tmp_path):
     _, tel, base = _stint(synth_cache, [(HotPatch(), {"k_patch_test": K_PATCH})])
     d = discover(tel, base, CORNER, fit_laps=FIT_LAPS, holdout_laps=HOLDOUT, out_dir=tmp_path)
     assert d.kept, d.why
+    assert d.kind == "term", d.form_cv_error_C
     assert d.channels == ("distance",), d.expression
     assert d.holdout_rmse_C <= 1.1 * NOISE, d
     (name,) = d.features
@@ -172,31 +247,70 @@ def test_clean_data_keeps_nothing_and_held_out_laps_refuse_a_forced_term(synth_c
     assert forced.file is None
 
 
+N_STATES = 500
+#: tread and carcass temperatures the written classes are compared at [degC]
+STATES = np.column_stack([np.full(N_STATES, 90.0), np.full(N_STATES, 85.0)])
+
+
+def _along(built, tel, fn="flows"):
+    """``built.flows`` (or ``built.output``) along the first samples of ``tel`` at ``STATES``."""
+    params = built.default_parameters(CORNER)
+    U = model_inputs(built, tel, CORNER)[:N_STATES]
+    return np.asarray(getattr(built, fn).map(N_STATES)(STATES.T, U.T, built.param_vector(params),
+                                                        built.constants(CORNER))).T
+
+
+def _unit_spec(features, kind):
+    coef = {f"k_{f.name}": 1.0 for f in features}
+    values = {**coef, **{sp.name: sp.value for f in features for sp in f.shape}}
+    return TermSpec(CORNER, tuple(features), values, {k: (-10.0, 10.0) for k in coef}, kind)
+
+
+def _summed(features, tel):
+    """The sum of the features (unit coefficients) as the regression evaluates them (FeatureTerm flows)."""
+    built = ThermalModel().add(*[FeatureTerm(f) for f in features]).build(compile=False)
+    return _along(built, tel)[:, [built.term_names.index(FeatureTerm(f).name) for f in features]].sum(axis=1)
+
+
 def test_feature_values_are_the_written_terms_values(synth_cache, tmp_path):
-    """The regression's numbers are what the generated term computes (same flows call)."""
+    """The regression's numbers are what the generated term computes (same flows call), and what the
+    generated sensor adds to the reading; one file holds both kinds."""
     path, _ = synth_cache(1, seed=5)
     tel = tio.load(path)
     lib = {f.name: f for f in feature_library(4572.87)}
-    chosen = [lib["alpha_ramp1_sq_load"], lib["patch3w2"], lib["conv_loss"]]
-    coef = {"k_alpha_ramp1_sq_load": 1.0, "k_patch3w2": 1.0, "k_conv_loss": 1.0}
-    values = {**coef, **{sp.name: sp.value for f in chosen for sp in f.shape}}
-    bounds = {k: (-10.0, 10.0) for k in coef}
+    rlib = {f.name: f for f in reading_library(4572.87)}
+    heat = _unit_spec([lib["alpha_ramp1_sq_load"], lib["patch3w2"], lib["conv_loss"]], "term")
+    reading = _unit_spec([rlib["speed_ramp1"], rlib["track_diff"], rlib["kappa_ramp0"]], "sensor")
     file = tmp_path / FILE_NAME
-    file.write_text(term_source(CORNER, chosen, values, bounds, "test"))
+    file.write_text(term_source(CORNER, heat.features, heat.values, heat.bounds, "test"))
     written = resolve(f"{file}:{CLASS_NAME}")
-    feats = ThermalModel().add(*[FeatureTerm(f) for f in chosen]).build(compile=False)
     disc = ThermalModel().add(written).build(compile=False)
-    n = 500
-    X = np.column_stack([np.full(n, 90.0), np.full(n, 85.0)])
+    np.testing.assert_allclose(_along(disc, tel)[:, disc.term_names.index(written.name)],
+                               _summed(heat.features, tel), rtol=1e-12, atol=1e-9)
+    both = tmp_path / "both.py"
+    both.write_text(module_source([(heat, "DiscoveredFL"), (reading, "DiscoveredFR")], "test"))
+    term, sensor = resolve(f"{both}:DiscoveredFL"), resolve(f"{both}:DiscoveredFR")
+    assert isinstance(term, Term) and isinstance(sensor, Sensor)
+    offset = _along(ThermalModel().add(sensor).build(compile=False), tel, "output")[:, 0] - STATES[:, 0]
+    np.testing.assert_allclose(offset, _summed(reading.features, tel), rtol=1e-12, atol=1e-9)
 
-    def flows(built, names):
-        params = built.default_parameters(CORNER)
-        U = model_inputs(built, tel, CORNER)[:n]
-        Q = np.asarray(built.flows.map(n)(X.T, U.T, built.param_vector(params), built.constants(CORNER))).T
-        return Q[:, [built.term_names.index(m) for m in names]]
 
-    summed = flows(feats, [FeatureTerm(f).name for f in chosen]).sum(axis=1)
-    np.testing.assert_allclose(flows(disc, [written.name])[:, 0], summed, rtol=1e-12, atol=1e-9)
+def test_tread_response_is_the_tread_lag_and_the_form_margin():
+    """The tread form's answer in the reading: a heat step through m c T' = Q - G T is Q/G (1 - exp(-G t/(m c)));
+    a form whose error is more than FORM_MARGIN times the other's is not a contender."""
+    from types import SimpleNamespace
+
+    from tyrefit.diagnostics.reading import FORM_MARGIN, FormChoice, tread_response
+
+    t = np.arange(0.0, 20.0, 0.02)
+    G, mc = 50.0, 150.0
+    fake = SimpleNamespace(t=t, conductance=np.full(t.size, G), heat_capacity=mc, carcass_conductance=0.0,
+                           carcass_capacity=1e4, segs=[np.arange(t.size)])
+    dT = tread_response(fake, np.full((t.size, 1), 100.0))[:, 0]
+    np.testing.assert_allclose(dT, 100.0 / G * (1.0 - np.exp(-G * t / mc)), atol=1e-9)
+    assert FormChoice("sensor", 2.2 * FORM_MARGIN, 2.0, 5.0).contenders() == ("sensor",)
+    assert FormChoice("term", 1.0, 1.2 * FORM_MARGIN, 5.0).contenders() == ("term",)
+    assert FormChoice("term", 1.0, 0.9 * FORM_MARGIN, 5.0).contenders() == ("term", "sensor")
 
 
 def test_stlsq_recovers_a_sparse_law():
@@ -251,6 +365,7 @@ def test_diagnose_discover_writes_the_term_json_and_report(synth_cache, tmp_path
     out = capsys.readouterr().out
     disc = json.loads((tmp_path / "d.json").read_text())["corners"][CORNER]["discovered"]
     assert disc["kept"] is True and disc["fit_laps"] == FIT_LAPS and disc["holdout_laps"] == HOLDOUT
+    assert disc["kind"] == "term"
     assert 'x.u("distance")' in disc["expression"]
     assert disc["holdout_rmse_C"] <= 1.1 * NOISE
     assert disc["file"] == str(tmp_path / "found" / FILE_NAME) and disc["class"] == f"Discovered{CORNER}"

@@ -27,6 +27,7 @@ corner's replayed fit laps.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from dataclasses import dataclass
@@ -210,22 +211,37 @@ def _slip_load() -> list[Feature]:
     for i, a in enumerate(ALPHA_THRESHOLDS):
         for power, suffix in ((1, ""), (2, "_sq")):
             name = f"alpha_ramp{i}{suffix}_load"
-            ramp = f'x.smooth_pos(x.q("alpha_abs") - {{{name}_th}}, {RAMP_EPS})'
-            shape = (Parameter(f"{name}_th", a, ALPHA_THRESHOLD_RANGE, "rad", "slip-angle threshold"),)
+            ramp, shape = alpha_ramp(name, a)
             body = ramp if power == 1 else f"{ramp} ** 2"
             out.append(Feature(name, f"{body} * {_KN}", f"rad^{power} kN", "slip_load", ("slip_angle", "fz"),
                                shape, note=f"max(|alpha| - a, 0)^{power} Fz, a from {a} rad"))
     for i, k in enumerate(KAPPA_THRESHOLDS):
         name = f"kappa_ramp{i}_load"
-        shape = (Parameter(f"{name}_th", k, KAPPA_THRESHOLD_RANGE, "1", "slip-ratio threshold"),)
-        out.append(Feature(name, f'x.smooth_pos(x.smooth_abs(x.u("slip_ratio"), 1e-4) - {{{name}_th}}, '
-                                 f"{RAMP_EPS}) * {_KN}", "kN", "slip_load", ("slip_ratio", "fz"), shape,
+        ramp, shape = kappa_ramp(name, k)
+        out.append(Feature(name, f"{ramp} * {_KN}", "kN", "slip_load", ("slip_ratio", "fz"), shape,
                            note=f"max(|kappa| - k, 0) Fz, k from {k}"))
     return out
 
 
-def _position(lap_length: float) -> list[Feature]:
+def alpha_ramp(name: str, start: float) -> tuple[str, tuple[Parameter, ...]]:
+    """``max(|alpha| - a, 0)`` (smooth) with the threshold ``a`` the shape value ``{name}_th``."""
+    shape = (Parameter(f"{name}_th", start, ALPHA_THRESHOLD_RANGE, "rad", "slip-angle threshold"),)
+    return f'x.smooth_pos(x.q("alpha_abs") - {{{name}_th}}, {RAMP_EPS})', shape
+
+
+def kappa_ramp(name: str, start: float) -> tuple[str, tuple[Parameter, ...]]:
+    """``max(|kappa| - k, 0)`` (smooth) with the threshold ``k`` the shape value ``{name}_th``."""
+    shape = (Parameter(f"{name}_th", start, KAPPA_THRESHOLD_RANGE, "1", "slip-ratio threshold"),)
+    return f'x.smooth_pos(x.smooth_abs(x.u("slip_ratio"), 1e-4) - {{{name}_th}}, {RAMP_EPS})', shape
+
+
+def position_features(lap_length: float | None) -> list[Feature]:
+    """Harmonics of the lap position and smooth boxes over stretches of track (unit 1); none unless
+    ``lap_length`` [m] is finite and positive."""
     out: list[Feature] = []
+    if lap_length is None or not math.isfinite(lap_length) or lap_length <= 0:
+        return out
+    lap_length = float(lap_length)
     for h in HARMONICS:
         phase = f"2.0 * ca.pi * {h} * {_DIST} / {lap_length!r}"
         out.append(Feature(f"pos_cos{h}", f"ca.cos({phase})", "1", "position", ("distance",),
@@ -247,10 +263,7 @@ def _position(lap_length: float) -> list[Feature]:
 
 def feature_library(lap_length: float | None = None) -> list[Feature]:
     """Every feature; the position group only with a finite, positive ``lap_length`` [m]."""
-    out = _flows() + _temperatures() + _sensor() + _slip_load()
-    if lap_length is not None and math.isfinite(lap_length) and lap_length > 0:
-        out += _position(float(lap_length))
-    return out
+    return _flows() + _temperatures() + _sensor() + _slip_load() + position_features(lap_length)
 
 
 # ----------------------------------------------------------------- sampling
@@ -276,7 +289,8 @@ class FeatureSampler:
     evaluated by building the baseline plus one :class:`FeatureTerm` each (their shape
     values as model parameters) and calling the built model's ``flows`` along the
     measured (smoothed) tread and the replayed carcass, then smoothed alike; only rows
-    away from the filter's edges are used.
+    away from the filter's edges are used.  :meth:`with_target` gives the same sampler with
+    another target (the sensor form of :mod:`.reading`: what the reading misses).
     """
 
     def __init__(self, tel: "Telemetry", base: "Baseline", corner: str, cf: "CornerFit") -> None:
@@ -317,8 +331,16 @@ class FeatureSampler:
         const = built.constant_names
         mc = cvec[const.index("m_t")] * cvec[const.index("c_t")]
         a_tot = math.pi * cvec[const.index("D")] * cvec[const.index("W")]
-        G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values.get("p3", 0.0) * a_tot
-        err_raw = meas - res["modelled"].to_numpy(dtype=float)
+        #: the tread's conductance to the carcass [W/K] and the carcass's heat capacity [J/K]
+        self.carcass_conductance = base.values.get("p3", 0.0) * a_tot
+        self.carcass_capacity = cvec[const.index("m_c")] * cvec[const.index("c_c")]
+        G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + self.carcass_conductance
+        #: sample times [s], the tread's heat capacity [J/K] and its conductance to air, track and carcass [W/K]
+        self.t, self.heat_capacity, self.conductance = t, mc, G
+        #: the baseline's modelled tread (its reading) and what the reading misses, measured - modelled [degC]
+        self.modelled = res["modelled"].to_numpy(dtype=float)
+        err_raw = meas - self.modelled
+        self.missed_reading = err_raw
         target = mc * self.smooth(err_raw, deriv=1, dt=dt) + G * self.smooth(err_raw)
         D = self.smooth(np.column_stack(absorbed)) if absorbed else np.zeros((t.size, 0))
         ok = np.isfinite(target) & np.all(np.isfinite(D), axis=1)
@@ -358,15 +380,19 @@ class FeatureSampler:
         evaluated in the baseline model plus their terms, the others in a model of their
         terms alone (the same Context, quantities and options; fewer flows to compute).
         """
-        out = np.zeros((int(self.ok.sum()), len(features)))
+        return self.usable(self.values(features, shape))
+
+    def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
+        """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned."""
+        out = np.zeros((self.t.size, len(features)))
         own = [i for i, f in enumerate(features) if "x.p(" not in f.source()]
         rest = [i for i in range(len(features)) if i not in own]
         for group, alone in ((own, True), (rest, False)):
             if group:
-                out[:, group] = self._evaluate([features[i] for i in group], shape or {}, alone)
+                out[:, group] = self._values([features[i] for i in group], shape or {}, alone)
         return out
 
-    def _evaluate(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:
+    def _values(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:
         terms = [FeatureTerm(f) for f in features]
         model = ThermalModel(terms, options=self.base.model.options) if alone else self.base.model.add(*terms)
         built = model.build(compile=False)
@@ -377,9 +403,21 @@ class FeatureSampler:
         if id(built) not in self._maps:
             self._maps[id(built)] = (built, built.flows.map(X.shape[0]))
         Q = np.asarray(self._maps[id(built)][1](X.T, U.T, p, cvec)).T
-        idx = [built.term_names.index(term.name) for term in terms]
-        Phi = self.smooth(Q[:, idx])[self.ok]
-        return np.where(np.isfinite(Phi), Phi, 0.0)
+        return Q[:, [built.term_names.index(term.name) for term in terms]]
+
+    def usable(self, v: np.ndarray) -> np.ndarray:
+        """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0."""
+        out = self.smooth(v)[self.ok]
+        return np.where(np.isfinite(out), out, 0.0)
+
+    def with_target(self, target: np.ndarray, absorbed: np.ndarray, tread: np.ndarray) -> "FeatureSampler":
+        """This sampler with another target and absorbed directions (every sample of the fit laps,
+        smoothed here) and features evaluated along another tread temperature."""
+        view = copy.copy(self)
+        view.tread = np.asarray(tread, dtype=float)
+        view.target = self.usable(np.asarray(target, dtype=float)[:, None])[:, 0]
+        view.absorbed = self.usable(np.asarray(absorbed, dtype=float).reshape(self.t.size, -1))
+        return view
 
     def evaluate_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
                                ) -> tuple[np.ndarray, np.ndarray]:
@@ -404,9 +442,7 @@ class FeatureSampler:
         pidx = [built.param_names.index(m) for m in names]
         Q = np.asarray(Q).T[:, idx]
         J = np.asarray(J).reshape(nt, n, npar)[idx][:, :, pidx].transpose(1, 0, 2)
-        Phi = self.smooth(Q)[self.ok]
-        dPhi = self.smooth(J.reshape(n, -1)).reshape(n, len(idx), len(pidx))[self.ok]
-        return np.where(np.isfinite(Phi), Phi, 0.0), np.where(np.isfinite(dPhi), dPhi, 0.0)
+        return self.usable(Q), self.usable(J.reshape(n, -1)).reshape(-1, len(idx), len(pidx))
 
     def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:
         return RegressionData(self.evaluate(features, shape), self.target, self.laps, self.absorbed)

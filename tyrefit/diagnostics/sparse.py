@@ -1,4 +1,5 @@
-"""Sparse regression for :mod:`.discover`: STLSQ, greedy forward supports, lap-wise cross-validation.
+"""Sparse regression for :mod:`.discover`: STLSQ, greedy forward supports, lap-wise cross-validation,
+and the refinement of the features' shape values by variable projection.
 
 pysindy's STLSQ would fit (sequentially thresholded least squares is the SINDy
 optimiser), but pysindy 2 needs numpy >= 2 and pulls scikit-learn, joblib,
@@ -11,8 +12,10 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import Protocol, Sequence
 
 import numpy as np
+from scipy.optimize import least_squares
 
 #: the smallest support that explains all but this share of the variance the best support
 #: explains (in lap-wise cross-validation) wins
@@ -26,6 +29,13 @@ STLSQ_ITERATIONS = 25
 #: a feature keeping less than this share of its spread once the absorbed directions are
 #: projected out is one a refit of the baseline already provides
 ABSORBED_SHARE = 1e-3
+#: most evaluations of the shape refinement
+REFINE_EVALUATIONS = 20
+#: relative tolerances of the shape refinement (on the shape values and on what the fit leaves)
+REFINE_XTOL = 1e-4
+REFINE_FTOL = 1e-5
+#: share of a shape value's range taken as its typical step in the refinement
+REFINE_STEP_SHARE = 0.05
 
 
 @dataclass(frozen=True)
@@ -33,10 +43,11 @@ class RegressionData:
     """What the sparse regression sees, one row per usable residual sample of the fit laps."""
 
     Phi: np.ndarray  #: (n, m) smoothed feature values [feature units]
-    target: np.ndarray  #: (n,) missing tread heat [W]
+    #: (n,) what is missing: the tread heat [W], or the reading the model misses [degC]
+    target: np.ndarray
     laps: np.ndarray  #: (n,) lap of each row
-    #: (n, k) change of the baseline's net tread heat per unit change of each free parameter [W per unit]:
-    #: a refit moves along these, so they are projected out of the target and the features
+    #: (n, k) what a refit of the baseline's free parameters moves the target by, per unit change of
+    #: each (the net tread heat [W], or the reading [degC]): projected out of the target and the features
     absorbed: np.ndarray
 
 
@@ -122,14 +133,13 @@ def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float 
     """Support, physical coefficients, cross-validated RMS error and that of the empty model.
 
     Nothing is chosen unless the best support explains more than ``min_cv_share`` of the
-    missing heat's variance in cross-validation.  The directions a refit of the baseline
+    target's variance in cross-validation.  The directions a refit of the baseline
     absorbs are projected out of the features and the target
     first (Frisch-Waugh-Lovell), so a feature the baseline already has is not chosen.
     """
     laps = data.laps
     raw_scale = np.sqrt(np.mean(data.Phi ** 2, axis=0))
-    Phi = project_out(data.absorbed, data.Phi)
-    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    Phi, target = _projected(data)
     scale = np.sqrt(np.mean(Phi ** 2, axis=0))
     usable = scale > ABSORBED_SHARE * raw_scale
     A = np.zeros_like(Phi)
@@ -157,10 +167,24 @@ def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float 
     return support, coef, err, empty
 
 
+def _projected(data: RegressionData) -> tuple[np.ndarray, np.ndarray]:
+    """The features and the target of ``data`` with the absorbed directions projected out."""
+    return project_out(data.absorbed, data.Phi), project_out(data.absorbed, data.target[:, None])[:, 0]
+
+
+def cv_errors(data: RegressionData) -> tuple[float, float]:
+    """Lap-wise cross-validated RMS error of a fit on every column of ``data``, and that of the empty model.
+
+    The absorbed directions are projected out first, as in :func:`sparse_regression`.
+    """
+    Phi, target = _projected(data)
+    folds = _folds(data.laps)
+    return _cv_error(Phi, target, tuple(range(Phi.shape[1])), folds), _cv_error(Phi, target, (), folds)
+
+
 def prune(data: RegressionData) -> tuple[tuple[int, ...], float]:
     """The smallest subset of the columns of ``data`` that explains enough (see ``PARSIMONY``)."""
-    Phi = project_out(data.absorbed, data.Phi)
-    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    Phi, target = _projected(data)
     folds = _folds(data.laps)
     m = Phi.shape[1]
     empty = _cv_error(Phi, target, (), folds)
@@ -174,7 +198,65 @@ def prune(data: RegressionData) -> tuple[tuple[int, ...], float]:
 
 def physical_coefficients(data: RegressionData) -> np.ndarray:
     """Least-squares coefficients of every column of ``data`` (absorbed directions projected out)."""
-    Phi = project_out(data.absorbed, data.Phi)
-    target = project_out(data.absorbed, data.target[:, None])[:, 0]
+    Phi, target = _projected(data)
     coef, *_ = np.linalg.lstsq(Phi, target, rcond=None)
     return coef
+
+
+class ShapeSampler(Protocol):
+    """What :func:`refine_shapes` needs of a sampler (:class:`~.features.FeatureSampler`)."""
+
+    target: np.ndarray
+    absorbed: np.ndarray
+
+    def evaluate(self, features: Sequence, shape: dict[str, float] | None = None) -> np.ndarray: ...
+
+    def evaluate_with_jacobian(self, features: Sequence, shape: dict[str, float]
+                               ) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def refine_shapes(sampler: ShapeSampler, features: Sequence) -> dict[str, float]:
+    """Shape values (thresholds, edges) that let ``features`` best explain the sampler's target.
+
+    Variable projection: for given shape values the coefficients are a least-squares
+    fit, and the shape values minimise what that fit leaves, with the features' exact
+    Jacobian.  A feature with shape values may read no baseline parameter (every
+    shaped feature of the libraries reads only channels, quantities, states and its own shape).
+    """
+    shape = [sp for f in features for sp in f.shape]
+    if not shape:
+        return {}
+    names = [sp.name for sp in shape]
+    lo = np.array([sp.bounds[0] for sp in shape], dtype=float)
+    hi = np.array([sp.bounds[1] for sp in shape], dtype=float)
+    x0 = np.clip([sp.value for sp in shape], lo, hi)
+    target = project_out(sampler.absorbed, sampler.target[:, None])[:, 0]
+    scale = float(np.sqrt(np.mean(target ** 2))) or 1.0
+
+    shaped = [i for i, f in enumerate(features) if f.shape]
+    sub = [features[i] for i in shaped]
+    Phi = project_out(sampler.absorbed, sampler.evaluate(features))
+    cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def at(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        key = np.asarray(theta, dtype=float).tobytes()
+        if key not in cache:
+            cache.clear()
+            values, d_values = sampler.evaluate_with_jacobian(sub, dict(zip(names, theta)))
+            Phi[:, shaped] = project_out(sampler.absorbed, values)
+            coef, *_ = np.linalg.lstsq(Phi, target, rcond=None)
+            r = (target - Phi @ coef) / scale
+            # variable projection (Kaufman): d r / d theta_j = -P_perp (d Phi / d theta_j) coef
+            J = np.empty((target.size, len(names)))
+            for j in range(len(names)):
+                col = project_out(sampler.absorbed, d_values[:, :, j] @ coef[shaped])
+                J[:, j] = -project_out(Phi, col[:, None])[:, 0] / scale
+            cache[key] = (r, J)
+        return cache[key]
+
+    r0 = at(x0)[0].copy()
+    sol = least_squares(lambda th: at(th)[0], x0, jac=lambda th: at(th)[1], bounds=(lo, hi),
+                        max_nfev=REFINE_EVALUATIONS, xtol=REFINE_XTOL, ftol=REFINE_FTOL,
+                        x_scale=np.maximum(np.abs(x0), hi - lo) * REFINE_STEP_SHARE)
+    best = sol.x if sol.cost <= 0.5 * float(np.sum(r0 ** 2)) else x0
+    return dict(zip(names, (float(v) for v in best)))

@@ -210,7 +210,8 @@ def _verdict_line(cd: "CornerDiagnosis") -> str:
 
 
 def _discovery_box(disc) -> str:
-    """The term sparse regression found: its expression, coefficients, and whether held-out laps kept it."""
+    """The term (or sensor) sparse regression found: its expression, coefficients, and whether held-out laps
+    kept it."""
     if not disc.features:
         return f"<div class=box><b>Discovery</b>: nothing found ({_e(disc.why)})</div>"
     coef = ", ".join(f"{_e(k)} = {v:.4g}" for k, v in disc.coefficients.items())
@@ -218,7 +219,9 @@ def _discovery_box(disc) -> str:
     kept = ("<b>kept</b>" if disc.kept else "<b>not kept</b>")
     use = (f"<p>Add it with <code>tyrefit fit FILE --add {_e(disc.file)}:{_e(disc.class_name)}</code></p>"
            if disc.kept and disc.file else "")
-    return (f"<div class=box><b>Discovery</b>: <code>Q = {_e(disc.expression)}</code><br>{coef}<br>"
+    lhs = "reading = T_tread + " if disc.kind == "sensor" else "Q = "
+    return (f"<div class=box><b>Discovery</b> ({_e(disc.kind)}): "
+            f"<code>{lhs}{_e(disc.expression)}</code><br>{coef}<br>"
             f"refit RMSE {_fmt(disc.refit_rmse_C, '.3f')} °C; held-out lap(s) {_e(held)}: "
             f"{_fmt(disc.holdout_rmse_C, '.3f')} °C against {_fmt(disc.baseline_holdout_rmse_C, '.3f')} °C "
             f"without it (noise floor {_fmt(disc.noise_floor_C, '.3f')} °C): {kept} — {_e(disc.why)}{use}</div>")

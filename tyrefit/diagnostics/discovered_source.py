@@ -1,0 +1,98 @@
+"""The text of ``discovered.py``: a discovered effect written as a ready ``Term`` or ``Sensor`` class.
+
+A *term* (``kind="term"``) adds a tread heat flow, ``Q = sum_i k_i * feature_i`` [W]; a
+*sensor* (``kind="sensor"``) adds an offset to the reading, ``y = T + sum_i k_i * feature_i``
+[K].  Each coefficient and each shape value (a threshold, the edges of a stretch of
+track) is one ``Parameter`` of the class, so ``tyrefit fit --add DIR/discovered.py:Name``
+refits them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+from ..exceptions import TyrefitError
+from .features import Feature
+
+#: class name of a discovered term or sensor
+CLASS_NAME = "Discovered"
+#: the forms a discovered effect is written in
+KINDS = ("term", "sensor")
+#: the unit a coefficient multiplies its feature's unit into, by kind
+COEFFICIENT_UNIT = {"term": "W", "sensor": "K"}
+
+
+@dataclass(frozen=True)
+class TermSpec:
+    """What a discovered class is written from: a tread heat (``kind="term"``) or a reading offset
+    (``kind="sensor"``)."""
+
+    corner: str
+    features: tuple[Feature, ...]
+    values: dict[str, float]
+    bounds: dict[str, tuple[float, float]]
+    kind: str = "term"
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise TyrefitError(f"a discovered effect is a {' or a '.join(KINDS)}, not {self.kind!r}")
+
+
+def coefficient_name(feature: Feature) -> str:
+    return f"k_{feature.name}"
+
+
+def coefficient_unit(feature: Feature, kind: str = "term") -> str:
+    return f"{COEFFICIENT_UNIT[kind]} per {feature.unit}"
+
+
+def expression(features: Sequence[Feature]) -> str:
+    """The heat flow (or reading offset) with named coefficients and shape values."""
+    return " + ".join(f"{coefficient_name(f)} * ({f.source(symbolic=True)})" for f in features)
+
+
+def class_source(spec: TermSpec, class_name: str = CLASS_NAME) -> str:
+    """The text of the ``Term`` (or ``Sensor``) class of a discovered effect."""
+    params = []
+    for f in spec.features:
+        k = coefficient_name(f)
+        lo, hi = spec.bounds[k]
+        params.append(f'        Parameter("{k}", {spec.values[k]!r}, ({lo!r}, {hi!r}), '
+                      f'"{coefficient_unit(f, spec.kind)}", "{f.note}"),')
+        for sp in f.shape:
+            params.append(f'        Parameter("{sp.name}", {spec.values[sp.name]!r}, ({sp.bounds[0]!r}, '
+                          f'{sp.bounds[1]!r}), "{sp.unit}", "{sp.description}"),')
+    body = "\n            + ".join(f'x.p("{coefficient_name(f)}") * ({f.source(symbolic=True)})'
+                                    for f in spec.features)
+    summary = " + ".join(coefficient_name(f) + " * " + f.name for f in spec.features)
+    if spec.kind == "sensor":
+        head = (f'class {class_name}(Sensor):\n    """Discovered sensor reading of corner {spec.corner}: the '
+                f'reading exceeds the tread by {summary}."""\n\n    name = "discovered_{spec.corner}"\n')
+        method = f"    def output(self, x, signal):\n        return signal + ({body})\n"
+    else:
+        head = (f'class {class_name}(Term):\n    """Discovered tread heat of corner {spec.corner}: {summary}."""'
+                f'\n\n    name = "discovered_{spec.corner}"\n    into = {{"tread": +1}}\n')
+        method = f"    def heat(self, x):\n        return ({body})\n"
+    return f"{head}    parameters = (\n{chr(10).join(params)}\n    )\n\n{method}"
+
+
+def module_source(classes: Sequence[tuple[TermSpec, str]], header: str) -> str:
+    """The text of a ``discovered.py`` holding the given (spec, class name) pairs."""
+    blocks = "\n\n".join(class_source(spec, name) for spec, name in classes)
+    return f'''"""{header}"""
+
+import casadi as ca
+
+from tyrefit.model import Parameter, Sensor, Term
+
+
+{blocks}'''
+
+
+def term_source(corner: str, features: Sequence[Feature], values: dict[str, float],
+                bounds: dict[str, tuple[float, float]], header: str, class_name: str = CLASS_NAME,
+                kind: str = "term") -> str:
+    """The text of a ``discovered.py`` holding one class, ``Discovered`` unless named."""
+    spec = TermSpec(corner, tuple(features), dict(values), dict(bounds), kind)
+    return module_source([(spec, class_name)], header)
