@@ -29,13 +29,13 @@ from scipy import stats as _st
 from scipy.signal import savgol_filter
 
 from ..exceptions import TyrefitError
+from ..fit import CornerFit, FitOptions, fit
 from ..io.schema import CORNERS
-from ..fit import CornerFit, FitOptions, FitResult, fit
 from ..model.model import ThermalModel
-from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
+from .baseline import Baseline, baselines
 from .candidates import Candidate, lap_length, library, plausible_steps, score_tests, sensitivities
 from .regimes import EMPTY, RegimeAnalysis, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
@@ -151,54 +151,6 @@ class Diagnosis:
                                "bonferroni_tests": self.n_tests,
                                "floor_margin": FLOOR_MARGIN, "meaningful_share": MEANINGFUL_SHARE},
                 "corners": {c: d.to_dict() for c, d in self.corners.items()}}
-
-
-# ----------------------------------------------------------------- baseline
-@dataclass
-class Baseline:
-    """The fitted model a diagnosis starts from, for one corner."""
-
-    model: ThermalModel
-    values: dict[str, float]
-    free: list[str]
-    source: str
-    #: the gap policy the baseline was fitted with: the diagnosis replays it alike
-    gaps: GapPolicy = field(default_factory=GapPolicy)
-    #: the fitted initial state ({"tread_temp_C", "carcass_temp_C"}), the sha256 of the one recording
-    #: and the laps it was fitted on: a diagnosis of that same recording and laps starts from it
-    initial: dict[str, float] | None = None
-    fitted_on: str = ""
-    laps: tuple[int, ...] = ()
-
-    def initial_for(self, tel: "Telemetry") -> dict[str, float] | None:
-        """The fitted initial state if ``tel`` is the recording (and laps) the baseline was fitted on."""
-        same = bool(self.fitted_on) and self.fitted_on == tel.meta.sha256 and tuple(tel.lap_numbers) == self.laps
-        return dict(self.initial) if same and self.initial else None
-
-
-def baselines(params: "ParamsFile | FitResult", corners: Sequence[str]) -> dict[str, Baseline]:
-    out = {}
-    if isinstance(params, FitResult):
-        m = params.model.model
-        one = params.sources[0]["sha256"] if len(params.sources) == 1 else ""
-        for c in corners:
-            if c in params.corners:
-                f = params.corners[c]
-                out[c] = Baseline(m, {n: e.value for n, e in f.params.items()},
-                                  [n for n, e in f.params.items() if e.vary], "fit result", params.options.gaps,
-                                  dict(f.initial_states[0]), one, tuple(params.laps))
-        return out
-    m = params.model()
-    gaps = params.gap_policy()
-    inputs = params.provenance.get("inputs") or []
-    one = str(inputs[0].get("sha256") or "") if len(inputs) == 1 and isinstance(inputs[0], dict) else ""
-    laps = tuple(int(v) for v in params.provenance.get("laps_used") or ())
-    for c in corners:
-        if c in params.corners:
-            fitted = params.parameters(c)
-            out[c] = Baseline(m, fitted.valuesdict(), fitted.free, params.path, gaps, params.initial_state(c) or None,
-                              one, laps)
-    return out
 
 
 # ----------------------------------------------------------------- pieces

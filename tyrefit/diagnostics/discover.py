@@ -43,11 +43,12 @@ import numpy as np
 from ..exceptions import TyrefitError
 from ..fit import CornerFit, FitOptions, fit
 from ..model.effects import resolve
+from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .candidates import lap_length
-from .diagnose import Baseline, baselines
+from .baseline import Baseline, baselines
 from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
                                 module_source, term_source)
 from .features import Feature, FeatureSampler, feature_library
@@ -154,13 +155,14 @@ def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[fl
 
 
 # ----------------------------------------------------------------- held-out replay
-def _replay(tel: "Telemetry", model, values: dict[str, float], corner: str, laps: Sequence[int]) -> CornerFit:
+def _replay(tel: "Telemetry", model, values: dict[str, float], corner: str, laps: Sequence[int],
+            gaps: GapPolicy) -> CornerFit:
     return fit(tel, model=model, corners=[corner], laps=list(laps),
-               options=FitOptions(fix=dict(values), estimate_tread0=True))[corner]
+               options=FitOptions(fix=dict(values), estimate_tread0=True, gaps=gaps))[corner]
 
 
 def holdout_rmse(tel: "Telemetry", model, values: dict[str, float], cf: CornerFit, fit_laps: Sequence[int],
-                 holdout_laps: Sequence[int]) -> float:
+                 holdout_laps: Sequence[int], gaps: GapPolicy | None = None) -> float:
     """RMSE on the held-out laps with every parameter and the fitted initial state held.
 
     The stint is simulated from the start of the first fit lap through the last
@@ -170,7 +172,8 @@ def holdout_rmse(tel: "Telemetry", model, values: dict[str, float], cf: CornerFi
     first = min(fit_laps)
     span = [lp for lp in tel.lap_numbers if first <= lp <= max([*fit_laps, *holdout_laps])]
     fixed = {**values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}
-    whole = fit(tel, model=model, corners=[cf.corner], laps=span, options=FitOptions(fix=fixed))[cf.corner]
+    whole = fit(tel, model=model, corners=[cf.corner], laps=span,
+                options=FitOptions(fix=fixed, gaps=gaps or GapPolicy()))[cf.corner]
     res = whole.residuals
     r = res["residual"].to_numpy()[np.isin(res["lap"].to_numpy(), list(holdout_laps))]
     return float(np.sqrt(np.mean(r ** 2))) if r.size else math.nan
@@ -230,9 +233,9 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
     lib = list(features) if features is not None else feature_library(lap_length(tel))
     rlib = list(reading_features) if reading_features is not None else reading_library(lap_length(tel))
     base_model = base.model.build()
-    cf = _replay(tel, base_model, base.values, corner, fl)
+    cf = _replay(tel, base_model, base.values, corner, fl, base.gaps)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
-    base_hold = holdout_rmse(tel, base_model, base.values, cf, fl, hl)
+    base_hold = holdout_rmse(tel, base_model, base.values, cf, fl, hl, base.gaps)
     sampler = FeatureSampler(tel, base, corner, cf)
     kind, chosen, smp, choice, cv_err, cv_empty = _propose(tel, base, corner, fl, sampler, lib, rlib, max_terms,
                                                            min_cv_share)
@@ -335,7 +338,7 @@ def _reading_jacobian(tel: "Telemetry", base: Baseline, corner: str, fit_laps: l
     """d reading / d (free parameters, initial states) on the fit laps, from the baseline refitted there."""
     fixed = {n: v for n, v in base.values.items() if n not in base.free}
     res = fit(tel, model=base.model.build(), corners=[corner], laps=fit_laps,
-              options=FitOptions(fix=fixed, start=dict(base.values), estimate_tread0=True, tol=JACOBIAN_TOL,
+              options=FitOptions(fix=fixed, start=dict(base.values), estimate_tread0=True, tol=JACOBIAN_TOL, gaps=base.gaps,
                                  threads=1))[corner]
     return res.jacobian[: res.n_samples]
 
@@ -364,10 +367,10 @@ def _refit(tel: "Telemetry", base: Baseline, corner: str, term: Term | Sensor, s
     fixed = {n: v for n, v in base.values.items() if n not in base.free}
     model = base.model.add(term).build()
     res = fit(tel, model=model, corners=[corner], laps=fit_laps,
-              options=FitOptions(fix=fixed, start={**base.values, **start}, estimate_tread0=True,
+              options=FitOptions(fix=fixed, start={**base.values, **start}, estimate_tread0=True, gaps=base.gaps,
                                  tol=REFIT_TOL, threads=1))[corner]
     values = {n: e.value for n, e in res.params.items()}
-    hold = holdout_rmse(tel, model, values, res, fit_laps, holdout_laps)
+    hold = holdout_rmse(tel, model, values, res, fit_laps, holdout_laps, base.gaps)
     return values, res.rmse, hold, res.converged
 
 
@@ -376,8 +379,8 @@ def _replay_values(tel: "Telemetry", base: Baseline, corner: str, term: Term | S
     """RMSE on the fit laps and on the held-out laps of the baseline plus ``term``, every value held."""
     built = base.model.add(term).build()
     held = {n: v for n, v in values.items() if n in built.param_names}
-    cf = _replay(tel, built, held, corner, fit_laps)
-    return cf.rmse, holdout_rmse(tel, built, held, cf, fit_laps, holdout_laps)
+    cf = _replay(tel, built, held, corner, fit_laps, base.gaps)
+    return cf.rmse, holdout_rmse(tel, built, held, cf, fit_laps, holdout_laps, base.gaps)
 
 
 def _contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], values: dict[str, float]

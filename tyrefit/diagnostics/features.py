@@ -48,7 +48,7 @@ from .sparse import RegressionData
 if TYPE_CHECKING:  # pragma: no cover
     from ..fit import CornerFit
     from ..io.telemetry import Telemetry
-    from .diagnose import Baseline
+    from .baseline import Baseline
 
 #: prefix of the feature terms' names while the library is evaluated
 FEATURE_PREFIX = "discover_feature_"
