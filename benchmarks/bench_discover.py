@@ -57,7 +57,7 @@ def main() -> None:
     import tyrefit.io as tio
     from tyrefit.diagnostics import diagnose
     from tyrefit.diagnostics.discover import discover_corners
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.synth.generator import generate
 
     tmp = Path(tempfile.mkdtemp(prefix="tyrefit-bench-"))

@@ -32,7 +32,8 @@ def best_of(fn, n=3):
 
 def main() -> None:
     import tyrefit.io as tio
-    from tyrefit.fit import _prepare_run, fit
+    from tyrefit.fitting import fit
+    from tyrefit.fitting.problem import prepare_run
     from tyrefit.model.simulator import Simulator
     from tyrefit.model import TABLE1, ThermalModel
     from tyrefit.synth.generator import generate
@@ -53,7 +54,7 @@ def main() -> None:
     built = ThermalModel().build()
     t_sym = time.perf_counter() - t0
     t0 = time.perf_counter()
-    _ = built._kernels
+    _ = built.kernels
     t_kern = time.perf_counter() - t0
     t_fit, res = best_of(lambda: fit(tel, model=built))
     rows.append(("(a) 1 lap, 4 corners: fit after build", t_fit, "< 0.5 s"))
@@ -70,7 +71,7 @@ def main() -> None:
         t_ref = 0.0
         ratios = []
         for c in ("FL", "FR", "RL", "RR"):
-            run = _prepare_run(Simulator(built), tel, c, built.default_parameters(c))
+            run = prepare_run(Simulator(built), tel, c, built.default_parameters(c))
             t0 = time.perf_counter()
             sol, rmse_ref = fit_reference(tel, c, TABLE1[c], res[c].initial_states[0]["tread_temp_C"],
                                           run.carcass0_guess)

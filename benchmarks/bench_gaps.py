@@ -30,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
 
     import tyrefit.io as tio
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.io import write_mcap
     from tyrefit.model.simulator import GapPolicy
     from tyrefit.synth.generator import generate, quantized

@@ -25,7 +25,7 @@ def main() -> None:
     built = ThermalModel().build()
     t_sym = time.perf_counter() - t0
     t0 = time.perf_counter()
-    k = built._kernels
+    k = built.kernels
     t_cold = time.perf_counter() - t0
     U = {c: frame_inputs(built, frame, c, time=t, constants={}) for c in ("FL", "FR", "RL", "RR")}
 

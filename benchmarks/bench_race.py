@@ -52,7 +52,7 @@ BUNDLED = Path(__file__).resolve().parents[1] / "telemetry" / "stint_5laps.mcap"
 
 def make_params(path: Path) -> None:
     from tyrefit import params
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.io import load
 
     params.write(fit(load(BUNDLED)), path)

@@ -17,7 +17,7 @@ import numpy as np
 
 def main() -> None:
     import tyrefit.io as tio
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.model import effects
     from tyrefit.synth.generator import SensorSpec, generate
 

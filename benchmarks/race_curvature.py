@@ -55,7 +55,7 @@ def main() -> None:
     import casadi as ca
 
     from tyrefit import params
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.io import load
     from tyrefit.model.grip import load_compound
     from tyrefit.race import Grid, IpoptSettings, RaceModel, RaceOptions

@@ -46,7 +46,7 @@ def main() -> None:
     a = ap.parse_args()
 
     from tyrefit import params
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.io import load
     from tyrefit.model.grip import load_compound
     from tyrefit.race import RaceOptions, solve_race

@@ -101,7 +101,7 @@ print(ext.fit_report())
 """)
 md("## 6. Compare on the fitted laps and on the held-out lap 5")
 code("""
-from tyrefit.fit import FitOptions
+from tyrefit.fitting import FitOptions
 
 def lap_rmse_on(recording, result, corner, model):
     '''RMSE per lap of a fit replayed over the whole recording (held-out laps included).'''

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import tyrefit.io as tio
 from tyrefit import params as P
 from tyrefit.exceptions import TyrefitError, TyrefitWarning
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 
 FUZZ = settings(max_examples=120, deadline=5000, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])

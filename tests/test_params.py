@@ -7,7 +7,7 @@ import yaml
 import tyrefit.io as tio
 from tyrefit import params as P
 from tyrefit.exceptions import ParamsFileError
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import effects
 from tyrefit.model.simulate import simulate
 

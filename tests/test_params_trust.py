@@ -11,7 +11,7 @@ import yaml
 import tyrefit.io as tio
 from tyrefit import params as P
 from tyrefit.exceptions import ParamsFileError, UntrustedCodeError
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import ThermalModel, effects
 
 TERM = '''

@@ -8,7 +8,7 @@ import pytest
 
 import tyrefit.io as tio
 from tyrefit.diagnostics import diagnose
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 
 REPO = Path(__file__).resolve().parents[1]
 #: the effect hidden in telemetry/mystery_5laps.mcap, at its default magnitude

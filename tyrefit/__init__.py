@@ -16,8 +16,8 @@ from ._version import __version__
 
 _LAZY = {
     "load": ("tyrefit.io", "load"),
-    "fit": ("tyrefit.fit", "fit"),
-    "FitResult": ("tyrefit.fit", "FitResult"),
+    "fit": ("tyrefit.fitting", "fit"),
+    "FitResult": ("tyrefit.fitting", "FitResult"),
     "simulate": ("tyrefit.model.simulate", "simulate"),
     "diagnose": ("tyrefit.diagnostics.diagnose", "diagnose"),
     "ThermalModel": ("tyrefit.model.model", "ThermalModel"),

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from .exceptions import TyrefitError
-from .fit import FitOptions, fit
+from .fitting import FitOptions, fit
 from .io.schema import CORNERS
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -60,7 +60,7 @@ from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .fit import FitResult
+    from .fitting import FitResult
 
 SCHEMA_NAME = "tyrefit.params"
 SCHEMA_VERSION = 1

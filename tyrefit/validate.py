@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable
 
 from .exceptions import FitSetupError
-from .fit import CornerFit, FitOptions, fit
+from .fitting import CornerFit, FitOptions, fit
 from .model.constants import INITIAL_TEMP_RANGE_C
 
 if TYPE_CHECKING:  # pragma: no cover

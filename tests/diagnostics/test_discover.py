@@ -21,7 +21,7 @@ from tyrefit.diagnostics.features import Feature, FeatureTerm, feature_library
 from tyrefit.diagnostics.reading import reading_library
 from tyrefit.diagnostics.sparse import stlsq
 from tyrefit.exceptions import TyrefitError
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import Parameter, Sensor, Term, ThermalModel
 from tyrefit.model.effects import resolve
 from tyrefit.model.simulate import model_inputs

@@ -14,7 +14,7 @@ import pytest
 
 import tyrefit.io as tio
 from tyrefit.diagnostics import diagnose
-from tyrefit.fit import FitOptions, fit
+from tyrefit.fitting import FitOptions, fit
 from tyrefit.model import ThermalModel, effects
 
 from .user_terms import BrakeDuctHeat

@@ -17,7 +17,7 @@ import tyrefit.io as tio
 from tyrefit.outputs import jsonable as _jsonable
 from tyrefit.diagnostics import diagnose
 from tyrefit.diagnostics.regimes import CARCASS, SENSOR, TREAD
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import Parameter, Term
 from tyrefit.model.sensor import Sensor
 from tyrefit.report.html import _regimes_section

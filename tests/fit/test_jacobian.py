@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import tyrefit.io as tio
-from tyrefit.fit import FitOptions, _CornerProblem, _prepare_run
+from tyrefit.fitting import FitOptions
+from tyrefit.fitting.problem import CornerProblem, prepare_run
 from tyrefit.model import ThermalModel, effects
 from tyrefit.model.simulator import Simulator
 
@@ -36,7 +37,7 @@ def test_fit_jacobian_matches_central_differences(synth_cache, extra, estimate_t
         params.set("tau_sensor", value=0.3)
     opts = FitOptions(estimate_tread0=estimate_tread0)
     sim = Simulator(built)
-    prob = _CornerProblem(sim, "RL", [_prepare_run(sim, tel, "RL", params)], params, opts)
+    prob = CornerProblem(sim, "RL", [prepare_run(sim, tel, "RL", params)], params, opts)
     _assert_jacobian_matches_central_differences(prob)
 
 
@@ -60,5 +61,5 @@ def test_jacobian_exact_across_a_cut(synth_cache, tmp_path):
     params = built.default_parameters("FL")
     params.set("sensor_offset", value=1.0)
     sim = Simulator(built)
-    prob = _CornerProblem(sim, "FL", [_prepare_run(sim, tel, "FL", params)], params, FitOptions())
+    prob = CornerProblem(sim, "FL", [prepare_run(sim, tel, "FL", params)], params, FitOptions())
     _assert_jacobian_matches_central_differences(prob)

@@ -6,7 +6,7 @@ import yaml
 
 import tyrefit.io as tio
 from tyrefit import params as P
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.synth.generator import SensorSpec
 
 

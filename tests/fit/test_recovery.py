@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tyrefit.io as tio
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import TABLE1
 
 P2_0006 = {c: {"p2": 0.006} for c in ("FL", "FR", "RL", "RR")}

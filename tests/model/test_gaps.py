@@ -9,7 +9,7 @@ import tyrefit.io as tio
 from tyrefit.diagnostics.candidates import library, sensitivities
 from tyrefit.diagnostics.diagnose import diagnose
 from tyrefit.exceptions import FitSetupError, ParamsFileError
-from tyrefit.fit import FitOptions, fit
+from tyrefit.fitting import FitOptions, fit
 from tyrefit.io import write_mcap
 from tyrefit.model.simulate import simulate
 from tyrefit.model.simulator import GapPolicy, Simulator

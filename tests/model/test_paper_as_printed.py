@@ -12,7 +12,7 @@ import yaml
 import tyrefit.io as tio
 from tyrefit import params as P
 from tyrefit.exceptions import ModelError, ParamsFileError
-from tyrefit.fit import fit
+from tyrefit.fitting import fit
 from tyrefit.model import TABLE1, ModelOptions, ThermalModel
 from tyrefit.model.constants import FRONT_CONSTANTS
 from tyrefit.model.options import C_S_BEYOND_ALPHA_C, CS_LINE, CS_SATURATE, OPTIONS

@@ -65,7 +65,7 @@ def test_sensitivities_match_central_differences(built):
     x0 = built.initial_state(70, 80)
     S0 = np.zeros((built.nx, built.ntheta))
     S0[:, built.np:] = np.eye(built.nx)
-    k = built._kernels
+    k = built.kernels
     X, S, Y, DY = k.simulate_sens(U, np.diff(t), p, c, x0, S0)
     for j in range(built.ntheta):
         h = 1e-5 * max(1.0, abs(np.r_[p, x0][j]))
@@ -96,9 +96,21 @@ def test_vm_and_compiled_agree():
 
 
 def test_time_constants_carcass_minutes_tread_seconds(built):
+    """-1 / the eigenvalues of the balances' Jacobian at the operating point, here by central
+    differences of the public ``rhs``: the carcass mode minutes, the tread mode seconds."""
+    op = dict(speed=55.0, wheel_vx=55.0, fz=4000.0, slip_angle=0.03, ambient_temp=25.0, track_temp=35.0)
+    u = [op.get(n, 0.0) for n in built.input_names]
+    x0 = built.initial_state(80.0, 80.0)  # the state time_constants linearises at by default
     for corner in ("FL", "FR", "RL", "RR"):
-        tau = built.time_constants(corner, dict(speed=55.0, wheel_vx=55.0, fz=4000.0, slip_angle=0.03))
-        print(corner, "time constants [s]:", np.round(tau, 2))
+        tau = built.time_constants(corner, op)
+        p, c = built.param_vector(built.default_parameters(corner)), built.constants(corner)
+
+        def rhs(x):
+            return np.asarray(built.rhs(list(x), u, p, c)).ravel()
+
+        h = 1e-3
+        J = np.column_stack([(rhs(x0 + h * e) - rhs(x0 - h * e)) / (2 * h) for e in np.eye(built.nx)])
+        np.testing.assert_allclose(tau, np.sort(-1.0 / np.linalg.eigvals(J).real)[::-1], rtol=1e-6)
         assert 90.0 <= tau[0] <= 240.0  # about 1.5-4 min through the tread to air and track
         assert 1.0 <= tau[1] <= 10.0  # the tread: a few seconds
 

@@ -19,7 +19,7 @@ FAST = IpoptSettings(opt_level="-O0")
 def fitted_params(tmp_path_factory):
     """A parameter YAML fitted on a generated 2-lap stint (the same path a user takes)."""
     from tyrefit import params
-    from tyrefit.fit import fit
+    from tyrefit.fitting import fit
     from tyrefit.io import load
     from tyrefit.synth.generator import generate
 

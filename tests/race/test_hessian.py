@@ -125,7 +125,7 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
                                                                                           tmp_path):
     """The C loop over the nodes (two threads) computes what CasADi's own map computes; when the
     compiler fails, a warning says so and the map is used."""
-    import tyrefit.model.compile as mc
+    import tyrefit.codegen as cg
     from tyrefit.exceptions import TyrefitWarning
     from tyrefit.race.hessian import NodeBlocks, node_hessian_function
 
@@ -150,7 +150,7 @@ def test_compiled_node_blocks_match_the_virtual_machine_and_a_failing_compiler_f
     b3 = np.asarray(fn(X[3], U[3], Q[3], WF[3], WH[3])).reshape(S.size, S.size, order="F")
     np.testing.assert_allclose(B[3], b3, rtol=1e-12, atol=1e-12 * np.abs(b3).max())
 
-    monkeypatch.setattr(mc, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
+    monkeypatch.setattr(cg, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
     with pytest.warns(TyrefitWarning, match="compiling the race Hessian's node blocks with false failed, "
                                             "using the CasADi VM instead"):
         slow = NodeBlocks(fn, S, nx, nh, nq, opt_level="-O0")

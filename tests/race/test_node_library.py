@@ -10,7 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import tyrefit.race.compiled as rc
+import tyrefit.codegen as cg
 from tyrefit.model.grip import load_compound
 from tyrefit.race import RaceOptions, solve_race
 from tyrefit.race.model import RaceModel
@@ -38,7 +38,6 @@ def _mapped_jacobian(fn: ca.Function, nx: int, n: int) -> ca.Function:
 
 
 def test_node_library_matches_the_model_and_is_compiled_once(pf, monkeypatch, tmp_path):
-    import tyrefit.model.compile as mc
     from tyrefit.exceptions import TyrefitWarning
 
     monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
@@ -61,15 +60,15 @@ def test_node_library_matches_the_model_and_is_compiled_once(pf, monkeypatch, tm
     def no_compiler(*args, **kwargs):
         raise AssertionError("the compiler was run although the library is cached")
 
-    monkeypatch.setattr(rc, "subprocess", type("NoCompiler", (), {"run": staticmethod(no_compiler)}))
+    monkeypatch.setattr(cg, "subprocess", type("NoCompiler", (), {"run": staticmethod(no_compiler)}))
     again = RaceModel(pf, load_compound("supersoft"), wear=True).compiled_node_function("-O0")
     assert again.class_name() == "External"
     np.testing.assert_allclose(again(X[:, 0], U[0, 0], Q[:, 0])[0].full(), g_ref.full()[:model.nx], rtol=1e-12)
-    monkeypatch.setattr(rc, "subprocess", subprocess)
+    monkeypatch.setattr(cg, "subprocess", subprocess)
 
     # another compound is another node function: it needs the (failing) compiler, the VM is used
     other = RaceModel(pf, load_compound("medium"), wear=True)
-    monkeypatch.setattr(mc, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
+    monkeypatch.setattr(cg, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
     with pytest.warns(TyrefitWarning, match="compiling the race model's node function failed, using the CasADi "
                                             "VM instead") as rec:
         vm = other.compiled_node_function("-O0")
@@ -90,15 +89,14 @@ def test_a_race_solved_with_the_node_library_equals_the_compiled_nlp(pf):
 
 
 def test_auto_compiles_the_whole_nlp_only_for_one_lap(monkeypatch):
-    import tyrefit.model.compile as mc
     from tyrefit.race import IpoptSettings
 
-    monkeypatch.setattr(mc, "find_compiler", lambda: "cc")
+    monkeypatch.setattr(cg, "find_compiler", lambda: "cc")
     auto = IpoptSettings()
     assert auto.compile_mode(916, 1) == "nlp"      # one lap at 5 m
     assert auto.compile_mode(3001, 1) == "node"    # one lap on a very fine grid
     assert auto.compile_mode(367, 2) == "node"     # two laps at 25 m: every race length would compile anew
     assert IpoptSettings(compile="nlp").compile_mode(13726, 15) == "nlp"
     assert IpoptSettings(compile="none").compile_mode(916, 1) == "none"
-    monkeypatch.setattr(mc, "find_compiler", lambda: None)
+    monkeypatch.setattr(cg, "find_compiler", lambda: None)
     assert auto.compile_mode(916, 1) == "none"

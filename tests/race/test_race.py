@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 import yaml
 
-from tyrefit.race import RaceError, RaceOptions, lap_table, resimulate, solve_race, write_results
+from tyrefit.race import RaceError, RaceOptions, resimulate, solve_race, write_results
 
 from .conftest import FAST
 
@@ -29,7 +30,12 @@ def test_cold_first_lap_is_slowest(no_wear_race):
     sol = no_wear_race
     lt = sol.lap_times
     assert lt[0] > lt[1:].max() + 0.05, lt
-    assert int(np.argmin(lt)) + 1 in (2, 3, 4)
+    # each lap takes the time the car needs at its speeds: the trapezoidal integral of ds / v (the
+    # collocation's own rule), computed here from the speeds and not from the time state
+    s, v = sol.grid.s, sol.speed
+    by_hand = [np.sum(np.diff(s[sl]) * 0.5 * (1.0 / v[sl][1:] + 1.0 / v[sl][:-1]))
+               for sl in (sol.lap_slice(k) for k in range(1, sol.grid.laps + 1))]
+    np.testing.assert_allclose(lt, by_hand, rtol=1e-7)
     assert all(st.success for st in sol.stages)
     # tread starts at 60 degC and warms up
     assert sol.state("tread_FL")[0] == pytest.approx(60.0)
@@ -46,10 +52,17 @@ def test_results_files(no_wear_race, tmp_path):
     assert {"laps.csv", "race.yaml", "traces.csv", "temperatures.png", "lap_times.png", "speed.png",
             "wear.png"} <= names
     doc = yaml.safe_load((tmp_path / "race.yaml").read_text())
-    assert doc["race"]["laps"] == 4 and doc["paper"]["fastest_lap_s"] == 81.08
+    assert doc["race"]["laps"] == 4
     assert len(doc["laps"]) == 4 and "tread_peak_C_FL" in doc["laps"][0]
-    tab = lap_table(no_wear_race)
-    assert tab["delta_s"].min() == 0.0
+    # the files hold the solution's laps (race.yaml rounds to 4 decimals, laps.csv to 6 digits), and
+    # the race time is their sum
+    lt = no_wear_race.lap_times
+    assert [lap["time_s"] for lap in doc["laps"]] == pytest.approx(lt, abs=5.1e-5)
+    assert doc["result"]["total_time_s"] == pytest.approx(lt.sum(), abs=1e-6)
+    assert doc["result"]["fastest_lap"] == int(np.argmin(lt)) + 1
+    csv = pd.read_csv(tmp_path / "laps.csv")
+    np.testing.assert_allclose(csv["time_s"], lt, rtol=1e-5)
+    np.testing.assert_allclose(csv["delta_s"], lt - lt.min(), atol=1e-4)
     assert not any(p.name.endswith(".tmp") for p in tmp_path.iterdir())
 
 

@@ -61,4 +61,16 @@ def test_strategy_agrees_with_brute_force(pf):
     # the two estimates of each one-stop race agree closely (the stints are nearly independent)
     assert np.max(np.abs(one["race_time_s"].to_numpy() - brute["race_time_s"].to_numpy())) < 0.5
     fig = S.strategy_figure(curves, R, loss, S.pit_loss_sensitivity(curves, R, [0.0, loss], max_stops=1))
-    assert len(fig.axes) >= 3
+    stint_ax, one_stop_ax, loss_ax = fig.axes
+    # the figure shows these races: each stint's mean lap, the one-stop race time by pit lap (that of
+    # the whole-race re-solves, to the same 0.5 s), and the best one-stop race, which is faster by
+    # exactly the pit loss when the stop costs nothing
+    (stints,) = stint_ax.get_lines()
+    np.testing.assert_allclose(stints.get_xdata() * stints.get_ydata(), curves["supersoft"].times)
+    (by_pit_lap,) = one_stop_ax.get_lines()
+    np.testing.assert_array_equal(by_pit_lap.get_xdata(), brute["pit_lap"])
+    assert np.max(np.abs(by_pit_lap.get_ydata() - brute["race_time_s"].to_numpy())) < 0.5
+    (best,) = [line for line in loss_ax.get_lines() if line.get_label() == "1 stop"]
+    np.testing.assert_allclose(best.get_xdata(), [0.0, loss])
+    best_at_loss = by_pit_lap.get_ydata().min()
+    np.testing.assert_allclose(best.get_ydata(), [best_at_loss - loss, best_at_loss], rtol=1e-12)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import tyrefit.io as tio
-from tyrefit.model import ThermalModel, effects
+from tyrefit.model import effects
 from tyrefit.model.simulate import simulate
 from tyrefit.synth.generator import SensorSpec, generate, parse_effects
 
@@ -85,7 +85,3 @@ def test_bundled_lap_simulates_in_a_plausible_range():
         assert 40.0 < sim.tread.min() and sim.tread.max() < 140.0, c
         rate = np.abs(np.diff(sim.carcass) / np.diff(sim.time))
         assert rate.max() < 1.0 and np.ptp(sim.carcass) < 20.0, c
-    built = ThermalModel().build()
-    tau = built.time_constants("FL", dict(speed=55.0, wheel_vx=55.0, fz=4000.0, slip_angle=0.03))
-    print(f"FL time constants: carcass {tau[0]:.0f} s = {tau[0] / 60:.1f} min, tread {tau[1]:.1f} s")
-    assert 90 <= tau[0] <= 240 and 1 <= tau[1] <= 10

@@ -65,8 +65,8 @@ def fit(
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     from .. import params as P
-    from ..fit import FitOptions
-    from ..fit import fit as run_fit
+    from ..fitting import FitOptions
+    from ..fitting import fit as run_fit
     from ..model.options import ModelOptions
     from ..model.simulator import GapPolicy
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Sequence
 
-from ..fit import FitResult
+from ..fitting import FitResult
 from ..model.model import ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import GapPolicy

@@ -1,7 +1,7 @@
 """``tyrefit diagnose``: where the model fails, and which physical effect is missing.
 
 :func:`diagnose` takes a recording and fitted parameters (a parameter file or
-a :class:`~tyrefit.fit.FitResult`) and returns a frozen :class:`Diagnosis`
+a :class:`~tyrefit.fitting.FitResult`) and returns a frozen :class:`Diagnosis`
 with, per corner: residual statistics and whiteness, repeatability over the
 lap, residuals by driving phase, lags, parameter stability lap by lap, the
 heat the tread balance is missing, where the error lives (:mod:`.regimes`), and the ranking of candidate effects
@@ -29,7 +29,7 @@ from scipy import stats as _st
 from scipy.signal import savgol_filter
 
 from ..exceptions import TyrefitError
-from ..fit import CornerFit, FitOptions, fit
+from ..fitting import CornerFit, FitOptions, fit
 from ..io.schema import CORNERS
 from ..model.model import ThermalModel
 from ..model.sensor import Sensor
@@ -391,7 +391,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     # compile the shared models once, before the threads start
     cand_list = [e for e in cand_effects]
     for base in {id(b.model): b for b in bases.values()}.values():
-        base.model.add(*[e for e in cand_list if e.name not in base.model.term_names]).build()._kernels
+        base.model.add(*[e for e in cand_list if e.name not in base.model.term_names]).build().kernels
 
     def one(item):
         corner, base = item

@@ -41,7 +41,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from ..exceptions import TyrefitError
-from ..fit import CornerFit, FitOptions, fit
+from ..fitting import CornerFit, FitOptions, fit
 from ..model.effects import resolve
 from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
@@ -57,7 +57,7 @@ from .sparse import physical_coefficients, prune, refine_shapes, sparse_regressi
 from .verdict import FLOOR_MARGIN, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fit import FitResult
+    from ..fitting import FitResult
     from ..io.telemetry import Telemetry
     from ..params import ParamsFile
 

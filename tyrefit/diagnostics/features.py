@@ -46,7 +46,7 @@ from ..model.terms import Context, Term
 from .sparse import RegressionData
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fit import CornerFit
+    from ..fitting import CornerFit
     from ..io.telemetry import Telemetry
     from .baseline import Baseline
 

@@ -55,7 +55,7 @@ from . import stats as S
 from .verdict import FLOOR_MARGIN
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fit import CornerFit
+    from ..fitting import CornerFit
     from ..io.telemetry import Telemetry
 
 #: quantile bins per variable

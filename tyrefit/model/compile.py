@@ -4,9 +4,9 @@ CasADi generates C code for the step and output functions (with and without
 forward sensitivities).  A small driver loop is appended and the whole file is
 compiled once with the system C compiler into a shared library, cached on disk
 under ``$TYREFIT_CACHE`` (default ``~/.cache/tyrefit``) and keyed by a hash of
-the generated source, so a model is compiled once per machine.  The library is
-called through ctypes, which releases the GIL, so corners simulate in parallel
-threads.
+the generated source, so a model is compiled once per machine (the compiler,
+the cache and the loading are :mod:`tyrefit.codegen`'s).  The library is called
+through ctypes, which releases the GIL, so corners simulate in parallel threads.
 
 Without a C compiler (or with ``compile=False``) the same loops run in the
 CasADi virtual machine through ``mapaccum``; this is slower, and a
@@ -16,12 +16,7 @@ CasADi virtual machine through ``mapaccum``; this is slower, and a
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
-import subprocess
-import tempfile
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -29,35 +24,21 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from ..exceptions import OutputError, TyrefitWarning
+from .. import codegen
+from ..codegen import DOUBLES, LONG, pointer
+from ..exceptions import ModelError
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import BuiltModel
 
-_DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-
-static int tf_alloc(casadi_int* n_arg, casadi_int* n_res, casadi_int* n_iw, casadi_int* n_w,
-                    const casadi_real*** arg, casadi_real*** res, casadi_int** iw, casadi_real** w) {
-  casadi_int a, r, i, ww;
-  *n_arg = *n_res = *n_iw = *n_w = 0;
-#define TF_MAX(fn) fn##_work(&a, &r, &i, &ww); if (a > *n_arg) *n_arg = a; if (r > *n_res) *n_res = r; \
-  if (i > *n_iw) *n_iw = i; if (ww > *n_w) *n_w = ww;
-  TF_MAX(tf_step) TF_MAX(tf_output) TF_MAX(tf_step_sens) TF_MAX(tf_output_sens)
-  *arg = (const casadi_real**) malloc(sizeof(casadi_real*) * (*n_arg + 1));
-  *res = (casadi_real**) malloc(sizeof(casadi_real*) * (*n_res + 1));
-  *iw = (casadi_int*) malloc(sizeof(casadi_int) * (*n_iw + 1));
-  *w = (casadi_real*) malloc(sizeof(casadi_real) * (*n_w + 1));
-  return (*arg && *res && *iw && *w) ? 0 : 1;
-}
-
+#: the driver loops over the samples; ``tf_alloc``/``tf_free`` come from :func:`tyrefit.codegen.work_arrays_c`
+_DRIVER = codegen.work_arrays_c("tf_step", "tf_output", "tf_step_sens", "tf_output_sens") + r"""
 /* Simulate N samples: X[N*NX] (X[0..NX) holds x0 on entry), Y[N]. */
 int tf_sim(long long N, const double* U, const double* dt, const double* p, const double* c,
            double* X, double* Y) {
-  casadi_int n_arg, n_res, n_iw, n_w; const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
+  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
   long long k; int flag = 0;
-  if (tf_alloc(&n_arg, &n_res, &n_iw, &n_w, &arg, &res, &iw, &w)) return 1;
+  if (tf_alloc(&arg, &res, &iw, &w)) return 1;
   for (k = 0; k < N; ++k) {
     arg[0] = X + k * TF_NX; arg[1] = U + k * TF_NU; arg[2] = p; arg[3] = c; res[0] = Y + k;
     flag |= tf_output(arg, res, iw, w, 0);
@@ -67,16 +48,16 @@ int tf_sim(long long N, const double* U, const double* dt, const double* p, cons
       flag |= tf_step(arg, res, iw, w, 0);
     }
   }
-  free(arg); free(res); free(iw); free(w);
+  tf_free(arg, res, iw, w);
   return flag;
 }
 
 /* With forward sensitivities: S[N*NX*NT] (column-major NX x NT per sample; S[0] holds S0), DY[N*NT]. */
 int tf_sim_sens(long long N, const double* U, const double* dt, const double* p, const double* c,
                 double* X, double* S, double* Y, double* DY) {
-  casadi_int n_arg, n_res, n_iw, n_w; const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
+  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
   long long k; int flag = 0;
-  if (tf_alloc(&n_arg, &n_res, &n_iw, &n_w, &arg, &res, &iw, &w)) return 1;
+  if (tf_alloc(&arg, &res, &iw, &w)) return 1;
   for (k = 0; k < N; ++k) {
     arg[0] = X + k * TF_NX; arg[1] = S + k * TF_NX * TF_NT; arg[2] = U + k * TF_NU; arg[3] = p; arg[4] = c;
     res[0] = Y + k; res[1] = DY + k * TF_NT;
@@ -88,35 +69,10 @@ int tf_sim_sens(long long N, const double* U, const double* dt, const double* p,
       flag |= tf_step_sens(arg, res, iw, w, 0);
     }
   }
-  free(arg); free(res); free(iw); free(w);
+  tf_free(arg, res, iw, w);
   return flag;
 }
 """
-
-
-def cache_dir() -> Path:
-    """The folder of compiled libraries, created if needed (:class:`OutputError` if it cannot be)."""
-    env = os.environ.get("TYREFIT_CACHE")
-    root = Path(env or os.path.join(os.path.expanduser("~"), ".cache", "tyrefit"))
-    what = f"TYREFIT_CACHE={env}" if env else f"the cache folder {root}"
-    for folder in (root, root / "kernels"):
-        if folder.exists() and not folder.is_dir():
-            raise OutputError(f"{what}: {folder} is a file, not a folder; point TYREFIT_CACHE at a folder")
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"{what}: {folder} cannot be created ({exc.strerror or exc}); "
-                              "point TYREFIT_CACHE at a writable folder") from None
-    if not os.access(root / "kernels", os.W_OK | os.X_OK):
-        raise OutputError(f"{what}: {root / 'kernels'} is not writable; point TYREFIT_CACHE at a writable folder")
-    return root / "kernels"
-
-
-def find_compiler() -> str | None:
-    for cc in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if cc and shutil.which(cc):
-            return shutil.which(cc)
-    return None
 
 
 @dataclass
@@ -139,7 +95,7 @@ class Kernels:
         X[0] = x0
         Y = np.zeros(N)
         if self.compiled:
-            flag = self.lib.tf_sim(ctypes.c_longlong(N), _ptr(U), _ptr(dt), _ptr(p), _ptr(c), _ptr(X), _ptr(Y))
+            flag = self.lib.tf_sim(LONG(N), pointer(U), pointer(dt), pointer(p), pointer(c), pointer(X), pointer(Y))
             if flag:
                 raise RuntimeError("compiled simulation kernel reported an evaluation error")
             return X, Y
@@ -164,8 +120,8 @@ class Kernels:
         Y = np.zeros(N)
         DY = np.zeros((N, nt))
         if self.compiled:
-            flag = self.lib.tf_sim_sens(ctypes.c_longlong(N), _ptr(U), _ptr(dt), _ptr(p), _ptr(c),
-                                        _ptr(X), _ptr(S), _ptr(Y), _ptr(DY))
+            flag = self.lib.tf_sim_sens(LONG(N), pointer(U), pointer(dt), pointer(p), pointer(c),
+                                        pointer(X), pointer(S), pointer(Y), pointer(DY))
             if flag:
                 raise RuntimeError("compiled simulation kernel reported an evaluation error")
         else:
@@ -196,12 +152,6 @@ class Kernels:
         return self._vm[key]
 
 
-def _ptr(a: np.ndarray):
-    if not (a.flags["C_CONTIGUOUS"] and a.dtype == np.float64):
-        raise ValueError("kernel arrays must be C-contiguous float64")
-    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-
-
 _WARNED = {"vm": False}
 
 
@@ -226,46 +176,31 @@ def _renamed(fn: ca.Function, name: str) -> ca.Function:
     return ca.Function(name, sx_in, fn.call(sx_in), fn.name_in(), fn.name_out())
 
 
-def compiled_kernels(model: "BuiltModel", request: bool | None) -> Kernels:
-    import time
+#: compiler flags of the simulation kernels
+_FLAGS = ["-O3", "-fPIC", "-shared"]
 
-    cc = find_compiler() if request is not False else None
+
+def compiled_kernels(model: "BuiltModel", request: bool | None) -> Kernels:
+    """The model's kernels: compiled (``request`` True or None) when a C compiler is found, else in the
+    CasADi VM -- with a warning once for ``None``, a :class:`ModelError` for ``True``."""
+    cc = codegen.find_compiler() if request is not False else None
     if cc is None:
         if request is True:
-            from ..exceptions import ModelError
-
             raise ModelError("compile=True but no C compiler (cc, gcc or clang) was found on PATH; "
                              "install one or use compile=None to fall back to the CasADi VM")
         if request is None and not _WARNED["vm"]:
             _WARNED["vm"] = True
-            warnings.warn("no C compiler found: tyrefit simulates in the CasADi virtual machine, "
-                          "about 10-50x slower; install gcc or clang for speed", TyrefitWarning, stacklevel=3)
+            codegen.warn_no_compiler("tyrefit simulates in the CasADi virtual machine, about 10-50x slower; "
+                                     "install gcc or clang for speed", stacklevel=3)
         return Kernels(model, compiled=False)
-    with tempfile.TemporaryDirectory(prefix="tyrefit-gen-") as tmp:
-        src = _generate_source(model, Path(tmp))
-    flags = ["-O3", "-fPIC", "-shared"]
-    key = hashlib.sha256((src + ca.__version__ + cc + " ".join(flags)).encode()).hexdigest()[:20]
-    target = cache_dir() / f"tyrefit_{key}.so"
-    t0 = time.perf_counter()
-    seconds = 0.0
-    if not target.exists():
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(prefix="tyrefit-cc-", dir=target.parent) as tmp:
-            c_file = Path(tmp) / "kernel.c"
-            c_file.write_text(src)
-            so_tmp = Path(tmp) / "kernel.so"
-            proc = subprocess.run([cc, *flags, "-o", str(so_tmp), str(c_file), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                warnings.warn(f"compiling the model with {cc} failed, using the CasADi VM instead: "
-                              f"{proc.stderr.strip()[:300]}", TyrefitWarning, stacklevel=3)
-                return Kernels(model, compiled=False)
-            os.replace(so_tmp, target)
-        seconds = time.perf_counter() - t0
-    lib = ctypes.CDLL(str(target))
-    dp = ctypes.POINTER(ctypes.c_double)
-    lib.tf_sim.argtypes = [ctypes.c_longlong, dp, dp, dp, dp, dp, dp]
-    lib.tf_sim.restype = ctypes.c_int
-    lib.tf_sim_sens.argtypes = [ctypes.c_longlong, dp, dp, dp, dp, dp, dp, dp, dp]
-    lib.tf_sim_sens.restype = ctypes.c_int
-    return Kernels(model, compiled=True, lib=lib, compile_seconds=seconds, library_path=str(target))
+
+    def write(tmp: Path) -> Path:
+        c_file = tmp / "tyrefit_kernel.c"
+        c_file.write_text(_generate_source(model, tmp))
+        return c_file
+
+    lib = codegen.cached_library("", write, cc, _FLAGS, what=f"the model with {cc}", stacklevel=3)
+    if lib.path is None:
+        return Kernels(model, compiled=False)
+    loaded = codegen.load_library(lib.path, tf_sim=[LONG] + [DOUBLES] * 6, tf_sim_sens=[LONG] + [DOUBLES] * 8)
+    return Kernels(model, compiled=True, lib=loaded, compile_seconds=lib.seconds, library_path=str(lib.path))

@@ -363,14 +363,15 @@ class BuiltModel:
         return np.array([tread, carcass] + [tread] * (self.nx - 2), dtype=float)
 
     @cached_property
-    def _kernels(self):
+    def kernels(self):
+        """The compiled simulation loops (:class:`~tyrefit.model.compile.Kernels`), built on first use."""
         from .compile import compiled_kernels
 
         return compiled_kernels(self, self._compile_request)
 
     @property
     def compiled(self) -> bool:
-        return self._kernels.compiled
+        return self.kernels.compiled
 
     def __repr__(self) -> str:
         return (f"<BuiltModel {MODEL_NAME} v{MODEL_VERSION}: terms={self.term_names}, "

@@ -92,7 +92,7 @@ def simulate_arrays(model: BuiltModel, corner: str, time: np.ndarray, inputs: np
     x = np.asarray(x0, dtype=float)
     if x.size != model.nx:
         raise ValueError(f"x0 needs {model.nx} values ({model.state_names}), got {x.size}")
-    X, Y = model._kernels.simulate(U, np.ascontiguousarray(np.diff(time)), p, c, x)
+    X, Y = model.kernels.simulate(U, np.ascontiguousarray(np.diff(time)), p, c, x)
     return Simulation(model, corner, time, X, Y, U, p)
 
 

@@ -252,7 +252,7 @@ class Simulator:
         tread follows the parameters and the carried carcass through the sensor model.
         """
         m = self.model
-        kern = m._kernels
+        kern = m.kernels
         p = np.ascontiguousarray(p, dtype=float)
         c = np.ascontiguousarray(m.constants(trace.corner))
         M = trace.sim_time.size

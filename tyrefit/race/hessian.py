@@ -28,39 +28,34 @@ eigen-decompositions are batched in NumPy.
 
 from __future__ import annotations
 
-import ctypes
 import os
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..exceptions import TyrefitWarning
+from .. import codegen
+from ..codegen import DOUBLES, LONG
+from .compiled import FLAGS
 
 __all__ = ["ConvexifiedHessian", "NodeBlocks", "node_hessian_function"]
 
 #: C loop over the nodes: node k's inputs at X + k*NX, U + k, Q + k*NQ, WF + k*NX, WH + k*NH (row-major
 #: (K+1, n) arrays), its dense m x m block (column-major) at B + k*M*M; the sizes are #defines written
-#: from the race model's layout
-_DRIVER = r"""
-#include <stdlib.h>
+#: from the race model's layout; ``tf_alloc``/``tf_free`` come from :func:`tyrefit.codegen.work_arrays_c`
+_DRIVER = codegen.work_arrays_c("race_node_hess") + r"""
 int tf_blocks(long long k0, long long k1, const double* X, const double* U, const double* Q,
               const double* WF, const double* WH, double* B) {
-  long long n_arg, n_res, n_iw, n_w, k; int flag = 0;
-  race_node_hess_work(&n_arg, &n_res, &n_iw, &n_w);
-  const double** arg = (const double**) malloc(sizeof(double*) * (n_arg + 1));
-  double** res = (double**) malloc(sizeof(double*) * (n_res + 1));
-  long long* iw = (long long*) malloc(sizeof(long long) * (n_iw + 1));
-  double* w = (double*) malloc(sizeof(double) * (n_w + 1));
-  if (!arg || !res || !iw || !w) { free(arg); free(res); free(iw); free(w); return 1; }
+  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
+  long long k; int flag = 0;
+  if (tf_alloc(&arg, &res, &iw, &w)) return 1;
   for (k = k0; k < k1; ++k) {
     arg[0] = X + k * TF_NX; arg[1] = U + k; arg[2] = Q + k * TF_NQ; arg[3] = WF + k * TF_NX; arg[4] = WH + k * TF_NH;
     res[0] = B + k * TF_M * TF_M;
     flag |= race_node_hess(arg, res, iw, w, 0);
   }
-  free(arg); free(res); free(iw); free(w);
+  tf_free(arg, res, iw, w);
   return flag;
 }
 """
@@ -94,15 +89,12 @@ class NodeBlocks:
 
     def __init__(self, fn: ca.Function, S: np.ndarray, nx: int, nh: int, nq: int, *,
                  opt_level: str | None = "-O1", threads: int = 1) -> None:
-        from ..model.compile import find_compiler
-        from .compiled import _FLAGS, _cached_library
-
         self.fn, self.m, self.nx, self.nh, self.nq = fn, int(np.size(S)), nx, nh, nq
         self.threads = max(1, int(threads))
         self.lib = None
         self._pool: ThreadPoolExecutor | None = None
         self._maps: dict[int, ca.Function] = {}
-        cc = find_compiler() if opt_level is not None else None
+        cc = codegen.find_compiler() if opt_level is not None else None
         if cc is None:
             return
 
@@ -116,15 +108,10 @@ class NodeBlocks:
             c_file.write_text(c_file.read_text() + "\n" + sizes + _DRIVER)
             return c_file
 
-        target, err = _cached_library(write, "race_node_hess", cc, [opt_level, *_FLAGS])
-        if target is None:
-            warnings.warn(f"compiling the race Hessian's node blocks with {cc} failed, using the CasADi VM "
-                          f"instead: {err}", TyrefitWarning, stacklevel=2)
-            return
-        self.lib = ctypes.CDLL(str(target))
-        dp = ctypes.POINTER(ctypes.c_double)
-        self.lib.tf_blocks.argtypes = [ctypes.c_longlong, ctypes.c_longlong] + [dp] * 6
-        self.lib.tf_blocks.restype = ctypes.c_int
+        lib = codegen.cached_library("race_node_hess", write, cc, [opt_level, *FLAGS],
+                                     what=f"the race Hessian's node blocks with {cc}", stacklevel=2)
+        if lib.path is not None:
+            self.lib = codegen.load_library(lib.path, tf_blocks=[LONG, LONG] + [DOUBLES] * 6)
 
     def parallel_map(self, fn, parts: list) -> list:
         """``[fn(p) for p in parts]``, on ``threads`` threads of one pool kept for the solve (the
@@ -146,7 +133,7 @@ class NodeBlocks:
             return b.T.reshape(n, m, m).transpose(0, 2, 1)
         arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in (X, U, Q, WF, WH)]
         B = np.empty((n, m, m))
-        ptrs = [a.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for a in (*arrays, B)]
+        ptrs = [codegen.pointer(a) for a in (*arrays, B)]
         cuts = np.linspace(0, n, self.threads + 1).astype(int)
         flags = self.parallel_map(lambda ab: self.lib.tf_blocks(int(ab[0]), int(ab[1]), *ptrs),
                                   list(zip(cuts[:-1], cuts[1:])))

@@ -9,6 +9,7 @@ from typing import Callable, Optional
 import casadi as ca
 import numpy as np
 
+from .. import codegen
 from .errors import RaceError
 
 __all__ = ["IpoptSettings", "IterationMonitor", "ipopt_options"]
@@ -76,10 +77,8 @@ class IpoptSettings:
         its Jacobian compiled and cached -- just in time with the exact Hessian -- so the NLP's size
         does not enter the compiled code; see :meth:`RaceModel.compiled_node_function`) or
         ``"none"`` (CasADi virtual machine)."""
-        from ..model.compile import find_compiler
-
         c = self.compile
-        if c is False or c == "none" or find_compiler() is None:
+        if c is False or c == "none" or codegen.find_compiler() is None:
             return "none"
         if c is True or c == "nlp":
             return "nlp"

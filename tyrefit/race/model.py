@@ -41,19 +41,19 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import warnings
 from functools import cached_property
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..exceptions import TyrefitWarning
+from .. import codegen
 from ..io.schema import CORNERS
 from ..model.grip import Compound
 from ..params import ParamsFile
 from ..vehicle import Car
 from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack_constraints
+from .compiled import FLAGS
 from .errors import RaceError
 from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
 from .vehicle import SmoothCar
@@ -219,9 +219,6 @@ class RaceModel:
                                                           # scratch files in the temp folder, not the cwd
                                                           "directory": tempfile.gettempdir() + os.sep}})
             return self._jit[key]
-        from ..model.compile import find_compiler
-        from .compiled import _FLAGS, _cached_library
-
         def write(tmp: Path) -> Path:
             gen = ca.CodeGenerator("race_node.c", {"with_header": False})
             gen.add(f)
@@ -229,15 +226,15 @@ class RaceModel:
             gen.generate(str(tmp) + os.sep)
             return tmp / "race_node.c"
 
-        cc = find_compiler()
-        target, err = (None, "no C compiler found") if cc is None else _cached_library(
-            write, "race_node", cc, [opt_level, *_FLAGS], key="node+jac " + f.serialize())
-        if target is None:
-            warnings.warn(f"compiling the race model's node function failed, using the CasADi VM instead: {err}",
-                          TyrefitWarning, stacklevel=2)
-            self._jit[key] = f
+        what = "the race model's node function"
+        cc = codegen.find_compiler()
+        if cc is None:
+            codegen.warn_fallback(what, "no C compiler found", stacklevel=2)
+            lib = None
         else:
-            self._jit[key] = ca.external(f.name(), str(target))
+            lib = codegen.cached_library("race_node", write, cc, [opt_level, *FLAGS],
+                                         key="node+jac " + f.serialize(), what=what, stacklevel=2).path
+        self._jit[key] = f if lib is None else ca.external(f.name(), str(lib))
         return self._jit[key]
 
     def node_hessian(self, opt_level: str | None = "-O1", threads: int = 1):

@@ -16,7 +16,7 @@ from . import plots
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..diagnostics.diagnose import CornerDiagnosis, Diagnosis
-    from ..fit import CornerFit, FitResult
+    from ..fitting import CornerFit, FitResult
     from ..io.telemetry import Telemetry
 
 CSS = """

@@ -10,7 +10,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
 
-    from ..fit import CornerFit
+    from ..fitting import CornerFit
 
 COLORS = {"measured": "#1f77b4", "modelled": "#d62728", "carcass": "#2ca02c", "residual": "#555555"}
 

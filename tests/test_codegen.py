@@ -1,0 +1,118 @@
+"""The compile-and-cache helper every compiled piece goes through: cache folder checks, one compile
+per source, the fallback when the compiler fails, loading, and the shared work arrays of C drivers."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tyrefit import codegen
+from tyrefit.exceptions import OutputError, TyrefitWarning
+
+pytestmark = pytest.mark.skipif(codegen.find_compiler() is None, reason="needs a C compiler")
+
+#: a CasADi function and a driver that sums it over n points through the shared work arrays
+_DRIVER = codegen.work_arrays_c("sq") + r"""
+int tf_sum(long long n, const double* x, double* out) {
+  const casadi_real** arg; casadi_real** res; casadi_int* iw; casadi_real* w;
+  long long k; int flag = 0; double y;
+  if (tf_alloc(&arg, &res, &iw, &w)) return 1;
+  *out = 0.0;
+  for (k = 0; k < n; ++k) {
+    arg[0] = x + k; res[0] = &y;
+    flag |= sq(arg, res, iw, w, 0);
+    *out += y;
+  }
+  tf_free(arg, res, iw, w);
+  return flag;
+}
+"""
+
+
+def _writer(calls: list):
+    def write(tmp: Path) -> Path:
+        calls.append(tmp)
+        x = ca.SX.sym("x")
+        gen = ca.CodeGenerator("sq.c", {"with_header": False, "casadi_real": "double", "casadi_int": "long long int"})
+        gen.add(ca.Function("sq", [x], [x * x + 1.0]))
+        gen.generate(str(tmp) + "/")
+        c_file = tmp / "sq.c"
+        c_file.write_text(c_file.read_text() + _DRIVER)
+        return c_file
+    return write
+
+
+def test_a_library_is_compiled_once_loaded_and_called(monkeypatch, tmp_path):
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    cc = codegen.find_compiler()
+    calls: list = []
+    first = codegen.cached_library("sq", _writer(calls), cc, ["-O0", "-fPIC", "-shared"], what="sq")
+    assert first.path is not None and first.path.parent == tmp_path / "kernels" and first.seconds > 0.0
+    assert first.path.name.startswith("tyrefit_sq_") and first.path.suffix == ".so"
+
+    def no_compiler(*args, **kwargs):
+        raise AssertionError("the compiler was run although the library is cached")
+
+    monkeypatch.setattr(codegen, "subprocess", type("NoCompiler", (), {"run": staticmethod(no_compiler)}))
+    again = codegen.cached_library("sq", _writer(calls), cc, ["-O0", "-fPIC", "-shared"], what="sq")
+    assert again == codegen.Library(first.path, 0.0) and len(calls) == 2  # the source hashed again, not compiled
+    monkeypatch.setattr(codegen, "subprocess", subprocess)
+    keyed = codegen.cached_library("sq", _writer(calls), cc, ["-O0", "-fPIC", "-shared"], what="sq", key="sq v1")
+    assert keyed.path.name.startswith("tyrefit_sq_k") and len(calls) == 3
+    monkeypatch.setattr(codegen, "subprocess", type("NoCompiler", (), {"run": staticmethod(no_compiler)}))
+    assert codegen.cached_library("sq", _writer(calls), cc, ["-O0", "-fPIC", "-shared"], what="sq",
+                                  key="sq v1").path == keyed.path
+    assert len(calls) == 3  # with a key, a cached library is found without writing the source
+    assert not [p for p in (tmp_path / "kernels").iterdir() if p.suffix != ".so"]  # no scratch left
+
+    lib = codegen.load_library(first.path, tf_sum=[codegen.LONG, codegen.DOUBLES, codegen.DOUBLES])
+    x = np.array([0.5, -2.0, 3.0])
+    out = np.zeros(1)
+    assert lib.tf_sum(3, codegen.pointer(x), codegen.pointer(out)) == 0
+    assert out[0] == pytest.approx(0.25 + 4.0 + 9.0 + 3.0)
+    with pytest.raises(ValueError, match="C-contiguous float64"):
+        codegen.pointer(np.arange(3))
+
+
+def test_a_failing_compiler_warns_and_gives_no_library(monkeypatch, tmp_path):
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    with pytest.warns(TyrefitWarning, match=r"^compiling sq with false failed, using the CasADi VM instead: "
+                                            r"false exited with status 1$"):
+        lib = codegen.cached_library("sq", _writer([]), "false", ["-O0"], what="sq with false")
+    assert lib.path is None and not list((tmp_path / "kernels").iterdir())
+
+
+def test_an_unusable_cache_folder_is_an_output_error(monkeypatch, tmp_path):
+    (tmp_path / "file").write_text("not a folder")
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path / "file"))
+    f = re.escape(str(tmp_path / "file"))
+    with pytest.raises(OutputError, match=f"^TYREFIT_CACHE={f}: {f} is a file, not a folder; "
+                                          "point TYREFIT_CACHE at a folder$"):
+        codegen.cache_dir()
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path / "file" / "below"))
+    with pytest.raises(OutputError, match="cannot be created .*; point TYREFIT_CACHE at a writable folder$"):
+        codegen.cache_dir()
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path / "new"))
+    assert codegen.cache_dir() == tmp_path / "new" / "kernels" and codegen.cache_dir().is_dir()
+
+
+def test_the_thermal_model_falls_back_to_the_vm_when_its_compile_fails(monkeypatch, tmp_path):
+    from tyrefit.exceptions import ModelError
+    from tyrefit.model import ThermalModel
+    from tyrefit.model.compile import compiled_kernels
+
+    built = ThermalModel().build()
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    monkeypatch.setattr(codegen, "find_compiler", lambda: "false")  # the shell's `false`: exits 1
+    with pytest.warns(TyrefitWarning, match="^compiling the model with false failed, using the CasADi VM instead: "
+                                            "false exited with status 1$"):
+        assert not compiled_kernels(built, None).compiled
+    monkeypatch.setattr(codegen, "find_compiler", lambda: None)
+    with pytest.raises(ModelError, match="^compile=True but no C compiler"):
+        compiled_kernels(built, True)
+    assert not compiled_kernels(built, False).compiled

@@ -1,0 +1,122 @@
+"""The frozen results of a fit: one :class:`CornerFit` per corner, gathered in a :class:`FitResult`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..exceptions import FitError
+from ..model.model import BuiltModel
+from ..model.parameters import Parameters
+from ..printfuncs import corner_report, fit_report
+from .options import CARCASS0, TREAD0, FitOptions
+
+@dataclass(frozen=True)
+class CornerFit:
+    """The frozen result of one corner's fit."""
+
+    corner: str
+    model: BuiltModel
+    #: the fitted parameters (value, stderr, init, note, at_bound), in the model's order
+    params: Parameters
+    #: per run: {"tread_temp_C": ..., "carcass_temp_C": ...}
+    initial_states: list[dict[str, float]]
+    correlation_names: list[str]
+    correlation: np.ndarray
+    condition_number: float
+    rmse: float
+    bias: float
+    max_error: float
+    per_lap_rmse: dict[int, float]
+    n_samples: int
+    converged: bool
+    message: str
+    nfev: int
+    cost: float
+    #: residual series: run, time, lap, distance, measured, modelled, residual, carcass
+    residuals: pd.DataFrame
+    #: covariance over ``correlation_names`` (NaN where not estimable)
+    covariance: np.ndarray
+    #: Jacobian of the weighted tread residuals at the solution, columns ``jacobian_names``
+    jacobian: np.ndarray
+    jacobian_names: list[str]
+    #: per run: the tread time constant the gaps were judged against and what was done across them
+    gaps: list[dict] = field(default_factory=list)
+
+    def parameters(self) -> Parameters:
+        """The fitted parameters (a copy, ready to simulate)."""
+        return self.params.copy()
+
+    def value(self, name: str) -> float:
+        if name in self.params:
+            return self.params[name].value
+        if name == CARCASS0:
+            return self.initial_states[0]["carcass_temp_C"]
+        if name == TREAD0:
+            return self.initial_states[0]["tread_temp_C"]
+        raise KeyError(name)
+
+    def _initial_stderr(self, run: int) -> float | None:
+        """Standard error of run ``run``'s estimated initial carcass (None when held or not estimable)."""
+        key = CARCASS0 if len(self.initial_states) == 1 else f"{CARCASS0}[{run + 1}]"
+        if key not in self.correlation_names:
+            return None
+        j = self.correlation_names.index(key)
+        var = float(self.covariance[j, j])
+        return math.sqrt(var) if math.isfinite(var) and var >= 0 else None
+
+    def to_dict(self) -> dict:
+        return {
+            "corner": self.corner,
+            "parameters": {n: e.to_dict() for n, e in self.params.items()},
+            "initial_states": [dict(st, carcass_stderr_C=self._initial_stderr(i))
+                               for i, st in enumerate(self.initial_states)],
+            "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
+                            "condition_number": self.condition_number},
+            "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
+                    "per_lap_rmse_C": dict(self.per_lap_rmse), "n_samples": self.n_samples,
+                    "converged": self.converged, "message": self.message, "nfev": self.nfev},
+            "gaps": list(self.gaps),
+        }
+
+    def fit_report(self, min_correl: float = 0.3) -> str:
+        """The fit as text (:func:`tyrefit.printfuncs.corner_report`)."""
+        return corner_report(self.to_dict(), min_correl)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fits of all corners plus what was skipped and where the data came from."""
+
+    corners: dict[str, CornerFit]
+    skipped: dict[str, str]
+    model: BuiltModel
+    options: FitOptions
+    sources: list[dict]
+    laps: list[int]
+
+    @property
+    def converged(self) -> bool:
+        return all(c.converged for c in self.corners.values())
+
+    def __getitem__(self, corner: str) -> CornerFit:
+        return self.corners[corner]
+
+    def fit_report(self) -> str:
+        """Every corner's fit as text (:func:`tyrefit.printfuncs.fit_report`)."""
+        return fit_report(self.to_dict())
+
+    def require_converged(self) -> None:
+        """FitError naming the corners whose fit did not converge, and why."""
+        bad = [c for c, f in self.corners.items() if not f.converged]
+        if bad:
+            reasons = "; ".join(f"{c}: {self.corners[c].message}" for c in bad)
+            raise FitError(f"the fit did not converge for {', '.join(bad)} ({reasons}); no parameter file written "
+                           "(use --force to write it marked converged: false)")
+
+    def to_dict(self) -> dict:
+        return {"corners": {c: f.to_dict() for c, f in self.corners.items()}, "skipped": dict(self.skipped),
+                "laps": list(self.laps), "sources": list(self.sources)}

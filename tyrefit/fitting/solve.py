@@ -1,0 +1,236 @@
+"""Least-squares estimation of the thermal parameters, per corner.
+
+For each corner the free parameters (p1, p2, p3 and those of any extra term or
+sensor) and the unmeasured initial carcass temperature of each run are chosen
+to minimise the squared error between the modelled and the measured tread
+temperature on the rows that hold a real reading.  A measured carcass (or TPMS
+gas) temperature joins the residual with its own noise weight.
+
+The Jacobian is exact: the model integrates its forward sensitivities
+alongside the states (see :mod:`tyrefit.model.compile`).  The solver is
+scipy's bounded trust-region reflective least squares with Gauss-Newton
+steps, optionally with a robust loss.  Corners are independent problems and
+are solved in parallel threads.
+
+Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` over the free
+parameters that did not end on a bound, with ``s^2`` the residual variance.
+A parameter on its bound gets no standard error, and the result says so.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import least_squares
+
+from ..exceptions import FitSetupError, FitWarning
+from ..io.schema import CORNERS
+from ..model.model import BuiltModel, ThermalModel
+from ..model.parameters import Parameters
+from ..model.simulator import Simulator
+from .options import FitOptions, check_options
+from .problem import CornerProblem, NoSolve, prepare_run
+from .result import CornerFit, FitResult
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..io.telemetry import Telemetry
+
+
+def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions) -> CornerFit:
+    params = model.default_parameters(corner)
+    for name, value in options.start.items():
+        if name in params:
+            params.set(name, value=float(value))
+    for name, value in options.fix.items():
+        if name in params:
+            params.set(name, value=float(value), vary=False)
+    sim = Simulator(model, options.gaps)
+    runs = [prepare_run(sim, tel, corner, params) for tel in tels]
+    prob = CornerProblem(sim, corner, runs, params, options)
+    lo, hi = prob.bounds()
+    theta0 = prob.start()
+    if prob.n_tread < len(prob.names) + 1:
+        raise FitSetupError(f"corner {corner}: {prob.n_tread} tread readings are too few for "
+                       f"{len(prob.names)} unknowns ({', '.join(prob.names)})")
+
+    def fun(th):
+        return prob.evaluate(th)[0]
+
+    def jac(th):
+        return prob.evaluate(th)[1]
+
+    with np.errstate(all="ignore"):
+        r0 = fun(theta0)
+    if not np.all(np.isfinite(r0)):
+        shown = ", ".join(f"{n}={v:.4g}" for n, v in zip(prob.names, theta0))
+        raise FitSetupError(f"corner {corner}: the model gives non-finite temperatures at the starting values "
+                            f"({shown}); check the added terms and the --start values")
+    if len(theta0):
+        with np.errstate(all="ignore"):
+            sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
+                                f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
+                                gtol=options.tol, max_nfev=options.max_nfev)
+    else:  # nothing to estimate: evaluate the model as it is
+        sol = NoSolve(theta0)
+    theta = sol.x
+    r, J, sims = prob.evaluate(theta)
+    finite = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    converged = bool(sol.status > 0 and finite)
+    message = sol.message if finite else "the model produced non-finite values"
+    if sol.status == 0:
+        message = f"no convergence within {options.max_nfev} evaluations"
+
+    # covariance over the free unknowns not on a bound
+    nt = prob.n_tread
+    dof = max(1, r.size - len(theta))
+    s2 = float(r @ r) / dof
+    span = np.maximum(1.0, np.abs(hi - lo))
+    tol_b = 1e-6 * np.where(np.isfinite(span), span, 1.0)
+    at_lo = (theta - lo) <= tol_b
+    at_hi = (hi - theta) <= tol_b
+    active = (sol.active_mask != 0) | at_lo | at_hi
+    names = prob.names
+    cov = np.full((len(names), len(names)), np.nan)
+    notes = {}
+    inside = np.flatnonzero(~active)
+    JtJ = J[:, inside].T @ J[:, inside] if inside.size else np.zeros((0, 0))
+    if inside.size:
+        d = np.sqrt(np.diag(JtJ))
+        zero = d == 0
+        for i in inside[zero]:
+            notes[names[i]] = "not estimable: the data carry no information on it"
+        ok = inside[~zero]
+        if ok.size:
+            Js = J[:, ok] / d[~zero]
+            u, sv, vt = np.linalg.svd(Js, full_matrices=False)
+            if sv[-1] <= sv[0] * 1e-12:
+                for i in ok:
+                    notes.setdefault(names[i], "not estimable: confounded with other parameters")
+            else:
+                inv = (vt.T / sv**2) @ vt
+                c_ok = s2 * inv / np.outer(d[~zero], d[~zero])
+                cov[np.ix_(ok, ok)] = c_ok
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    np.fill_diagonal(corr, [1.0 if math.isfinite(s) else math.nan for s in std])
+    good = np.isfinite(std)
+    if good.sum() >= 1:
+        cg = corr[np.ix_(good, good)]
+        ev = np.linalg.eigvalsh(cg)
+        cond = float(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
+    else:
+        cond = math.nan
+
+    estimates = Parameters()
+    for n in model.param_names:
+        pdef = params[n]
+        if n in names:
+            i = names.index(n)
+            note = ""
+            if at_lo[i] or (sol.active_mask[i] < 0):
+                note = "at lower bound"
+            elif at_hi[i] or (sol.active_mask[i] > 0):
+                note = "at upper bound"
+            note = notes.get(n, note)
+            se = float(std[i]) if math.isfinite(std[i]) else None
+            value = float(lo[i] if note == "at lower bound" else hi[i] if note == "at upper bound" else theta[i])
+            estimates.add(pdef.with_(value=value, vary=True, stderr=se, note=note, init=float(theta0[i]),
+                                     at_bound=bool(active[i])))
+        else:
+            estimates.add(pdef.with_(vary=False, stderr=None, note="fixed", init=pdef.value, at_bound=False))
+    _, carc0, tread0 = prob.unpack(theta)
+    initial = [{"tread_temp_C": float(tread0[i]), "carcass_temp_C": float(carc0[i])} for i in range(len(runs))]
+
+    # residual series (tread rows), per-lap statistics
+    frames = []
+    for i, (run, (X, Y)) in enumerate(zip(runs, sims)):
+        rows = run.meas_rows
+        frames.append(pd.DataFrame({
+            "run": i + 1, "time": run.trace.time[rows], "lap": run.lap[rows], "distance": run.distance[rows],
+            "measured": run.meas, "modelled": Y[rows], "residual": Y[rows] - run.meas, "carcass": X[rows, 1],
+        }))
+    res = pd.concat(frames, ignore_index=True)
+    e = res["residual"].to_numpy()
+    per_lap = {int(k): float(np.sqrt(np.mean(g.to_numpy() ** 2)))
+               for k, g in res.groupby("lap")["residual"] if int(k) > 0}
+    return CornerFit(
+        corner=corner, model=model, params=estimates, initial_states=initial,
+        correlation_names=list(names), correlation=corr, condition_number=cond,
+        rmse=float(np.sqrt(np.mean(e**2))), bias=float(np.mean(e)), max_error=float(np.max(np.abs(e))),
+        per_lap_rmse=per_lap, n_samples=int(e.size), converged=converged, message=str(message),
+        nfev=int(sol.nfev), cost=float(sol.cost), residuals=res, covariance=cov,
+        jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
+        gaps=[r.trace.gap_summary() for r in runs],
+    )
+
+
+def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | BuiltModel | None = None,
+        corners: Iterable[str] | None = None, laps: Iterable[int] | None = None,
+        options: FitOptions | None = None, progress: Callable[[str], None] | None = None, **kwargs) -> FitResult:
+    """Fit the model per corner.
+
+    ``telemetry``: one recording, or several runs (files) that share parameters,
+    each with its own initial carcass temperature.  ``laps`` selects lap numbers
+    (as in the ``lap`` channel) in every run; the thermal state is carried over
+    within a run.  Keyword arguments not given as ``options`` build
+    :class:`FitOptions` (``fix={"p2": 0}``, ``loss="soft_l1"``, ...).
+    """
+    if options is None:
+        options = FitOptions(**kwargs)
+    elif kwargs:
+        raise TypeError("give either options=FitOptions(...) or keyword options, not both")
+    tels = [telemetry] if not isinstance(telemetry, (list, tuple)) else list(telemetry)
+    if not tels:
+        raise FitSetupError("no telemetry given")
+    lap_list: list[int] = []
+    if laps is not None:
+        lap_list = sorted(set(int(v) for v in laps))
+        tels = [t.select_laps(lap_list) for t in tels]
+    else:
+        lap_list = sorted({lap for t in tels for lap in t.lap_numbers})
+    built = model.build() if isinstance(model, ThermalModel) else (model or ThermalModel().build())
+    check_options(options, built)
+
+    skipped: dict[str, str] = {}
+    usable = set.intersection(*[set(t.corners) for t in tels])
+    for t in tels:
+        skipped.update(t.meta.unusable_corners)
+    wanted = list(corners) if corners is not None else list(CORNERS)
+    todo = []
+    for c in wanted:
+        if c not in CORNERS:
+            raise FitSetupError(f"unknown corner {c!r}; use FL, FR, RL, RR")
+        if c in usable:
+            todo.append(c)
+        elif c not in skipped:
+            skipped[c] = "no tread-temperature channel"
+    if not todo:
+        raise FitSetupError("no corner can be fitted: " + "; ".join(f"{c}: {w}" for c, w in skipped.items()))
+    _ = built.kernels  # compile once, before threads start
+    threads = options.threads or min(len(todo), os.cpu_count() or 1)
+    results: dict[str, CornerFit] = {}
+
+    def one(c):
+        out = _fit_corner(built, c, tels, options)
+        if progress:
+            progress(c)
+        return out
+
+    if threads > 1 and len(todo) > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            fits = list(pool.map(one, todo))
+    else:
+        fits = [one(c) for c in todo]
+    for c, f in zip(todo, fits):
+        results[c] = f
+        if not f.converged:
+            warnings.warn(f"corner {c}: the fit did not converge ({f.message})", FitWarning, stacklevel=2)
+    sources = [{"path": t.meta.source, "sha256": t.meta.sha256, "channel_map": t.meta.channel_map} for t in tels]
+    return FitResult(results, skipped, built, options, sources, lap_list)
