@@ -56,6 +56,10 @@ class ParamsFileError(TyrefitError):
     """A parameter YAML file has the wrong schema, a missing key or an unknown unit."""
 
 
+class CarFileError(TyrefitError):
+    """A car description (YAML) has the wrong schema, a missing key, an unknown unit or a value out of range."""
+
+
 class FitSetupError(TyrefitError):
     """A fit was asked for wrongly (unknown parameter or corner, too few readings)."""
 

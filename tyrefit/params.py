@@ -19,8 +19,12 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
         correlation: {names: [...], matrix: [[...]], condition_number: 41.0}
         fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, per_lap_rmse_C: {1: 0.51}, n_samples: 12002,
               converged: true}
-    provenance: {inputs: [{path: ..., sha256: ...}], channel_map: default, laps: [1, 3], tyrefit: 0.1.0,
-                 command: "...", utc: "..."}
+    provenance: {inputs: [{path: ..., sha256: ..., derived: {fz_FL: "car model: ...", ...}}],
+                 channel_map: default, laps: [1, 3], tyrefit: 0.1.0, command: "...", utc: "..."}
+
+``provenance.inputs[].derived`` (only when the input had estimated channels: the fit result's
+source carries ``derived``, see :func:`tyrefit.derived_fit.fit_derived`) maps each channel that was
+estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).
 
 :func:`load` validates a file and returns a :class:`ParamsFile`, from which the
 model of any corner is built with those parameters: ``pf.model()`` (the same
@@ -39,7 +43,6 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import os
-import stat
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,13 +52,14 @@ import yaml
 
 from ._version import __version__
 from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
+from .io.schema import CORNERS
+from .io.yamlfile import MAX_FILE_BYTES, read_yaml_file  # noqa: F401 - part of this module's API
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
 from .model.options import LEGACY_OPTIONS, ModelOptions
 from .model.parameters import Parameters
 from .model.simulator import GapPolicy
-from .io.schema import CORNERS
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
 
@@ -146,7 +150,9 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
         "corners": corners,
         "skipped": dict(result.skipped),
         "provenance": {
-            "inputs": [{"path": s["path"], "sha256": s["sha256"]} for s in result.sources],
+            "inputs": [{"path": s["path"], "sha256": s["sha256"], **({"derived": dict(s["derived"])}
+                                                                    if s.get("derived") else {})}
+                       for s in result.sources],
             "channel_map": ", ".join(sorted({str(s.get("channel_map") or "default") for s in result.sources})),
             "laps": [min(result.laps), max(result.laps)] if result.laps else [],
             "laps_used": list(result.laps),
@@ -356,44 +362,6 @@ def _unit_factor(given: str, expected: str, where: str) -> float:
         return float(ureg.Quantity(1.0, g).to(e).magnitude)
     except Exception:
         raise ParamsFileError(f"{where}: unit {given!r} cannot be converted to {expected!r}") from None
-
-
-#: the largest parameter file read [bytes]; real ones are a few kB
-MAX_FILE_BYTES = 16 * 1024 * 1024
-
-
-def read_yaml_file(path: str | os.PathLike, what: str, error: type[ParamsFileError] = ParamsFileError) -> Any:
-    """Parse a small YAML data file safely (no tags run code): ``error`` for a missing, special,
-    oversized, non-UTF-8 or malformed file."""
-    p = Path(path)
-    try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise error(f"{what} {str(p)!r} not found") from None
-    except OSError as exc:
-        raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise error(f"{what} {str(p)!r} is a folder, not a file")
-    if not stat.S_ISREG(st.st_mode):
-        raise error(f"{what} {str(p)!r} is not a regular file (a pipe or a device); give a file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise error(f"{what} {str(p)!r} is {st.st_size / 2**20:.0f} MiB; files of more than "
-                    f"{MAX_FILE_BYTES // 2**20} MiB are refused")
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise error(f"{p}: not a text (UTF-8) file: undecodable byte at offset {exc.start}; "
-                    f"give the YAML {what} written by tyrefit") from None
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise error(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    except RecursionError:
-        raise error(f"{p}: the YAML is nested too deeply") from None
 
 
 def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:

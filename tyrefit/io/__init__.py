@@ -2,8 +2,9 @@
 
 Public API
 ----------
-``load(path, channel_map=None, *, grid_rate=None, ambient_temp=None, track_temp=None) -> Telemetry``
-    read an MCAP or CSV file (format recognised from the content).
+``load(path, channel_map=None, *, grid_rate=None, ambient_temp=None, track_temp=None, inputs=MODEL_INPUTS)``
+    read an MCAP or CSV file (format recognised from the content); ``inputs=DERIVE_INPUTS`` reads a
+    file whose wheel inputs :mod:`tyrefit.vehicle.derive` is to estimate.
 ``write_csv``, ``write_motec_csv``, ``write_mcap``
     write canonical telemetry frames (used by the synthetic generator and tests).
 ``ChannelMap``, ``resolve_channel_map``, ``list_presets``

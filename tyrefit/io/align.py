@@ -55,6 +55,8 @@ Steps (each documented where it happens):
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 import pandas as pd
 
@@ -115,13 +117,17 @@ def _check_temperature(ch: RawChannel, source: str) -> None:
 
 
 # ----------------------------------------------------------------------------- required channels
-def required_columns() -> list[str]:
-    return [c for c in canonical_columns(include_optional=False) if c != "time"]
+def required_columns(inputs: Sequence[str] = MODEL_INPUTS) -> list[str]:
+    """Required columns when the model inputs are ``inputs`` (base names): the schema's required
+    channels, less the per-corner model inputs that ``inputs`` does not name (e.g. a file whose wheel
+    forces are to be derived, :data:`~tyrefit.io.schema.DERIVE_INPUTS`)."""
+    return [c for c in canonical_columns(include_optional=False) if c != "time"
+            and not (split_column(c)[0] in MODEL_INPUTS and split_column(c)[0] not in inputs)]
 
 
-def check_required(rec: RawRecording, cmap: ChannelMap) -> None:
+def check_required(rec: RawRecording, cmap: ChannelMap, inputs: Sequence[str] = MODEL_INPUTS) -> None:
     """Raise :class:`ChannelMissingError` naming every required channel the file lacks."""
-    missing = [c for c in required_columns() if c not in rec.channels]
+    missing = [c for c in required_columns(inputs) if c not in rec.channels]
     # a dead tread sensor may log nothing at all: as long as one corner has a tread channel,
     # the others are left out later (with a warning), not refused
     tread_missing = [c for c in missing if c.startswith("tread_temp_")]
@@ -243,16 +249,22 @@ def laps_from_distance(t: np.ndarray, distance: np.ndarray, period: float) -> li
 # ----------------------------------------------------------------------------- build
 def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
                     grid_rate: float | None = None, ambient_temp: float | None = None,
-                    track_temp: float | None = None) -> Telemetry:
-    """Validate a (unit-converted) :class:`RawRecording` and align it onto one grid."""
+                    track_temp: float | None = None, inputs: Sequence[str] = MODEL_INPUTS) -> Telemetry:
+    """Validate a (unit-converted) :class:`RawRecording` and align it onto one grid.
+
+    ``inputs``: base names of the channels the model is driven by (default the wheel inputs
+    :data:`~tyrefit.io.schema.MODEL_INPUTS`, all required); they set the grid and their long gaps
+    are cut.  Inputs that are not model inputs (:data:`~tyrefit.io.schema.DERIVE_INPUTS`) take part
+    where the file has them.
+    """
     if grid_rate is not None and not (np.isfinite(grid_rate) and grid_rate > 0):
         raise ValueError(f"grid_rate must be a positive number of Hz, got {grid_rate!r}")
-    check_required(rec, cmap)
+    check_required(rec, cmap, inputs)
     chans = dict(rec.channels)
     drop_infinite(chans, diag)
     check_tread_range(chans, rec, diag)
     check_speed(chans, rec)
-    required = set(required_columns())
+    required = set(required_columns(inputs))
     for n in list(chans):
         if n not in required and not np.isfinite(chans[n].v).any():
             diag.note(f"optional channel {n} ({chans[n].source}) holds no value: ignored")
@@ -282,7 +294,8 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     usable = [c for c in CORNERS if c not in unusable]
 
     # -- the channels that define the grid and whose long gaps are cut
-    cut_set = ["speed"] + [f"{b}_{c}" for c in usable for b in MODEL_INPUTS]
+    cut_set = ["speed"] + [n for b in inputs for n in ([f"{b}_{c}" for c in usable] if CHANNELS[b].per_corner
+                                                      else [b]) if n in chans or b in MODEL_INPUTS]
     cut_set += [n for n in ("ambient_temp", "track_temp") if n in chans]
     linear = [n for n in chans if interpolation_of(n) == "linear"]
     check_sample_interval(chans, cut_set, rec, cmap)

@@ -15,14 +15,15 @@ import os
 import shlex
 import stat
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from ..exceptions import FileFormatError
 from .align import build_telemetry, convert_units
 from .channel_map import ChannelMap, preset, resolve_channel_map
 from .raw import Diagnostics, RawRecording
 from .readers import reader_for
-from .telemetry import Telemetry
+from .schema import MODEL_INPUTS
+from .telemetry import Telemetry, derived_from_provenance
 
 ChannelMapSpec = ChannelMap | str | Path | Mapping[str, Any] | None
 _SNIFF_BYTES = 64 * 1024
@@ -133,7 +134,8 @@ def read_raw(path: str | Path, channel_map: ChannelMapSpec = None,
 
 
 def load(path: str | Path, channel_map: ChannelMapSpec = None, *, grid_rate: float | None = None,
-         ambient_temp: float | None = None, track_temp: float | None = None) -> Telemetry:
+         ambient_temp: float | None = None, track_temp: float | None = None,
+         inputs: Sequence[str] = MODEL_INPUTS) -> Telemetry:
     """Load a telemetry file (MCAP or CSV) into a :class:`~tyrefit.io.telemetry.Telemetry`.
 
     Parameters
@@ -151,6 +153,13 @@ def load(path: str | Path, channel_map: ChannelMapSpec = None, *, grid_rate: flo
     ambient_temp, track_temp
         constants [°C] used when the file has no such channel (defaults
         25 °C and 35 °C, recorded in ``meta.constants``).
+    inputs
+        base names of the model inputs, required per corner (default the wheel inputs,
+        :data:`~tyrefit.io.schema.MODEL_INPUTS`).  ``DERIVE_INPUTS`` reads a file whose wheel
+        inputs are to be estimated from the car's motion (:func:`tyrefit.vehicle.derive.derive_file`):
+        only speed and the tread temperatures are then required.
+
+    Channels the file's provenance marks as derived are listed in ``meta.derived``.
 
     Data-quality problems that were handled are issued as
     :class:`~tyrefit.exceptions.TelemetryWarning` and listed in
@@ -161,5 +170,8 @@ def load(path: str | Path, channel_map: ChannelMapSpec = None, *, grid_rate: flo
     diag = Diagnostics()
     rec, cmap = read_raw(path, channel_map, diag)
     convert_units(rec)
-    return build_telemetry(rec, cmap, diag, grid_rate=grid_rate, ambient_temp=ambient_temp,
-                           track_temp=track_temp)
+    tel = build_telemetry(rec, cmap, diag, grid_rate=grid_rate, ambient_temp=ambient_temp,
+                          track_temp=track_temp, inputs=inputs)
+    tel.meta.derived = {k: v for k, v in derived_from_provenance(tel.meta.provenance, tel.meta.source).items()
+                        if k in tel.data.columns}
+    return tel

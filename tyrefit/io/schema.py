@@ -50,6 +50,14 @@ _CHANNELS = [
     Channel("speed", "m/s", False, True, "linear", "car longitudinal velocity u", "/vehicle", "speed"),
     Channel("ambient_temp", "degC", False, False, "linear", "air temperature", "/vehicle", "ambient_temp"),
     Channel("track_temp", "degC", False, False, "linear", "track surface temperature", "/vehicle", "track_temp"),
+    Channel("accel_x", "m/s^2", False, False, "linear",
+            "longitudinal acceleration of the car (body x, forward positive; IMU or GPS)", "/imu", "accel_x"),
+    Channel("accel_y", "m/s^2", False, False, "linear",
+            "lateral acceleration of the car (body y, positive to the left)", "/imu", "accel_y"),
+    Channel("yaw_rate", "rad/s", False, False, "linear", "yaw rate, counter-clockwise (to the left) positive",
+            "/imu", "yaw_rate"),
+    Channel("steering", "rad", False, False, "linear", "steering-wheel angle, positive to the left",
+            "/vehicle", "steering"),
     Channel("wheel_vx", "m/s", True, True, "linear",
             "longitudinal velocity of the wheel centre in the wheel frame (u_n)", "/tyre/{corner}", "wheel_vx"),
     Channel("fx", "N", True, True, "linear", "longitudinal tyre force", "/tyre/{corner}", "fx"),
@@ -57,18 +65,25 @@ _CHANNELS = [
     Channel("fz", "N", True, True, "linear", "normal tyre force", "/tyre/{corner}", "fz"),
     Channel("slip_angle", "rad", True, True, "linear", "lateral slip angle alpha", "/tyre/{corner}", "slip_angle"),
     Channel("slip_ratio", "", True, True, "linear", "longitudinal slip ratio kappa", "/tyre/{corner}", "slip_ratio"),
+    Channel("wheel_speed", "rad/s", True, False, "linear", "wheel angular speed omega", "/wheel/{corner}", "speed"),
+    Channel("damper", "m", True, False, "linear",
+            "damper position, compression positive, 0 at the static ride height", "/wheel/{corner}", "damper"),
     Channel("tread_temp", "degC", True, True, "sampled", "measured tread (surface) temperature",
             "/tyre/{corner}/temperature", "tread"),
     Channel("carcass_temp", "degC", True, False, "sampled", "carcass or TPMS gas temperature",
             "/tyre/{corner}/carcass", "carcass"),
-    Channel("brake_temp", "degC", True, False, "linear", "brake disc temperature"),
-    Channel("pressure", "kPa", True, False, "linear", "tyre inflation pressure"),
+    Channel("brake_temp", "degC", True, False, "linear", "brake disc temperature", "/brake/{corner}", "temp"),
+    Channel("pressure", "kPa", True, False, "linear", "tyre inflation pressure", "/tyre/{corner}/pressure",
+            "pressure"),
 ]
 
 CHANNELS: dict[str, Channel] = {c.name: c for c in _CHANNELS}
 
 #: inputs the baseline thermal model needs per corner (besides speed and the temperatures)
 MODEL_INPUTS: tuple[str, ...] = ("wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio")
+#: what :func:`tyrefit.vehicle.derive.derive` reads besides speed to estimate :data:`MODEL_INPUTS`
+#: (each optional on its own; see :mod:`tyrefit.vehicle.derive` for what it needs)
+DERIVE_INPUTS: tuple[str, ...] = ("accel_x", "accel_y", "yaw_rate", "steering", "wheel_speed", "damper")
 
 
 def column(base: str, corner: str | None = None) -> str:

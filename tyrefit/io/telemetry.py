@@ -23,6 +23,7 @@ corners and segments.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field, replace
 from typing import Iterable
 
@@ -30,6 +31,31 @@ import numpy as np
 import pandas as pd
 
 from .schema import CORNERS, column
+
+#: the provenance key (MCAP metadata, CSV ``# key: value``) that lists the derived channels, as JSON
+DERIVED_KEY = "derived_channels"
+
+
+def derived_to_provenance(derived: dict[str, str]) -> dict[str, str]:
+    """The provenance entry that records ``derived`` (channel -> method) in a file."""
+    return {DERIVED_KEY: json.dumps(dict(derived), sort_keys=True)} if derived else {}
+
+
+def derived_from_provenance(provenance: dict[str, str], source: str = "") -> dict[str, str]:
+    """The derived channels a file's provenance records ({} when it records none)."""
+    text = provenance.get(DERIVED_KEY)
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except ValueError:
+        value = None
+    if not isinstance(value, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in value.items()):
+        from ..exceptions import FileFormatError
+
+        raise FileFormatError(f"{source or 'telemetry'}: provenance entry {DERIVED_KEY!r} must be a JSON object "
+                              f"channel -> method, got {text[:60]!r}; rewrite the file with tyrefit derive")
+    return value
 
 
 @dataclass
@@ -91,6 +117,9 @@ class TelemetryMeta:
     info: list[str] = field(default_factory=list)
     #: key/value provenance found in the file (MCAP metadata "provenance", CSV ``# key: value`` lines)
     provenance: dict[str, str] = field(default_factory=dict)
+    #: channels that were estimated, not measured: canonical name -> how (:mod:`tyrefit.vehicle.derive`);
+    #: written to a file as the provenance entry :data:`DERIVED_KEY` and read back from it
+    derived: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass

@@ -63,6 +63,10 @@ ALIASES: dict[str, str] = {
     "m": "meter",
     "km": "kilometer",
     "rad": "radian",
+    "g": "standard_gravity",
+    "mm": "millimeter",
+    "deg/s": "degree/second",
+    "rpm": "revolutions_per_minute",
 }
 
 #: what a dimension is called in error messages: reference unit -> name
@@ -104,7 +108,10 @@ def _parse(unit: str) -> Any:
 
 
 def _dimension(unit: str) -> str:
-    return str(_parse(unit or "dimensionless").dimensionality)
+    """The dimension of ``unit`` as text in one order (pint's own text depends on how the unit was
+    written: ``hp`` and ``W`` print their equal dimensions in different orders)."""
+    dims = _parse(unit or "dimensionless").dimensionality
+    return " * ".join(f"{k} ** {v:g}" if v != 1 else k for k, v in sorted(dims.items())) or "dimensionless"
 
 
 @lru_cache(maxsize=1)

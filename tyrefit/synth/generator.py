@@ -47,6 +47,18 @@ class SensorSpec:
     carcass_noise_C: float = 1.0
 
 
+@dataclass(frozen=True)
+class ImuSpec:
+    """Noise of the motion channels a logger records besides the wheel inputs (white, Gaussian, per
+    sample; the accelerations' noise stands for engine and kerb vibration as well as the sensor)."""
+
+    accel_noise: float = 0.5          #: accel_x, accel_y [m/s^2]
+    yaw_rate_noise: float = 0.01      #: [rad/s]
+    steering_noise: float = 0.002     #: steering-wheel angle [rad]
+    wheel_speed_noise: float = 0.2    #: [rad/s]
+    damper_noise: float = 1e-4        #: [m]
+
+
 @dataclass
 class Synthetic:
     """A generated stint: the canonical frame to write, and the truth behind it."""
@@ -94,7 +106,8 @@ class Synthetic:
 RESOLUTION = {
     "time": 1e-4, "distance": 1e-2, "speed": 1e-3, "wheel_vx": 1e-3, "fx": 1.0, "fy": 1.0, "fz": 1.0,
     "slip_angle": 1e-5, "slip_ratio": 1e-5, "tread_temp": 1e-2, "carcass_temp": 1e-2,
-    "ambient_temp": 1e-2, "track_temp": 1e-2,
+    "ambient_temp": 1e-2, "track_temp": 1e-2, "accel_x": 1e-3, "accel_y": 1e-3, "yaw_rate": 1e-5,
+    "steering": 1e-5, "wheel_speed": 1e-3, "damper": 1e-6,
 }
 
 
@@ -150,7 +163,7 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
              carcass0: float = 82.0, rate_hz: float = 100.0, sensor: SensorSpec | None = None,
              ambient_temp: float = DEFAULT_AMBIENT_C, track_temp: float = DEFAULT_TRACK_C,
              car=None, track=None, variation=None, extra_terms: Sequence[tuple] = (),
-             model_options: Mapping[str, str] | None = None) -> Synthetic:
+             model_options: Mapping[str, str] | None = None, imu: ImuSpec | None = None) -> Synthetic:
     """Generate an ``n_laps`` stint with known thermal truth.
 
     ``params``: per corner p1-p3 (default Table 1); ``effects``: hidden effects
@@ -158,7 +171,8 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
     ``carcass0`` the initial temperatures [degC] of every corner; ``extra_terms``:
     ``(term, {parameter: value})`` pairs of terms outside the library (user terms);
     ``model_options``: departures from the printed equations
-    (:mod:`tyrefit.model.options`; default: the paper as printed).
+    (:mod:`tyrefit.model.options`; default: the paper as printed); ``imu``: the noise of the
+    motion channels (:func:`motion_channels`).
     """
     sensor = sensor or SensorSpec()
     if sensor.rate_hz > rate_hz:
@@ -167,10 +181,13 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
         raise SynthError("noise must be >= 0 and the dropout share in [0, 1)")
     mags = parse_effects(effects)
     ss = np.random.SeedSequence(seed)
-    lap_seed, noise_seed, drop_seed, carc_seed = (int(s.generate_state(1)[0]) for s in ss.spawn(4))
+    lap_seed, noise_seed, drop_seed, carc_seed, imu_seed = (int(s.generate_state(1)[0]) for s in ss.spawn(5))
     sol = solve_stint(n_laps, seed=lap_seed % (2**63 - 1), car=car, track=track, variation=variation)
     frame = sol.sample(rate_hz)
     frame = frame.drop(columns=[c for c in frame.columns if c.startswith("brake_power_")])
+    imu = imu or ImuSpec()
+    for name, values in motion_channels(sol, frame, imu, np.random.default_rng(imu_seed)).items():
+        frame[name] = values
     frame["ambient_temp"] = float(ambient_temp)
     frame["track_temp"] = float(track_temp)
     lap_length = float(sol.track.length)
@@ -220,7 +237,8 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
     figures = _figures(sol, frame, states)
     truth = {
         "generator": GENERATOR, "seed": int(seed), "laps": int(n_laps), "rate_hz": float(rate_hz),
-        "sensor": asdict(sensor), "ambient_temp_C": float(ambient_temp), "track_temp_C": float(track_temp),
+        "sensor": asdict(sensor), "imu": asdict(imu), "ambient_temp_C": float(ambient_temp),
+        "track_temp_C": float(track_temp),
         "initial_state": {"tread_temp_C": float(tread0), "carcass_temp_C": float(carcass0)},
         "parameters": corner_params,
         "effects": {name: {"magnitude": mags.get(name), "parameters": eff_values[name]} for name in eff_values},
@@ -230,6 +248,38 @@ def generate(n_laps: int = 1, *, seed: int = 0, effects: Mapping[str, float | No
         "lapsim": {k: v for k, v in sol.provenance().items() if k not in ("car", "variation")},
     }
     return Synthetic(frame, truth, states)
+
+
+def motion_channels(sol, frame: pd.DataFrame, imu: ImuSpec, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """What a logger records of the car's motion at the rows of ``frame``, with ``imu`` noise:
+    ``accel_x`` (the lap simulation's acceleration), ``accel_y`` (``v^2 kappa``), ``yaw_rate``
+    (``v kappa``), ``steering`` (steering ratio x the mean road-wheel angle of the fronts,
+    :meth:`Car.steer_angles`), ``wheel_speed_C`` (``u_n (1 + slip ratio) / R``) and ``damper_C``
+    (the travel that carries the load above the static load of ``car.mass``,
+    :meth:`Suspension.damper_positions`)."""
+    car = sol.car
+    st = sol.states_at(frame["time"].to_numpy())
+    v, kappa = st["speed"], st["curvature"]
+    yaw = v * kappa
+    alpha = np.stack([frame[f"slip_angle_{c}"].to_numpy() for c in CORNERS], axis=-1)
+    vy_front = car.front_lateral_velocity(v, yaw, alpha, kappa)
+    steer = car.steering_ratio * car.steer_angles(v, yaw, vy_front, alpha).mean(axis=-1)
+    fz = np.stack([frame[f"fz_{c}"].to_numpy() for c in CORNERS], axis=-1)
+    w = car.mass * car.gravity
+    static = np.array([0.5 * car.weight_front * w] * 2 + [0.5 * (1.0 - car.weight_front) * w] * 2)
+    damper = car.suspension.damper_positions(fz - static)
+
+    def noisy(x, sd):
+        return x + rng.normal(0.0, sd, np.shape(x)) if sd > 0 else x
+
+    out = {"accel_x": noisy(np.asarray(st["accel"], float) * np.ones_like(v), imu.accel_noise),
+           "accel_y": noisy(np.square(v) * kappa, imu.accel_noise),
+           "yaw_rate": noisy(yaw, imu.yaw_rate_noise), "steering": noisy(steer, imu.steering_noise)}
+    for i, c in enumerate(CORNERS):
+        omega = frame[f"wheel_vx_{c}"].to_numpy() * (1.0 + frame[f"slip_ratio_{c}"].to_numpy()) / car.tyre.radius
+        out[f"wheel_speed_{c}"] = noisy(omega, imu.wheel_speed_noise)
+        out[f"damper_{c}"] = noisy(damper[:, i], imu.damper_noise)
+    return out
 
 
 def _figures(sol, frame: pd.DataFrame, states: dict[str, pd.DataFrame]) -> dict:

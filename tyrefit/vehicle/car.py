@@ -20,10 +20,17 @@ Lateral force ``Fy``
     to the wheel loads.  ``sum(Fy) = m ay``.
 Longitudinal force ``Fx``
     the tyres supply ``sum(Fx) = m ax + drag`` (no rolling resistance, flat
-    road).  Driving (> 0): rear wheels only, split left/right by a differential
-    between open (equal torque, ``diff_lock = 0``) and locked (in proportion to
-    load, ``diff_lock = 1``).  Braking (< 0): ``brake_bias`` of it on the front
-    axle, equal on left and right (equal brake pressure).
+    road).  Driving (> 0): on the ``driven_axle`` (``rear``, ``front``, or
+    ``all``: shared between the axles as the static weight is), split
+    left/right by a differential between open (equal torque, ``diff_lock = 0``)
+    and locked (in proportion to load, ``diff_lock = 1``).  Braking (< 0):
+    ``brake_bias`` of it on the front axle, equal on left and right (equal brake
+    pressure).
+Downforce
+    ``0.5 rho ClA v^2``; with a ``ride_height_sensitivity`` s the car sinks on
+    its springs under the downforce and ClA grows by ``s`` (relative) per metre
+    of mean ride-height drop, ``F = q ClA (1 + s c F)`` with ``c`` the
+    suspension's compliance for that load (:class:`~tyrefit.vehicle.suspension.Suspension`).
 
 Signs: x forward, y to the left, yaw rate ``r = v kappa`` counter-clockwise.
 ``Fx > 0`` drives, ``Fx < 0`` brakes; ``Fy > 0`` to the left; slip angle and
@@ -39,9 +46,15 @@ import numpy as np
 
 from ..io.schema import CORNERS
 from .errors import VehicleError
+from ..outputs import atomic_write_text
+from .carschema import car_yaml
+from .suspension import Suspension
 from .tyre import Tyre
 
-__all__ = ["Car", "FRONT", "WheelStates", "sliding_power"]
+__all__ = ["Car", "DRIVEN_AXLES", "FRONT", "WheelStates", "sliding_power"]
+
+#: values of :attr:`Car.driven_axle`
+DRIVEN_AXLES = ("rear", "front", "all")
 
 #: the front wheels, in corner order
 FRONT = np.array([True, True, False, False])
@@ -126,6 +139,14 @@ class Car:
         g [m/s^2].
     tyre:
         the four tyres (:class:`~tyrefit.vehicle.tyre.Tyre`).
+    driven_axle:
+        ``rear``, ``front`` or ``all`` (see the module docstring).
+    steering_ratio:
+        steering-wheel angle per road-wheel angle [-].
+    ride_height_sensitivity:
+        relative change of ClA per metre of mean ride-height drop [1/m] (0: none).
+    suspension:
+        spring and anti-roll-bar rates (:class:`~tyrefit.vehicle.suspension.Suspension`).
     """
 
     mass: float = 740.0
@@ -144,21 +165,40 @@ class Car:
     diff_lock: float = 0.5
     gravity: float = 9.81
     tyre: Tyre = field(default_factory=Tyre)
+    driven_axle: str = "rear"
+    steering_ratio: float = 12.0
+    ride_height_sensitivity: float = 0.0
+    suspension: Suspension = field(default_factory=Suspension)
 
     def __post_init__(self) -> None:
         positive = ("mass", "wheelbase", "cog_height", "track_front", "track_rear", "cla", "cda",
-                    "air_density", "power", "gravity")
+                    "air_density", "power", "gravity", "steering_ratio")
         shares = ("weight_front", "aero_balance", "brake_bias", "roll_balance")
         bad = [k for k in positive if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0)]
         bad += [k for k in shares if not (0.0 < getattr(self, k) < 1.0)]
         if not 0.0 <= self.diff_lock <= 1.0:
             bad.append("diff_lock")
+        if not (math.isfinite(self.ride_height_sensitivity) and abs(self.ride_height_sensitivity) <= 100.0):
+            bad.append("ride_height_sensitivity")
         if bad:
             raise VehicleError("car parameter(s) out of range: "
                              + ", ".join(f"{k}={getattr(self, k)!r}" for k in bad)
-                             + " (masses, lengths, areas and power > 0; shares in (0, 1); diff_lock in [0, 1])")
+                             + " (masses, lengths, areas, power and steering ratio > 0; shares in (0, 1); "
+                               "diff_lock in [0, 1]; |ride_height_sensitivity| <= 100 1/m)")
+        if self.driven_axle not in DRIVEN_AXLES:
+            raise VehicleError(f"car driven_axle={self.driven_axle!r}: use one of {', '.join(DRIVEN_AXLES)}")
         if not isinstance(self.tyre, Tyre):
             raise TypeError(f"Car.tyre must be a Tyre, got {type(self.tyre).__name__}")
+        if not isinstance(self.suspension, Suspension):
+            raise TypeError(f"Car.suspension must be a Suspension, got {type(self.suspension).__name__}")
+
+    def to_yaml(self, path: str | None = None, *, name: str = "") -> str:
+        """The car description (YAML text, :mod:`tyrefit.vehicle.carfile`); written atomically to
+        ``path`` when given.  :func:`~tyrefit.vehicle.carfile.load_car` reads back an equal car."""
+        text = car_yaml(self, name)
+        if path is not None:
+            atomic_write_text(path, text)
+        return text
 
     # ------------------------------------------------------------------ geometry and aero
     @property
@@ -175,8 +215,13 @@ class Car:
         return np.array([tf, -tf, tr, -tr])
 
     def downforce(self, v) -> np.ndarray:
-        """Aerodynamic downforce ``0.5 rho ClA v^2`` [N]."""
-        return 0.5 * self.air_density * self.cla * np.square(v)
+        """Aerodynamic downforce [N]: ``0.5 rho ClA v^2``, raised by the ride-height drop it causes
+        when ``ride_height_sensitivity`` is not 0 (module docstring)."""
+        plain = 0.5 * self.air_density * self.cla * np.square(v)
+        if self.ride_height_sensitivity == 0.0:
+            return plain
+        gain = self.ride_height_sensitivity * self.suspension.ride_drop_per_newton(self.aero_balance)
+        return plain / np.maximum(1.0 - gain * plain, 0.5)
 
     def drag(self, v) -> np.ndarray:
         """Aerodynamic drag ``0.5 rho CdA v^2`` [N]."""
@@ -214,8 +259,9 @@ class Car:
 
         drive = np.maximum(fx_total, 0.0)[..., None]
         brake = np.minimum(fx_total, 0.0)[..., None]
-        rear_share = (1.0 - self.diff_lock) * 0.5 + self.diff_lock * fz / np.where(z_axle != 0, z_axle, 1.0)
-        drive_split = np.where(FRONT, 0.0, rear_share)
+        side_share = (1.0 - self.diff_lock) * 0.5 + self.diff_lock * fz / np.where(z_axle != 0, z_axle, 1.0)
+        front_drive = {"rear": 0.0, "front": 1.0, "all": wf}[self.driven_axle]
+        drive_split = np.where(FRONT, front_drive, 1.0 - front_drive) * side_share
         brake_split = np.where(FRONT, 0.5 * self.brake_bias, 0.5 * (1.0 - self.brake_bias))
         fx = drive * drive_split + brake * brake_split
         return fx, fy, fz
@@ -235,24 +281,51 @@ class Car:
     def wheel_states(self, v, ax, curvature, mass=None, grip=1.0) -> WheelStates:
         """Everything per wheel at speed ``v`` [m/s], acceleration ``ax`` [m/s^2] and path
         curvature [1/m] (> 0 left), with ``mass`` [kg] and a friction factor ``grip`` [-]
-        (scalars or arrays broadcastable with ``v``).
-
-        ``wheel_vx`` (u_n): the wheel centre moves at ``v - r y_i`` forward
-        (yaw rate ``r = v kappa``).  The rears are not steered and their slip
-        angle is defined in their own frame, so u_n is that value; the fronts
-        also move sideways at ``v (L kappa - tan(alpha_rear))`` (rigid body,
-        small body-slip angles) and are steered, so u_n = |wheel velocity| cos(alpha).
+        (scalars or arrays broadcastable with ``v``): :meth:`wheel_states_from_motion` with the
+        lateral acceleration ``v^2 kappa`` and the yaw rate ``v kappa`` of the path.
         """
         v = np.asarray(v, float)
         kappa_path = np.asarray(curvature, float)
-        ay = np.square(v) * kappa_path
+        return self.wheel_states_from_motion(v, ax, np.square(v) * kappa_path, v * kappa_path, mass, grip,
+                                             curvature=kappa_path)
+
+    def wheel_states_from_motion(self, v, ax, ay, yaw_rate, mass=None, grip=1.0, *,
+                                 curvature=None) -> WheelStates:
+        """Everything per wheel from the car's motion: speed ``v`` [m/s], longitudinal and lateral
+        acceleration ``ax``, ``ay`` [m/s^2] and yaw rate [rad/s] (> 0 left).
+
+        Forces from :meth:`forces`, slips from the tyre (:meth:`Tyre.slips`).  ``wheel_vx``
+        (u_n): the wheel centre moves at ``v - r y_i`` forward.  The rears are not steered and
+        their slip angle is defined in their own frame, so u_n is that value; the fronts also
+        move sideways at ``L r - v tan(alpha_rear)`` (rigid body, small body-slip angles) and
+        are steered, so u_n = |wheel velocity| cos(alpha).  ``curvature`` (= ``r / v`` of a path)
+        only fixes the order of the floating-point operations of :meth:`wheel_states`.
+        """
+        v = np.asarray(v, float)
+        yaw_rate = np.asarray(yaw_rate, float)
         fx, fy, fz = self.forces(v, ax, ay, mass)
         slip_angle, slip_ratio = self.tyre.slips(fx, fy, fz, np.asarray(grip, float)[..., None])
-        yaw_rate = v * kappa_path
-        vx = v[..., None] - yaw_rate[..., None] * self.wheel_y
-        tan_rear = 0.5 * (np.tan(slip_angle[..., 2]) + np.tan(slip_angle[..., 3]))
-        vy_front = v * (self.wheelbase * kappa_path - tan_rear)
-        u_front = np.hypot(vx, vy_front[..., None]) * np.cos(slip_angle)
-        wheel_vx = np.where(FRONT, u_front, vx)
+        vy_front = self.front_lateral_velocity(v, yaw_rate, slip_angle, curvature)
+        wheel_vx = self.wheel_vx(v, yaw_rate, vy_front, slip_angle)
         brake_power = np.maximum(-fx, 0.0) * wheel_vx * (1.0 + slip_ratio)
         return WheelStates(fz, fx, fy, slip_angle, slip_ratio, wheel_vx, brake_power)
+
+    def front_lateral_velocity(self, v, yaw_rate, slip_angle, curvature=None) -> np.ndarray:
+        """Lateral velocity of the front axle [m/s], ``L r - v tan(alpha_rear)`` with the mean rear
+        slip angle of ``slip_angle`` (shape ``(..., 4)``)."""
+        tan_rear = 0.5 * (np.tan(slip_angle[..., 2]) + np.tan(slip_angle[..., 3]))
+        if curvature is not None:
+            return v * (self.wheelbase * curvature - tan_rear)
+        return self.wheelbase * np.asarray(yaw_rate, float) - np.asarray(v, float) * tan_rear
+
+    def wheel_vx(self, v, yaw_rate, vy_front, slip_angle) -> np.ndarray:
+        """u_n of each wheel [m/s] (shape ``(..., 4)``), see :meth:`wheel_states_from_motion`."""
+        vx = np.asarray(v, float)[..., None] - np.asarray(yaw_rate, float)[..., None] * self.wheel_y
+        u_front = np.hypot(vx, np.asarray(vy_front, float)[..., None]) * np.cos(slip_angle)
+        return np.where(FRONT, u_front, vx)
+
+    def steer_angles(self, v, yaw_rate, vy_front, slip_angle) -> np.ndarray:
+        """Road-wheel steer angle of each front wheel [rad] (shape ``(..., 2)``, FL, FR) that gives
+        the fronts ``slip_angle``: ``delta = alpha + atan(v_y / v_x)`` of the wheel centre."""
+        vx = np.asarray(v, float)[..., None] - np.asarray(yaw_rate, float)[..., None] * self.wheel_y[:2]
+        return slip_angle[..., :2] + np.arctan2(np.asarray(vy_front, float)[..., None], vx)

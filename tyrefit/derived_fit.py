@@ -1,0 +1,136 @@
+"""Fitting on derived wheel inputs, and how much of the parameters' uncertainty the car description causes.
+
+:func:`fit_derived` derives the wheel inputs (:func:`tyrefit.vehicle.derive.derive`) and fits them; its
+result's sources say which channels were estimated, so the parameter file records them
+(``provenance.inputs[].derived``).
+
+:func:`input_uncertainty` refits under perturbed car parameters, one at a time, each to both ends of
+its range (:data:`PERTURBATIONS`: mass +-2 %, CoG height +-10 %, aero (ClA and CdA together)
++-10 %, roll-stiffness distribution +-10 %), and reports per corner and parameter:
+
+``value``, ``stderr``
+    the fit with the car as described, and its statistical standard error;
+``by_input``
+    the value at the low and the high end of each perturbation;
+``input_spread``
+    the root sum of squares of the half-ranges ``|high - low| / 2`` (each range read as one standard
+    deviation, the perturbations independent);
+``input_worst``
+    the sum of the half-ranges (every car parameter at the end of its range, to first order).
+
+The result is a plain dict (numbers, strings, lists), ready for a fit report or a YAML/JSON file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Iterable, Mapping
+
+from .fitting import FitResult, fit
+from .io.schema import DERIVE_INPUTS, MODEL_INPUTS, split_column
+from .io.telemetry import Telemetry
+from .vehicle.car import Car
+from .vehicle.carfile import perturbed
+from .vehicle.derive import derive
+
+__all__ = ["PERTURBATIONS", "compare_fits", "fit_derived", "format_input_uncertainty", "input_uncertainty",
+           "motion_only", "with_derived_sources"]
+
+#: car parameter (``aero``: ClA and CdA together) -> relative half-range of the perturbation
+PERTURBATIONS: dict[str, float] = {"mass": 0.02, "cog_height": 0.10, "aero": 0.10, "roll_balance": 0.10}
+
+
+def with_derived_sources(result: FitResult, tels: Telemetry | Iterable[Telemetry]) -> FitResult:
+    """``result`` whose ``sources`` also list each input's derived channels (``meta.derived``)."""
+    tels = [tels] if isinstance(tels, Telemetry) else list(tels)
+    sources = [{**s, "derived": dict(t.meta.derived)} if t.meta.derived else dict(s)
+               for s, t in zip(result.sources, tels)]
+    return dataclasses.replace(result, sources=sources)
+
+
+def fit_derived(tel: Telemetry, car: Car, **fit_kwargs) -> FitResult:
+    """Derive the wheel inputs ``tel`` lacks with ``car`` and fit (keyword arguments as :func:`tyrefit.fitting.fit`)."""
+    derived = derive(tel, car)
+    return with_derived_sources(fit(derived, **fit_kwargs), derived)
+
+
+def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1", "p2", "p3"),
+                      perturbations: Mapping[str, float] | None = None, **fit_kwargs) -> dict:
+    """Spread of the fitted parameters under perturbed car parameters (module docstring).
+
+    ``tel``: telemetry whose wheel inputs are (or are to be) derived; ``fit_kwargs`` go to every fit
+    (``laps=``, ``corners=``, ``model=``, ...).
+    """
+    names = list(names)
+    perturbations = dict(PERTURBATIONS if perturbations is None else perturbations)
+    base = fit_derived(tel, car, **fit_kwargs)
+    ends: dict[str, tuple[FitResult, FitResult]] = {}
+    for key, rel in perturbations.items():
+        ends[key] = tuple(fit_derived(tel, perturbed(car, **{key: 1.0 + sign * rel}), **fit_kwargs)
+                          for sign in (-1.0, 1.0))
+    corners: dict[str, dict] = {}
+    for c, f in base.corners.items():
+        block: dict[str, dict] = {}
+        for n in names:
+            est = f.params[n]
+            by_input = {key: [float(lo[c].params[n].value), float(hi[c].params[n].value)]
+                        for key, (lo, hi) in ends.items()}
+            halves = [abs(h - lo) / 2.0 for lo, h in by_input.values()]
+            block[n] = {"value": float(est.value),
+                        "stderr": None if est.stderr is None or not math.isfinite(est.stderr) else float(est.stderr),
+                        "input_spread": math.sqrt(sum(x * x for x in halves)), "input_worst": sum(halves),
+                        "by_input": by_input}
+        corners[c] = {"parameters": block, "rmse_C": float(f.rmse),
+                      "rmse_by_input_C": {key: [float(lo[c].rmse), float(hi[c].rmse)]
+                                          for key, (lo, hi) in ends.items()}}
+    return {"perturbations": {k: float(v) for k, v in perturbations.items()},
+            "derived_channels": sorted(base.sources[0].get("derived", {})), "corners": corners}
+
+
+def format_input_uncertainty(report: dict) -> str:
+    """The report of :func:`input_uncertainty` as text lines for a fit report."""
+    ranges = ", ".join(f"{k} +-{100 * v:g} %" for k, v in report["perturbations"].items())
+    lines = [f"[[Input uncertainty]] refits under perturbed car parameters ({ranges})"]
+    for c, block in report["corners"].items():
+        for n, e in block["parameters"].items():
+            se = f"{e['stderr']:.4g}" if e["stderr"] is not None else "n/a"
+            lines.append(f"    {c} {n:<4s} {e['value']:12.6g}  stat +/- {se:<10s} input +/- {e['input_spread']:.4g} "
+                         f"(worst {e['input_worst']:.4g})")
+    return "\n".join(lines)
+
+
+def motion_only(tel: Telemetry, keep: Iterable[str] = ("accel_x", "accel_y")) -> Telemetry:
+    """``tel`` as a logger without wheel-force channels records it: the wheel inputs
+    (:data:`~tyrefit.io.schema.MODEL_INPUTS`) and the motion channels not in ``keep`` (base names of
+    :data:`~tyrefit.io.schema.DERIVE_INPUTS`) removed."""
+    keep = set(keep)
+    drop = [c for c in tel.data.columns if (b := split_column(c)[0]) in MODEL_INPUTS
+            or (b in DERIVE_INPUTS and b not in keep)]
+    meta = dataclasses.replace(tel.meta, derived={})
+    return Telemetry(tel.data.drop(columns=drop), tel.measured, tel.flags, meta)
+
+
+def compare_fits(reference: FitResult, other: FitResult, *, names: Iterable[str] = ("p1", "p2", "p3"),
+                 rel_tol: float = 0.05, abs_tol: Mapping[str, float] | None = None, rmse_tol: float = 0.20) -> dict:
+    """Per corner: each parameter of ``reference`` and ``other`` with their relative and absolute
+    difference, both RMSEs, and ``accepted``: every parameter within ``rel_tol`` (or, for those in
+    ``abs_tol``, default ``{"p2": 0.003}``, within that absolute difference) and the RMSE within
+    ``rmse_tol`` of the reference's."""
+    abs_tol = {"p2": 0.003} if abs_tol is None else dict(abs_tol)
+    out: dict[str, dict] = {}
+    for c, ref in reference.corners.items():
+        if c not in other.corners:
+            continue
+        f = other.corners[c]
+        entry: dict = {}
+        ok = True
+        for n in names:
+            a, b = float(ref.params[n].value), float(f.params[n].value)
+            rel = (b - a) / a if a else math.copysign(math.inf, b - a) if b != a else 0.0
+            entry[n] = {"true": a, "derived": b, "rel": rel, "abs": b - a}
+            ok &= abs(b - a) <= abs_tol[n] if n in abs_tol else abs(rel) <= rel_tol
+        entry.update(rmse_true=float(ref.rmse), rmse_derived=float(f.rmse), rmse_rel=float(f.rmse / ref.rmse - 1.0))
+        entry["accepted"] = bool(ok and entry["rmse_rel"] <= rmse_tol)
+        out[c] = entry
+    return out
