@@ -9,7 +9,7 @@ compare, report) and :mod:`.race` (race, strategy).
 
 from __future__ import annotations
 
-from . import data, diagnosis, race  # noqa: F401  (registering the commands, in --help order)
+from . import data, diagnosis, games, race  # noqa: F401  (registering the commands, in --help order)
 from .app import app, main
 
 __all__ = ["app", "main"]

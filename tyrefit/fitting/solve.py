@@ -232,5 +232,6 @@ def fit(telemetry: "Telemetry | Sequence[Telemetry]", *, model: ThermalModel | B
         results[c] = f
         if not f.converged:
             warnings.warn(f"corner {c}: the fit did not converge ({f.message})", FitWarning, stacklevel=2)
-    sources = [{"path": t.meta.source, "sha256": t.meta.sha256, "channel_map": t.meta.channel_map} for t in tels]
+    sources = [{"path": t.meta.source, "sha256": t.meta.sha256, "channel_map": t.meta.channel_map,
+                **({"derived": dict(t.meta.derived)} if t.meta.derived else {})} for t in tels]
     return FitResult(results, skipped, built, options, sources, lap_list)

@@ -25,8 +25,9 @@ Steps (each documented where it happens):
    :data:`~tyrefit.io.plausibility.MAX_GRID_ROWS` rows is a :class:`TimestampError`.
 4. **Gaps** in linear input channels (NaN values or missing messages, i.e.
    consecutive values more than 1.5 sample periods apart): a gap of up to
-   :data:`MAX_INTERP_GAP` = 0.2 s is interpolated linearly (warning naming the
-   channel, time and length); a longer gap in a model input (speed, ambient and
+   :data:`MAX_INTERP_GAP` = 0.2 s (:data:`SLOW_INTERP_GAP` = 120 s for air and
+   track temperature) is interpolated linearly (one warning per kind of gap,
+   naming the channels that share it, the times and lengths); a longer gap in a model input (speed, ambient and
    track temperature, the per-corner inputs of usable corners) is **cut out**
    of the grid: the rows inside it are removed and the data splits into
    segments (``meta.segments``, row ranges ``[start, stop)``; ``meta.gaps``
@@ -72,6 +73,10 @@ from .units import convert
 
 #: longest gap [s] in an input channel that is interpolated; longer gaps are cut out
 MAX_INTERP_GAP = 0.2
+#: channels that change over minutes (air and track temperature, often sent every few seconds)
+SLOW_CHANNELS = frozenset({"ambient_temp", "track_temp"})
+#: longest gap [s] in a slow channel that is interpolated
+SLOW_INTERP_GAP = 120.0
 #: ambient and track temperature [°C] used when the file has none and none was given
 DEFAULT_AMBIENT_TEMP = 25.0
 DEFAULT_TRACK_TEMP = 35.0
@@ -184,6 +189,11 @@ def find_gaps(t: np.ndarray, v: np.ndarray) -> tuple[list[tuple[float, float, fl
     d = np.diff(tv)
     idx = np.flatnonzero(d > 1.5 * period)
     return [(float(tv[i]), float(tv[i + 1]), float(d[i] - period)) for i in idx], period
+
+
+def _fmt_names(names: list[str], limit: int = 4) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
 
 
 def _fmt_gaps(gaps: list[tuple[float, float, float]], limit: int = 3) -> str:
@@ -313,6 +323,8 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         ok = np.isfinite(ch.v)
         if not ok.any():
             raise TelemetryError(f"{rec.source}: input channel {n} ({ch.source}) holds no value at all")
+        if n in SLOW_CHANNELS:
+            continue  # held at its first and last value up to SLOW_INTERP_GAP beyond its ends
         starts.append((float(ch.t[ok][0]), n))
         ends.append((float(ch.t[ok][-1]), n))
     t0, n_start = max(starts)
@@ -337,18 +349,19 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     cuts: list[tuple[float, float]] = []
     interp_rows = np.zeros(n_rows, dtype=bool)
     nan_spans: dict[str, list[tuple[float, float]]] = {}
+    said: dict[tuple, list[str]] = {}  # (kind, gaps) -> channels, so that each kind is said once
     for n in linear:
         ch = chans[n]
         found, _per = find_gaps(ch.t, ch.v)
-        short = [g for g in found if g[2] <= MAX_INTERP_GAP + _EPS]
-        long_ = [g for g in found if g[2] > MAX_INTERP_GAP + _EPS]
+        limit = SLOW_INTERP_GAP if n in SLOW_CHANNELS else MAX_INTERP_GAP
+        short = [g for g in found if g[2] <= limit + _EPS]
+        long_ = [g for g in found if g[2] > limit + _EPS]
         for a, b, dur in short:
             gaps.append(GapInfo(n, a, b, dur, "interpolated"))
             if n in cut_set:
                 interp_rows |= (grid > a + _EPS) & (grid < b - _EPS)
         if short:
-            diag.warn(f"{n} ({ch.source}): {len(short)} gap(s) of up to {MAX_INTERP_GAP} s interpolated "
-                      f"linearly: {_fmt_gaps(short)}")
+            said.setdefault((f"of up to {limit:g} s interpolated linearly", tuple(short)), []).append(n)
         if long_:
             action = "cut" if n in cut_set else "left NaN"
             for a, b, dur in long_:
@@ -357,12 +370,13 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
                     cuts.append((a, b))
                 else:
                     nan_spans.setdefault(n, []).append((a, b))
-            if action == "cut":
-                diag.warn(f"{n} ({ch.source}): {len(long_)} gap(s) longer than {MAX_INTERP_GAP} s cut out of "
-                          f"the grid (the data is split into segments there): {_fmt_gaps(long_)}")
-            else:
-                diag.warn(f"{n} ({ch.source}): {len(long_)} gap(s) longer than {MAX_INTERP_GAP} s left as "
-                          f"NaN: {_fmt_gaps(long_)}")
+            kind = (f"longer than {limit:g} s cut out of the grid (the data is split into segments there)"
+                    if action == "cut" else f"longer than {limit:g} s left as NaN")
+            said.setdefault((kind, tuple(long_)), []).append(n)
+    for (kind, found), names in said.items():
+        who = (f"{names[0]} ({chans[names[0]].source})" if len(names) == 1 else
+               f"{len(names)} channels ({_fmt_names(names)})")
+        diag.warn(f"{who}: {len(found)} gap(s) {kind}: {_fmt_gaps(list(found))}")
     keep = np.ones(n_rows, dtype=bool)
     for a, b in cuts:
         keep &= ~((grid > a + _EPS) & (grid < b - _EPS))
@@ -388,8 +402,10 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         tv, vv = ch.t[ok], ch.v[ok]
         kind = interpolation_of(n)
         if kind == "linear":
-            col = np.interp(grid_kept, tv, vv, left=np.nan, right=np.nan) if tv.size else \
-                np.full(rows.size, np.nan)
+            held = n in SLOW_CHANNELS and tv.size and grid_kept.size
+            left = vv[0] if held and tv[0] - grid_kept[0] <= SLOW_INTERP_GAP else np.nan
+            right = vv[-1] if held and grid_kept[-1] - tv[-1] <= SLOW_INTERP_GAP else np.nan
+            col = np.interp(grid_kept, tv, vv, left=left, right=right) if tv.size else np.full(rows.size, np.nan)
             for a, b in nan_spans.get(n, []):
                 col[(grid_kept > a + _EPS) & (grid_kept < b - _EPS)] = np.nan
             rate_src = median_rate(ch.t)

@@ -382,7 +382,11 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
             unit = (src.unit if src else None) or (unit_of(name) if name else "")
             rec.entries.append(entry_for(f"{tname}.{f}", "field", t, v, unit, name if f in topic.seen else ""))
             if name and f in topic.seen:
-                rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, t, v,
+                # a message without the field (or with null) holds no value of it: the channel's own
+                # time stamps are those of the messages that carry it, so a slow channel sharing a
+                # topic with fast ones keeps its own rate, and its gaps are judged against that rate
+                has = ~np.isnan(v)
+                rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, t[has], v[has],
                                                 "channel map" if src and src.unit else "")
     if content.truncated:
         diag.warn(

@@ -29,6 +29,7 @@ from ..exceptions import FileFormatError
 from .channel_map import ChannelMap
 from .csv import first_text_line, is_motec, read_csv
 from .csv_text import sniff_text
+from .f1 import is_capture, read_capture
 from .mcap import MAGIC, read_mcap
 from .raw import Diagnostics, RawRecording
 
@@ -104,6 +105,8 @@ def _read_csv(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
     return read_csv(path, cmap)
 
 
+register(Reader("f1-udp", "F1 game UDP capture (raw packets in MCAP, tyrefit record f1)", is_capture, read_capture,
+                priority=110))
 register(Reader("mcap", "MCAP (JSON, ROS 2 or protobuf messages)", _is_mcap, read_mcap, priority=100))
 register(Reader("motec-csv", "MoTeC i2 CSV export", _is_motec, _read_csv, priority=10,
                 default_map="motec_example"))
