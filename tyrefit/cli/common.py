@@ -100,14 +100,16 @@ def save_plots(figures: dict, folder: str) -> None:
         save(fig, out / name)
 
 
-def load_all(files: list[str], map_: Optional[str]):
-    """Load every file, printing its loading warnings."""
+def load_all(files: list[str], map_: Optional[str], *, derived: bool = False):
+    """Load every file, printing its loading warnings; ``derived``: the wheel inputs are to be derived
+    (only speed and the tread readings are required)."""
     from ..io import load
+    from ..io.schema import DERIVE_INPUTS, MODEL_INPUTS
     from .app import print_warnings
 
     tels = []
     for f in files:
-        tel = load(f, map_)
+        tel = load(f, map_, inputs=DERIVE_INPUTS if derived else MODEL_INPUTS)
         print_warnings([f"{f}: {w}" for w in tel.meta.warnings])
         tels.append(tel)
     return tels

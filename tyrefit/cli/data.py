@@ -8,6 +8,7 @@ from typing import Optional
 
 import typer
 
+from ..exceptions import TyrefitError
 from ..report import terminal as show
 from .app import app, console, err_console
 from .common import (TRUST_HELP, build_model, code_files, guard, load_all, parse_assignments, parse_corners,
@@ -62,6 +63,10 @@ def fit(
     integrate_gaps: float = typer.Option(
         10.0, "--integrate-gaps-up-to", help="Integrate through gaps up to this many tread time constants "
         "(inputs bridged); longer gaps carry the states."),
+    car: Optional[str] = typer.Option(None, "--car", help="Car description YAML: derive the wheel inputs the "
+                                                          "logger lacks from speed and accelerations (docs/car.md)."),
+    input_uncertainty: bool = typer.Option(False, "--input-uncertainty", help="With --car: refit under perturbed "
+                                           "car parameters and report the spread of p1-p3 beside the stderr."),
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     from .. import params as P
@@ -71,13 +76,18 @@ def fit(
     from ..model.simulator import GapPolicy
 
     t0 = time.perf_counter()
+    if input_uncertainty and car is None:
+        raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
-    guard([*files, map_, *code_files(add)], {"-o": out, "--report": report_}, {"--plot": (plot, per_corner("fit"))})
+    guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_},
+          {"--plot": (plot, per_corner("fit"))})
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
                          gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))
     model_options = ModelOptions.parse(model_option) if model_option else None
-    tels = load_all(files, map_)
+    car_desc = _car(car)
+    recorded = load_all(files, map_, derived=car_desc is not None)
+    tels = recorded if car_desc is None else [_derive(t, car_desc) for t in recorded]
     model = build_model(add, tels[0])
     model = model.with_options(model_options) if model_options is not None else model
     wanted = parse_corners(corners)
@@ -87,6 +97,14 @@ def fit(
         result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
                          progress=lambda c: prog.advance(task))
     show.fit(console, result.to_dict())
+    if input_uncertainty:
+        from ..derived_fit import format_input_uncertainty
+        from ..derived_fit import input_uncertainty as spread
+
+        with err_console.status("refitting under perturbed car parameters…"):
+            report = spread(recorded[0], car_desc, corners=wanted, laps=parse_laps(laps), model=model,
+                            options=options)
+        console.print(format_input_uncertainty(report), highlight=False, markup=False)
     if plot:
         from ..report.plots import fit_figure
 
@@ -101,6 +119,38 @@ def fit(
 
         fit_report_html(result, tels, report_)
         console.print(f"report written to {report_}", highlight=False)
+
+
+def _car(path: Optional[str]):
+    """The car description of ``--car`` (None without it)."""
+    if path is None:
+        return None
+    from ..vehicle.carfile import load_car
+
+    return load_car(path)
+
+
+def _derive(tel, car):
+    from ..vehicle.derive import derive
+
+    return derive(tel, car)
+
+
+@app.command()
+def derive(
+    file: str = typer.Argument(..., help="Telemetry with speed, accelerations and tread temperatures."),
+    car: str = typer.Option(..., "--car", help="Car description YAML (docs/car.md)."),
+    output: str = typer.Option(..., "-o", "--output", help="Canonical MCAP with the derived wheel inputs."),
+    map_: Optional[str] = typer.Option(None, "--map", help=MAP_HELP),
+    imu_cutoff: float = typer.Option(5.0, "--imu-cutoff", help="Low-pass cut-off of the IMU channels [Hz]."),
+) -> None:
+    """Estimate the per-wheel loads, forces and slips the logger lacks, from speed, IMU and the car."""
+    from ..vehicle.derive import derive_file
+
+    guard([file, car, map_], {"-o": output})
+    tel = derive_file(file, car, output, map_, cutoff_hz=imu_cutoff)
+    console.print(f"derived {len(tel.meta.derived)} channel(s) ({', '.join(sorted(tel.meta.derived)[:6])}"
+                  f"{', …' if len(tel.meta.derived) > 6 else ''}); written to {output}", highlight=False)
 
 
 @app.command()
@@ -153,7 +203,6 @@ def synth(
     """Generate synthetic telemetry with known thermal truth and optional hidden effects."""
     from dataclasses import asdict
 
-    from ..exceptions import TyrefitError
     from ..model import effects as fx
     from ..synth.generator import SensorSpec, generate
 
