@@ -304,7 +304,7 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
     params_case("params_p3_negative", lambda doc: doc["corners"]["FR"]["parameters"]["p3"].update(value=-250),
                 "corners.FR.parameters.p3.value: -250 is outside the bounds of p3")
     params_case("params_schema", lambda doc: doc["schema"].update(name="other"), "not a tyrefit parameter file")
-    params_case("params_version", lambda doc: doc["schema"].update(version=9), "schema version 9 is not supported")
+    params_case("params_version", lambda doc: doc["schema"].update(version=9), "schema.version: 9 is not supported")
     params_case("params_model_version", lambda doc: doc["model"].update(version="9"),
                 "model.version '9' is not supported")
     params_case("params_model_option", lambda doc: doc["model"].update(options={"c_s_beyond_alpha_c": "clip"}),

@@ -60,7 +60,7 @@ def _mutate(out, tmp_path, fn):
 
 @pytest.mark.parametrize("change, message", [
     (lambda d: d["schema"].update(name="other"), "not a tyrefit parameter file"),
-    (lambda d: d["schema"].update(version=7), "schema version 7 is not supported"),
+    (lambda d: d["schema"].update(version=7), "schema.version: 7 is not supported"),
     (lambda d: d.pop("provenance"), "missing key 'provenance'"),
     (lambda d: d["corners"]["FL"]["parameters"].pop("p3"), "corners.FL.parameters.p3: missing"),
     (lambda d: d["corners"]["FL"]["parameters"]["p1"].pop("value"), "corners.FL.parameters.p1: missing key 'value'"),

@@ -53,7 +53,7 @@ import yaml
 from ._version import __version__
 from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
 from .io.schema import CORNERS
-from .io.yamlfile import MAX_FILE_BYTES, read_yaml_file  # noqa: F401 - part of this module's API
+from .io.yamlfile import MAX_FILE_BYTES, check_schema, read_yaml_file, short  # noqa: F401 - MAX_FILE_BYTES, read_yaml_file: part of this API
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
@@ -221,7 +221,7 @@ class ParamsFile:
         known = set(GapPolicy().to_dict())
         if not isinstance(given, dict) or set(given) - known:
             raise ParamsFileError(f"{self.path}: provenance.fit_options.gaps must be a mapping with "
-                                  f"{' and '.join(sorted(known))}, got {_short(given)}")
+                                  f"{' and '.join(sorted(known))}, got {short(given)}")
         try:
             return GapPolicy(**given)
         except FitSetupError as exc:
@@ -292,11 +292,11 @@ def model_options_from_spec(block: dict, *, where: str = "model") -> ModelOption
     version = str(version) if isinstance(version, (str, int)) and not isinstance(version, bool) else None
     if version != MODEL_VERSION and version not in LEGACY_OPTIONS:
         known = ", ".join(sorted({*LEGACY_OPTIONS, MODEL_VERSION}))
-        raise ParamsFileError(f"{where}: model.version {_short(block.get('version'))} is not supported "
+        raise ParamsFileError(f"{where}: model.version {short(block.get('version'))} is not supported "
                               f"(this tyrefit reads {known})")
     given = block.get("options") or {}
     if not isinstance(given, dict):
-        raise ParamsFileError(f"{where}: model.options must be a mapping NAME: VALUE, got {_short(given)}")
+        raise ParamsFileError(f"{where}: model.options must be a mapping NAME: VALUE, got {short(given)}")
     try:
         return ModelOptions({**LEGACY_OPTIONS.get(version, {}), **{str(k): v for k, v in given.items()}})
     except ModelError as exc:
@@ -336,13 +336,8 @@ def _number(value: Any, where: str, *, allow_none: bool = False) -> float | None
 
 def _mapping(value: Any, where: str, what: str) -> dict:
     if not isinstance(value, dict):
-        raise ParamsFileError(f"{where}: expected a mapping of {what}, got {type(value).__name__} ({_short(value)})")
+        raise ParamsFileError(f"{where}: expected a mapping of {what}, got {type(value).__name__} ({short(value)})")
     return value
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _unit_factor(given: str, expected: str, where: str) -> float:
@@ -375,13 +370,7 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
     where = str(p)
     if not isinstance(data, dict):
         raise ParamsFileError(f"{where}: expected a mapping with schema, model, corners; got {type(data).__name__}")
-    schema = data.get("schema")
-    if not isinstance(schema, dict) or schema.get("name") != SCHEMA_NAME:
-        raise ParamsFileError(f"{where}: not a tyrefit parameter file (schema.name must be {SCHEMA_NAME!r}, "
-                              f"got {_short(schema.get('name') if isinstance(schema, dict) else schema)})")
-    if schema.get("version") != SCHEMA_VERSION:
-        raise ParamsFileError(f"{where}: schema version {_short(schema.get('version'))} is not supported "
-                              f"(this tyrefit reads version {SCHEMA_VERSION})")
+    check_schema(data, where, SCHEMA_NAME, SCHEMA_VERSION, "parameter file")
     for key in ("model", "corners", "provenance"):
         if key not in data:
             raise ParamsFileError(f"{where}: missing key {key!r}")
@@ -414,7 +403,7 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
                 raise ParamsFileError(f"{pw}: missing key 'value'")
             unit = entry.get("unit", defaults[name].unit)
             if not isinstance(unit, (str, int)):
-                raise ParamsFileError(f"{pw}.unit: not a unit ({_short(unit)}); expected {defaults[name].unit!r}")
+                raise ParamsFileError(f"{pw}.unit: not a unit ({short(unit)}); expected {defaults[name].unit!r}")
             factor = _unit_factor(str(unit), defaults[name].unit, pw)
             value = _number(entry["value"], f"{pw}.value") * factor
             lo, hi = defaults[name].bounds
@@ -426,7 +415,7 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> ParamsFile:
                 raise ParamsFileError(f"{pw}.stderr: {se:g} is negative")
             vary = entry.get("vary", True)
             if not isinstance(vary, bool):
-                raise ParamsFileError(f"{pw}.vary: {_short(vary)} is not true or false")
+                raise ParamsFileError(f"{pw}.vary: {short(vary)} is not true or false")
             note = entry.get("note", "")
             fitted.add(defaults[name].with_(value=value, stderr=None if se is None else se * factor, vary=vary,
                                             note=str(note) if isinstance(note, (str, int, float)) else "",

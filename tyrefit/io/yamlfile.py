@@ -16,7 +16,7 @@ import yaml
 
 from ..exceptions import ParamsFileError, TyrefitError
 
-__all__ = ["MAX_FILE_BYTES", "read_yaml_file"]
+__all__ = ["MAX_FILE_BYTES", "read_yaml_file", "check_schema", "short"]
 
 #: the largest YAML data file read (parameter file, car description) [bytes]; real ones are a few kB
 MAX_FILE_BYTES = 16 * 1024 * 1024
@@ -54,3 +54,21 @@ def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError]
         raise error(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
     except RecursionError:
         raise error(f"{p}: the YAML is nested too deeply") from None
+
+
+def short(value: Any) -> str:
+    """``repr(value)``, cut to 40 characters (for error messages about a file's content)."""
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def check_schema(data: dict, where: str, name: str, version: int, what: str,
+                 error: type[TyrefitError] = ParamsFileError) -> None:
+    """``error`` unless ``data["schema"]`` is ``{name: name, version: version}``."""
+    schema = data.get("schema")
+    if not isinstance(schema, dict) or schema.get("name") != name:
+        raise error(f"{where}: schema: not a tyrefit {what}; the file must start with "
+                    f"`schema: {{name: {name}, version: {version}}}`")
+    if schema.get("version") != version:
+        raise error(f"{where}: schema.version: {short(schema.get('version'))} is not supported "
+                    f"(this tyrefit reads version {version})")

@@ -42,7 +42,7 @@ from scipy.optimize import brentq
 
 from ..exceptions import CarFileError, UnitError
 from ..io.units import convert
-from ..io.yamlfile import read_yaml_file
+from ..io.yamlfile import check_schema, read_yaml_file, short
 from .car import DRIVEN_AXLES, Car
 from .carschema import (CAR_KEYS, SUSPENSION_KEYS, TYRE_COMMON_KEYS, TYRE_MF_KEYS, TYRE_PEAK_KEYS, SCHEMA_NAME,
                         SCHEMA_VERSION, car_to_dict, car_yaml)
@@ -70,13 +70,7 @@ def car_from_dict(data: Any, *, where: str = "car") -> Car:
     if not isinstance(data, dict):
         raise CarFileError(f"{where}: expected a mapping of car keys (schema, mass, cog_height, ...), "
                            f"got {type(data).__name__}; start from `tyrefit/data/cars/sample_car.yaml`")
-    schema = data.get("schema")
-    if not isinstance(schema, dict) or schema.get("name") != SCHEMA_NAME:
-        raise CarFileError(f"{where}: schema: not a tyrefit car description; the file must start with "
-                           f"`schema: {{name: {SCHEMA_NAME}, version: {SCHEMA_VERSION}}}`")
-    if schema.get("version") != SCHEMA_VERSION:
-        raise CarFileError(f"{where}: schema.version: {_short(schema.get('version'))} is not supported "
-                           f"(this tyrefit reads version {SCHEMA_VERSION})")
+    check_schema(data, where, SCHEMA_NAME, SCHEMA_VERSION, "car description", CarFileError)
     known = {k.split(".")[0] for k, *_ in CAR_KEYS} | {"schema", "name", "driven_axle", "wheel_radius",
                                                          "suspension", "tyre"}
     _no_unknown(data, known, where, "")
@@ -91,7 +85,7 @@ def car_from_dict(data: Any, *, where: str = "car") -> Car:
             values[attr] = v
     axle = data.get("driven_axle", "rear")
     if axle not in DRIVEN_AXLES:
-        raise CarFileError(f"{where}: driven_axle: {_short(axle)} is not a driven axle; "
+        raise CarFileError(f"{where}: driven_axle: {short(axle)} is not a driven axle; "
                            f"write one of {', '.join(DRIVEN_AXLES)}")
     values["driven_axle"] = axle
     radius = _quantity(data, "wheel_radius", "m", True, 0.1 - 1e-12, 1.0 + 1e-12,
@@ -114,7 +108,7 @@ def _tyre(block: Any, radius: float, where: str) -> Tyre:
         return Tyre(radius=radius)
     if not isinstance(block, dict):
         raise CarFileError(f"{where}: tyre: expected a mapping (peak slips or Magic-Formula coefficients), "
-                           f"got {_short(block)}")
+                           f"got {short(block)}")
     peak = {k for k, *_ in TYRE_PEAK_KEYS} & set(block)
     mf = {k for k, *_ in TYRE_MF_KEYS} & set(block)
     if peak and mf:
@@ -155,7 +149,7 @@ def _peaks_from_mf(b_lat: float, b_long: float, c: float, e: float, where: str) 
 def _block(data: dict, key: str, where: str) -> dict:
     value = data.get(key)
     if not isinstance(value, dict):
-        raise CarFileError(f"{where}: {key}: expected a mapping, got {_short(value)}; see "
+        raise CarFileError(f"{where}: {key}: expected a mapping, got {short(value)}; see "
                            "tyrefit/data/cars/sample_car.yaml for the layout")
     return value
 
@@ -184,7 +178,7 @@ def _quantity(block: dict, key: str, unit: str, required: bool, lo: float, hi: f
             raise CarFileError(f"{where}: {name}: missing; write e.g. `{name}: {_example(unit)}`")
         return None
     if isinstance(node, bool) or not isinstance(node, (int, float, str)):
-        raise CarFileError(f"{where}: {name}: {_short(node)} is not a quantity; write a number in {shown} "
+        raise CarFileError(f"{where}: {name}: {short(node)} is not a quantity; write a number in {shown} "
                            f"or a string such as `{name}: {_example(unit)}`")
     if isinstance(node, str):
         number, _, given_unit = node.strip().partition(" ")
@@ -210,11 +204,6 @@ def _example(unit: str) -> str:
     return {"kg": "740 kg", "m": "0.30 m", "": "0.5", "m^2": "4.5 m^2", "kg/m^3": "1.2 kg/m^3",
             "1/m": "0 1/m", "W": "700 kW", "m/s^2": "9.81 m/s^2", "N/m": "200 kN/m", "N": "4000 N",
             "rad": "0.17 rad", "1/rad": "10 1/rad"}.get(unit, f"1 {unit}")
-
-
-def _short(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
 
 
 # ------------------------------------------------------------------ writing
