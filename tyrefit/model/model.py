@@ -316,7 +316,7 @@ class BuiltModel:
             upd = s.discrete_update(ctx0, sig0, sig1, dt) if n else None
             if upd is not None:
                 for i, e in enumerate(upd):
-                    out[k + i] = ca.substitute(ca.substitute(e, u, u0), x1, x1)
+                    out[k + i] = ca.substitute(e, u, u0)
             x1_now = ca.vertcat(*out)
             ctx1 = Context({"tread": x1_now[0], "carcass": x1_now[1],
                             **{st: x1_now[k + i] for i, st in enumerate(s.states)}}, inp, par, con,
