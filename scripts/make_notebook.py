@@ -29,6 +29,7 @@ suite runs it that way.
 code("""
 %matplotlib inline
 import os
+import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -38,6 +39,7 @@ import pandas as pd
 import tyrefit
 from tyrefit.diagnostics import diagnose
 from tyrefit.model import ThermalModel, effects
+from tyrefit.model.data import DataContext
 from tyrefit.report import plots
 
 FAST = os.environ.get("TYREFIT_FAST") == "1"
@@ -68,8 +70,22 @@ The fit is far from the 0.5 °C sensor noise, and the residual is not noise: plo
 repeats at the same places on every lap. An error that repeats with position points to the track.
 """)
 code("""
-diag = diagnose(tel, base, corners=CORNERS, stability=not FAST)
+found_m = Path(tempfile.mkdtemp(prefix="tyrefit-mystery-"))
+diag = diagnose(tel, base, corners=CORNERS, stability=not FAST, discover=found_m)
 plots.residual_by_position_figure(diag["FL"])
+""")
+md("""
+The verdict per corner weighs the error against a noise floor estimated from the data, and *where the error
+lives* bins the residual against every input, heat flow and derived quantity:
+""")
+code("""
+for c in CORNERS:
+    d = diag[c]
+    print(f"{c}: {d.verdict}, RMSE {d.rmse_C:.3f} °C against a floor of {d.noise_floor_C:.3f} °C; "
+          f"missing heat in: {d.missing_heat_location}")
+    for g in d.regimes[:3]:
+        print(f"    {g.text}: {100 * g.share:.0f} % of the structured variance (p {g.p_value:.1g})")
+plots.regimes_figure(diag["FL"])
 """)
 md("## 4. Diagnose: which effect would remove the error?")
 code("""
@@ -89,13 +105,20 @@ for c in CORNERS:
         print("   ", line)
 plots.candidate_figure(diag["FL"])
 """)
+md("""
+Discovery, run alongside, proposes a term from the model's own quantities (lap 5 held out). Here the library
+has the answer, and discovery finds its shape too: a harmonic of the lap position.
+""")
+code("""
+for c in CORNERS:
+    print(diag[c].discovered.describe())
+""")
 md("## 5. Add the effect the ranking suggests, refit")
 code("""
 votes = pd.Series([diag[c].candidates[0].name for c in CORNERS]).value_counts()
 best = votes.index[0]
 print("best candidate on every corner:", dict(votes))
-extra = effects.get(best, lap_length=tyrefit.diagnostics.candidates.lap_length(tel)) \\
-    if best == "track_temp_profile" else effects.get(best)
+extra = effects.get(best).configure(DataContext.of(tel))  # a lap-position effect takes the lap length
 ext = tyrefit.fit(tel, laps=[1, 2, 3, 4], corners=CORNERS, model=ThermalModel().add(extra))
 print(ext.fit_report())
 """)
@@ -146,7 +169,6 @@ effect reaches the noise floor, and sparse regression on the model's own quantit
 and judges it on the held-out lap 4.
 """)
 code("""
-import tempfile
 
 unknown = tyrefit.load(root / "telemetry" / "unknown_4laps.mcap")
 base_u = tyrefit.fit(unknown, laps=[1, 2, 3], corners=CORNERS)

@@ -53,7 +53,7 @@ import yaml
 from ._version import __version__
 from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
 from .io.schema import CORNERS
-from .io.yamlfile import MAX_FILE_BYTES, check_schema, read_yaml_file, short  # noqa: F401 - MAX_FILE_BYTES, read_yaml_file: part of this API
+from .io.yamlfile import check_schema, read_yaml_file, short
 from .model import effects as _effects
 from .model.constants import INITIAL_TEMP_RANGE_C
 from .model.model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel

@@ -43,11 +43,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
 
 
-def lap_length(tel: "Telemetry") -> float:
-    """Lap length [m] (:meth:`Telemetry.lap_length`)."""
-    return tel.lap_length()
-
-
 def plausible_steps(effects) -> dict[str, np.ndarray]:
     """Coefficient changes (from neutral) of each library effect at its plausible magnitude."""
     out = {}

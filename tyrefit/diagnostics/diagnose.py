@@ -31,19 +31,19 @@ from scipy.signal import savgol_filter
 from ..exceptions import TyrefitError
 from ..fitting import CornerFit, FitOptions, fit
 from ..io.schema import CORNERS
-from ..model.model import ThermalModel
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
 from .baseline import Baseline, baselines
-from .candidates import Candidate, lap_length, library, plausible_steps, score_tests, sensitivities
+from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
 from .regimes import EMPTY, RegimeAnalysis, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
+    from ..fitting import FitResult
     from ..io.telemetry import Telemetry
-    from .discover import Discovery
     from ..params import ParamsFile
+    from .discover import Discovery
 
 
 @dataclass(frozen=True)
@@ -387,7 +387,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     cand_effects = library(tel, candidates, extra)
     by_name = {e.name: e for e in cand_effects}
     n_tests = max(1, len(cand_effects) * len(bases))
-    L = lap_length(tel)
+    L = tel.lap_length()
     # compile the shared models once, before the threads start
     cand_list = [e for e in cand_effects]
     for base in {id(b.model): b for b in bases.values()}.values():

@@ -47,7 +47,6 @@ from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
-from .candidates import lap_length
 from .baseline import Baseline, baselines
 from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
                                 module_source, term_source)
@@ -230,8 +229,8 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
     if f"discovered_{corner}" in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
         raise TyrefitError(f"the baseline already has a term or sensor discovered_{corner}: discover on a baseline "
                            "without it (the new one would replace it, not add to it)")
-    lib = list(features) if features is not None else feature_library(lap_length(tel))
-    rlib = list(reading_features) if reading_features is not None else reading_library(lap_length(tel))
+    lib = list(features) if features is not None else feature_library(tel.lap_length())
+    rlib = list(reading_features) if reading_features is not None else reading_library(tel.lap_length())
     base_model = base.model.build()
     cf = _replay(tel, base_model, base.values, corner, fl, base.gaps)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())

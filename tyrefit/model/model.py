@@ -24,7 +24,6 @@ built model serves all four corners (front and rear differ only in ``c``).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from typing import Iterable, Mapping, Sequence
 
@@ -35,7 +34,7 @@ from ..exceptions import ModelError, TyrefitError
 from ..io.schema import CHANNELS
 from .constants import TABLE1, TyreConstants, constants_for
 from .options import ModelOptions
-from .parameters import Parameter, Parameters
+from .parameters import Parameters
 from .sensor import IdentitySensor, Sensor, SensorChain
 from .terms import BALANCES, Context, Term, baseline_terms
 

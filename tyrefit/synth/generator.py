@@ -11,8 +11,7 @@ independent streams of ``numpy.random.SeedSequence(seed)``.
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -21,7 +20,6 @@ import pandas as pd
 import yaml
 
 from .._version import __version__
-from ..exceptions import ModelError
 from ..io.schema import CHANNELS, CORNERS
 from ..model import effects as fx
 from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C, TABLE1
