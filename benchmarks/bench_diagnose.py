@@ -1,26 +1,74 @@
-"""Diagnose speed (issue 5): a 3-lap stint, 4 corners, the whole candidate library ranked.
+"""Diagnose speed (issues 5 and 14): a 3-lap stint, 4 corners, the whole candidate library ranked.
 
     python benchmarks/bench_diagnose.py
+    python benchmarks/bench_diagnose.py --against DIR [--repeat 5]
+
+Alone, it times this checkout: the first diagnosis (which may compile), the warm one and the warm one
+without the lap-by-lap stability fits (issue 5's target: under 10 s).
+
+With ``--against DIR`` (another checkout, e.g. ``git worktree add /tmp/base 6105363``) it compares the
+ordinary diagnosis (``diagnose(tel, fit(tel))``, regimes included) of the two: two worker processes, one
+importing tyrefit from this checkout and one from ``DIR``, load the same generated stints (written by
+this checkout), fit them with their own code and diagnose each once to warm up; then each repetition
+times one diagnosis per case in each worker in turn, the order alternating, so that both see the same
+load.  Per case it prints the median and range of the wall and CPU seconds (CPU: all threads of the
+worker process, less sensitive than wall time to other work on a shared machine) and the ratio of the
+medians (this checkout over ``DIR``), then the median and range of the ratios within a repetition.
+``--json DIR2`` writes each worker's per-corner regimes, location and verdict to
+``DIR2/<worker>_<case>.json`` for comparing results.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+CASES = (None, "sensor_lag")
+LAPS = 3
+SEED = 1
+ROOT = Path(__file__).resolve().parents[1]
 
-def main() -> None:
-    import tyrefit.io as tio
-    from tyrefit.diagnostics import diagnose
-    from tyrefit.fit import fit
+
+def _name(effect: str | None) -> str:
+    return effect or "none"
+
+
+def _write_cases(folder: Path) -> dict[str, Path]:
     from tyrefit.synth.generator import generate
 
-    tmp = Path(tempfile.mkdtemp(prefix="tyrefit-bench-"))
-    for effect in (None, "sensor_lag"):
-        path = tmp / f"{effect}.mcap"
-        generate(3, seed=1, effects=[effect] if effect else None).write(path, truth_file=False)
-        tel = tio.load(path)
+    paths = {}
+    for effect in CASES:
+        path = folder / f"{_name(effect)}.mcap"
+        if not path.exists():
+            generate(LAPS, seed=SEED, effects=[effect] if effect else None).write(path, truth_file=False)
+        paths[_name(effect)] = path
+    return paths
+
+
+def _api():
+    """load, fit and diagnose, from this checkout or an older one (where fit lived in ``tyrefit.fit``)."""
+    import tyrefit.io as tio
+    from tyrefit.diagnostics import diagnose
+
+    try:
+        from tyrefit.fitting import fit
+    except ImportError:
+        from tyrefit.fit import fit
+    return tio.load, fit, diagnose
+
+
+def _alone() -> None:
+    load, fit, diagnose = _api()
+    paths = _write_cases(Path(tempfile.mkdtemp(prefix="tyrefit-bench-")))
+    for effect in CASES:
+        tel = load(paths[_name(effect)])
         res = fit(tel)
         t0 = time.perf_counter()
         d = diagnose(tel, res)
@@ -42,20 +90,19 @@ def main() -> None:
 def _results(d) -> dict:
     """Per corner: the regimes, where the missing heat sits and the verdict (what the checkout reports)."""
     out = {}
-    for c, cd in d.to_dict()["corners"].items():
+    summary = d.to_dict() if hasattr(d, "to_dict") else d.summary()
+    for c, cd in summary["corners"].items():
         out[c] = {k: cd.get(k) for k in ("regimes", "missing_heat_location", "verdict", "rmse_C")}
     return out
 
 
 def _worker(folder: Path, dump: Path | None, label: str) -> None:
     """Serve timings: one line per request (a case name), one JSON line back."""
-    import tyrefit.io as tio
-    from tyrefit.diagnostics import diagnose
-    from tyrefit.fit import fit
+    load, fit, diagnose = _api()
 
     cases = {}
     for effect in CASES:
-        tel = tio.load(folder / f"{_name(effect)}.mcap")
+        tel = load(folder / f"{_name(effect)}.mcap")
         res = fit(tel)
         d = diagnose(tel, res)
         if dump is not None:
@@ -97,7 +144,8 @@ def _compare(against: Path, repeat: int, dump: Path | None) -> None:
     _write_cases(folder)
     if dump is not None:
         dump.mkdir(parents=True, exist_ok=True)
-    workers = {"this": _start("this", ROOT, folder, dump), "against": _start("against", against.resolve(), folder, dump)}
+    workers = {"this": _start("this", ROOT, folder, dump),
+               "against": _start("against", against.resolve(), folder, dump)}
     for label, proc in workers.items():
         if proc.stdout.readline().strip() != "ready":
             raise SystemExit(f"the {label} worker failed to start")
@@ -122,6 +170,11 @@ def _compare(against: Path, repeat: int, dump: Path | None) -> None:
             row.append(f"{w}: wall {_spread(wall)}, cpu {_spread(cpu)}")
         row.append(f"ratio this/against: wall {med['this'][0] / med['against'][0]:.2f}, "
                    f"cpu {med['this'][1] / med['against'][1]:.2f}")
+        # the two workers' times in one repetition share its load: their ratios vary less than the times
+        paired = {k: [a[k] / b[k] for a, b in zip(times["this", _name(effect)], times["against", _name(effect)])]
+                  for k in ("wall", "cpu")}
+        row.append("paired ratios: " + ", ".join(
+            f"{k} {statistics.median(v):.2f} [{min(v):.2f}-{max(v):.2f}]" for k, v in paired.items()))
         print("  ".join(row))
 
 

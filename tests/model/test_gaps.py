@@ -123,9 +123,14 @@ def test_fit_diagnosis_score_test_and_simulation_see_the_same_residual(gapped, t
     np.testing.assert_allclose(diag_file["FL"].baseline.residuals["residual"].to_numpy(), expected, atol=1e-9)
     init = cf.initial_states[0]
     values = {n: e.value for n, e in cf.params.items()}
-    sens = sensitivities(gapped, "FL", values, [n for n, e in cf.params.items() if e.vary],
-                         init["carcass_temp_C"], init["tread_temp_C"], library(gapped))
-    np.testing.assert_allclose(sens.resid, expected, atol=1e-6)
+    free = [n for n, e in cf.params.items() if e.vary]
+    # the score tests run on the fit's trajectory: every library candidate at its neutral value leaves it
+    # unchanged, but for the sensor lag, whose neutral time constant is 0.1 ms, not 0
+    exact = [e for e in library(gapped) if e.name != "sensor_lag"]
+    sens = sensitivities(gapped, "FL", values, free, init["carcass_temp_C"], init["tread_temp_C"], exact)
+    np.testing.assert_allclose(sens.resid, expected, atol=1e-9)
+    lagged = sensitivities(gapped, "FL", values, free, init["carcass_temp_C"], init["tread_temp_C"], library(gapped))
+    np.testing.assert_allclose(lagged.resid, expected, atol=0.02)
     sim = simulate(gapped, "FL", cf.parameters(), tread0=init["tread_temp_C"], carcass0=init["carcass_temp_C"])
     rows = np.flatnonzero(gapped.mask("tread_temp", "FL"))
     np.testing.assert_allclose(sim.output[rows] - gapped.channel("tread_temp", "FL")[rows], expected, atol=1e-9)

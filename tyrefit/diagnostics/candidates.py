@@ -288,7 +288,10 @@ def _direction(sens: Sensitivities, name: str, beta: np.ndarray, g_perp: np.ndar
     pn = names[i]
     side = "below" if beta[i] < lo[i] else "above"
     reading = bound_reading(name, pn, side, float(sens.neutral[pn] + beta[i]), sens.bounds[pn])
-    sol = lsq_linear(g_perp, -r_perp, bounds=(np.minimum(lo, 0.0), np.maximum(hi, np.nextafter(0.0, 1.0))))
-    left = g_perp @ sol.x + r_perp
-    bounded = float(max(0.0, r_perp @ r_perp - left @ left))
+    # on the QR triangle of g_perp: the part of r_perp outside g_perp's span cancels in the reduction
+    q, R = np.linalg.qr(g_perp)
+    qr = q.T @ r_perp
+    sol = lsq_linear(R, -qr, bounds=(np.minimum(lo, 0.0), np.maximum(hi, np.nextafter(0.0, 1.0))))
+    left = R @ sol.x + qr
+    bounded = float(max(0.0, qr @ qr - left @ left))
     return OUTSIDE_BOUNDS, reading, bounded

@@ -36,7 +36,7 @@ from ..model.terms import Term
 from . import stats as S
 from .baseline import Baseline, baselines
 from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
-from .regimes import EMPTY, RegimeAnalysis, regimes as _regimes
+from .regimes import EMPTY, RegimeAnalysis, flows_and_quantities, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -236,7 +236,8 @@ def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects)
     cvec = built.constants(corner)
     carc = cf.residuals["carcass"].to_numpy()
     X = np.column_stack([smooth, carc] + [smooth] * (built.nx - 2))
-    Q = np.asarray(built.flows.map(rows.size)(X.T, U.T, p, cvec)).T
+    both = flows_and_quantities(built, X, U, p, cvec)
+    Q = both[:, :len(built.terms)]
     names = built.term_names
     base_idx = [names.index(n) for n in base.model.term_names]
     sign = np.array([built.terms[i].into.get("tread", 0) for i in base_idx])
@@ -245,7 +246,7 @@ def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects)
     # the tread answers a heat deficit dQ as m c d(err)/dt = dQ - G err, G its conductance to air,
     # track and carcass: so the deficit is m c d(err)/dt + G err
     qn = built.quantity_names
-    qv = np.asarray(built.quantities.map(rows.size)(X.T, U.T, p, cvec)).T
+    qv = both[:, len(built.terms):]
     a_tot = np.pi * cvec[built.constant_names.index("D")] * cvec[built.constant_names.index("W")]
     G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values.get("p3", 0.0) * a_tot
     err = savgol_filter(meas - model_out, win, 2)

@@ -7,10 +7,17 @@ derived quantities such as the sliding (friction) power and the conductances) is
 regressed on the bins' indicators two ways: as they are (the error is read with the variable, no
 thermal lag: ``way = "sensor"``) and through a unit-gain first-order lag with the tread's time
 constant (the error is the tread's answer to a heat that depends on the variable: ``way =
-"tread"``).  Per variable, the way that explains more gives:
+"tread"``).  The bins, their means and the ranges are the samples'; the regressions' tests run on
+block means of ``BLOCK_SHARE`` tread time constants (about 0.2 s, at least ``MIN_BLOCKS`` blocks,
+:class:`.stats.Blocks`), over which the residual hardly changes, so that they keep its structure
+while the autocorrelation sums shrink with the block length.  As read, the levels are the bins'
+means of the samples; through the lag, each block's shares of the bins pass through the lag
+(exact for shares constant over a block) and are regressed on the blocks.  Per variable, the way
+that explains more gives:
 
-* ``share``: its explained variance, less what noise alone would give (``bins - 1`` error
-  variances times the inflation below), over the structured variance ``rmse**2 - floor**2``
+* ``share``: its explained variance (as read, the samples' between-bin variance; through the lag,
+  the blocks'), less what noise alone would give (``bins - 1`` error variances of a block mean
+  times the inflation below), over the structured variance ``rmse**2 - floor**2``
   (:mod:`.verdict`), clipped to [0, 1];
 * ``p_value``: the regression's F-test against the null that the variable explains a negligible
   variance, ``NEGLIGIBLE_SHARE`` of the noise floor's (0.21 floor**2: no more than would lift an
@@ -18,8 +25,11 @@ constant (the error is the tread's answer to a heat that depends on the variable
   mean square is divided by the variance inflation of autocorrelated series,
   ``1 + 2 sum_k rho_e(k) rho_f(k)`` (Bartlett; ``rho_e`` the autocorrelation of the regression's
   error, not of the residual, so that an effect does not inflate its own null, ``rho_f`` that of
-  its fitted values; lags up to ``SLOW_FACTOR`` tread time constants, shorter than a lap), and the
-  effective sample size ``n / inflation`` sets the denominator's degrees of freedom.
+  its fitted values, both of the block series; lags up to ``SLOW_FACTOR`` tread time constants,
+  shorter than a lap).  The inflation reported, and clipped to [1, n / (2 bins)], is in samples:
+  the blocks' times ``n / n_blocks`` and the ratio of the blocks' error variance to the samples'
+  (so 1 for white noise, however long the blocks); the effective sample size ``n / inflation``
+  sets the denominator's degrees of freedom.
   Bonferroni-corrected over the variables and the two ways;
 * ``range``: the contiguous run of bins whose fitted level differs most from the rest's (largest
   ``n_in n_out / n (level_in - level_out)**2``); a one-sided run over more than half of the
@@ -44,12 +54,14 @@ operating point (:meth:`~tyrefit.model.model.BuiltModel.time_constants`).
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import casadi as ca
 import numpy as np
 from scipy import stats as _st
-from scipy.signal import filtfilt, lfilter, savgol_filter
+from scipy.signal import filtfilt, savgol_filter
 
 from . import stats as S
 from .verdict import FLOOR_MARGIN
@@ -67,6 +79,11 @@ TOP = 8
 FALLBACK_LAGS = 4
 #: fewest samples the analysis runs on
 MIN_SAMPLES = 200
+#: the regressions run on means over blocks of consecutive samples this share of the tread's time constant
+#: long ...
+BLOCK_SHARE = 0.05
+#: ... and on at least this many blocks
+MIN_BLOCKS = 100
 #: the Savitzky-Golay window smoothing the error before its derivative [s]
 SMOOTH_S = 0.5
 #: a variable explaining at most this share of the noise floor's variance explains nothing that matters:
@@ -163,6 +180,8 @@ class RegimeAnalysis:
     n_tested: int
     #: share of the structured variance in the residual's slow part (see ``SLOW_FACTOR``)
     slow_share: float = 0.0
+    #: the length of the blocks the regressions average over [s] (see ``BLOCK_SHARE``)
+    block_s: float = 0.0
 
     def summary(self) -> dict:
         top = self.regimes[0] if self.regimes else None
@@ -170,6 +189,7 @@ class RegimeAnalysis:
                 "share": top.share if top else None, "p_value": top.p_value if top else None,
                 "way": top.way if top else None, "slow_share": self.slow_share,
                 "time_constants_s": dict(self.time_constants_s), "variables_tested": self.n_tested,
+                "block_s": self.block_s,
                 "rule": LOCATION_RULE}
 
 
@@ -249,86 +269,142 @@ def _best_range(mean: np.ndarray, count: np.ndarray) -> tuple[int, int]:
     return at
 
 
-def _fit_way(r: np.ndarray, X: np.ndarray, k_max: int) -> tuple[float, float, np.ndarray]:
-    """Least squares of the centred residual on centred regressors: (explained SS, inflation, coef).
+def _fit_way(r: np.ndarray, X: np.ndarray, k_max: int,
+             coef: np.ndarray | None = None) -> tuple[float, float, float, np.ndarray]:
+    """The centred residual on centred regressors: (explained SS, error SS, inflation, coef).
 
-    The inflation is Bartlett's, ``1 + 2 sum_k rho_e(k) rho_f(k)`` over lags 1..k_max, with ``rho_e``
-    the regression error's autocorrelation (not the residual's, so that an effect does not inflate
-    its own null) and ``rho_f`` the fitted values'."""
+    ``coef`` defaults to the least-squares solution.  The inflation is Bartlett's, ``1 + 2 sum_k
+    rho_e(k) rho_f(k)`` over lags 1..k_max, with ``rho_e`` the regression error's autocorrelation (not
+    the residual's, so that an effect does not inflate its own null) and ``rho_f`` the fitted values'."""
     Xc = X - X.mean(axis=0)
-    coef, *_ = np.linalg.lstsq(Xc, r, rcond=None)
-    fitted = Xc @ coef
+    if coef is None:
+        # the normal equations, summed by einsum's own loops: BLAS threads only contend on matrices this small
+        coef = np.linalg.lstsq(np.einsum("ij,ik->jk", Xc, Xc), np.einsum("ij,i->j", Xc, r), rcond=None)[0]
+    fitted = np.einsum("ij,j->i", Xc, coef)
+    err = r - fitted
+    ss, ssw = float(np.sum(fitted**2)), float(np.sum(err**2))
     if not np.ptp(fitted) > 0:
-        return 0.0, 1.0, coef
+        return 0.0, ssw, 1.0, coef
     acf_f = S.autocorrelation(fitted, k_max)
-    acf_e = S.autocorrelation(r - fitted, k_max)
-    return float(np.sum(fitted**2)), 1.0 + 2.0 * float(np.sum(acf_e[1:] * acf_f[1:])), coef
+    acf_e = S.autocorrelation(err, k_max)
+    return ss, ssw, 1.0 + 2.0 * float(np.sum(acf_e[1:] * acf_f[1:])), coef
 
 
-def _regime(name: str, v: np.ndarray, r: np.ndarray, heat: np.ndarray, structured: float, negligible: float,
-            n_tests: int, dt: float, taus: dict[str, float]) -> Regime:
+@dataclass(frozen=True)
+class _Corner:
+    """What every variable's regime of one corner shares."""
+
+    #: the residual and the missing tread heat, centred, and their means
+    rc: np.ndarray
+    hc: np.ndarray
+    r_var: float
+    heat_var: float
+    r_mean: float
+    heat_mean: float
+    blocks: S.Blocks
+    #: the centred residual's block means
+    r_block: np.ndarray
+    structured: float
+    negligible: float
+    n_tests: int
+    dt: float
+    taus: dict[str, float]
+    k_max: int
+
+
+def _p_value(explained: float, ssw: float, inflation: float, n_eff: float, nb: int, cx: _Corner) -> float:
+    """The F-test of a way's explained variance (module docstring) on the blocks (``ssw`` their error sum of
+    squares, ``inflation`` theirs; ``n_eff`` the effective sample size), before the Bonferroni correction."""
+    nk, df1 = cx.r_block.size, nb - 1
+    if df1 < 1 or ssw <= 0:
+        return 1.0
+    sigma2 = ssw / (nk - nb)
+    f = (explained * nk / df1 / inflation) / sigma2
+    # H0: the variable explains at most a negligible variance, a noncentral F with that noncentrality
+    nc = nk * cx.negligible / (sigma2 * inflation)
+    df2 = max(1.0, n_eff - nb)
+    return float(_st.ncf.sf(f, df1, df2, nc) if nc > 0 else _st.f.sf(f, df1, df2))
+
+
+def _regime(name: str, v: np.ndarray, cx: _Corner) -> Regime:
     """One variable's regime: the better of the two ways (as read, through the tread's lag)."""
     idx, edges = _bins(v, N_BINS)
     nb = edges.size - 1
-    n = r.size
+    n = idx.size
     count = np.bincount(idx, minlength=nb).astype(float)
-    rc = r - r.mean()
-    X = np.eye(nb)[idx]
-    ways = {SENSOR: X}
-    if TREAD in taus:
-        ways[TREAD] = _lagged(X, taus[TREAD], dt)
-    tot = float(np.sum(rc**2))
-    df1 = nb - 1
+    r_sum = np.bincount(idx, weights=cx.rc, minlength=nb)
+    h_sum = np.bincount(idx, weights=cx.hc, minlength=nb)
+    mean = r_sum / np.maximum(count, 1)
+    hmean = h_sum / np.maximum(count, 1)
+    fractions = cx.blocks.fractions(idx, nb)
+    # as read, the levels are the bins' means; through the lag, least squares on the blocks
+    ways = {SENSOR: (fractions, mean)}
+    if TREAD in cx.taus:
+        ways[TREAD] = (cx.blocks.lagged(fractions, cx.taus[TREAD], cx.dt, np.eye(nb)[idx[0]]), None)
+    nk = cx.r_block.size
     best: tuple | None = None
-    near = int(round(SLOW_FACTOR * taus[TREAD] / dt)) if TREAD in taus else n // FALLBACK_LAGS
-    k_max = int(np.clip(near, 1, n // FALLBACK_LAGS))
-    for where, Xw in ways.items():
-        ss, inflation, coef = _fit_way(rc, Xw, k_max)
-        inflation = float(np.clip(inflation, 1.0, n / (2.0 * nb)))
-        ssw = tot - ss
-        if df1 < 1 or ssw <= 0:
-            p = 1.0
-        else:
-            sigma2 = ssw / (n - nb)
-            f = (ss / df1 / inflation) / sigma2
-            # H0: the variable explains at most a negligible variance, a noncentral F with that noncentrality
-            nc = n * negligible / (sigma2 * inflation)
-            df2 = max(1.0, n / inflation - nb)
-            p = float(_st.ncf.sf(f, df1, df2, nc) if nc > 0 else _st.f.sf(f, df1, df2))
+    for where, (Xw, levels) in ways.items():
+        ss, ssw, inflation_blocks, coef = _fit_way(cx.r_block, Xw, cx.k_max, levels)
+        # the explained variance: as read, of the samples themselves (block means would smooth a fast error)
+        explained = ss / nk if levels is None else float(np.sum(count * mean**2)) / n
+        # the blocks' inflation in samples: the variance of a mean of n samples over that of n independent ones
+        error_var = cx.r_var - explained
+        scale = n / nk * (ssw / nk / error_var if error_var > 0 else 1.0)
+        inflation = float(np.clip(inflation_blocks * scale, 1.0, n / (2.0 * nb)))
+        inflation_blocks = inflation / scale
         # the explained variance noise alone gives, (bins - 1) error variances inflated, is not explained
-        chance = df1 * inflation * max(ssw, 0.0) / max(1.0, n - nb) / n
-        excess = ss / n - chance
-        if best is None or excess > best[0]:
-            best = (excess, where, p, inflation, coef)
-    excess, where, p, inflation, coef = best
-    p = float(min(1.0, n_tests * len(ways) * p))
-    share = float(np.clip(excess / structured, 0.0, 1.0)) if structured > 0 else 0.0
-    mean = np.bincount(idx, weights=rc, minlength=nb) / np.maximum(count, 1)
-    hc = heat - heat.mean()
-    hmean = np.bincount(idx, weights=hc, minlength=nb) / np.maximum(count, 1)
-    hvar = float(np.mean(hc**2))
-    heat_share = float(np.clip(np.sum(count * hmean**2) / n / hvar, 0.0, 1.0)) if hvar > 0 else 0.0
+        chance = (nb - 1) * inflation_blocks * ssw / max(1.0, nk - nb) / nk
+        if best is None or explained - chance > best[0]:
+            best = (explained - chance, where, explained, ssw, inflation, inflation_blocks, coef)
+    excess, where, explained, ssw, inflation, inflation_blocks, coef = best
+    p = float(min(1.0, cx.n_tests * len(ways) * _p_value(explained, ssw, inflation_blocks, n / inflation, nb, cx)))
+    share = float(np.clip(excess / cx.structured, 0.0, 1.0)) if cx.structured > 0 else 0.0
+    heat_share = float(np.clip(np.sum(count * hmean**2) / n / cx.heat_var, 0.0, 1.0)) if cx.heat_var > 0 else 0.0
     level = coef - np.sum(coef * count) / n
     i, j = _best_range(level, count)
     if count[i:j + 1].sum() > 0.5 * n and (i == 0) != (j == nb - 1):
         # a one-sided range over most of the span: the regime is its complement
         i, j = (j + 1, nb - 1) if i == 0 else (0, i - 1)
-    inside = (idx >= i) & (idx <= j)
+    n_in = float(count[i:j + 1].sum())
     lo = None if i == 0 else float(edges[i])
     hi = None if j == nb - 1 else float(edges[j + 1])
-    return Regime(name, (lo, hi), share, p, where, heat_share, float(r[inside].mean()), float(r[~inside].mean()),
-                  float(heat[inside].mean()), float(heat[~inside].mean()), float(inside.mean()), inflation,
-                  tuple(float(e) for e in edges), tuple(float(m) for m in mean + r.mean()),
-                  tuple(float(m) for m in hmean + heat.mean()), tuple(float(c) for c in level))
+    r_in, r_out = _split_means(r_sum, i, j, n_in, n)
+    h_in, h_out = _split_means(h_sum, i, j, n_in, n)
+    return Regime(name, (lo, hi), share, p, where, heat_share, r_in + cx.r_mean, r_out + cx.r_mean,
+                  h_in + cx.heat_mean, h_out + cx.heat_mean, n_in / n, inflation,
+                  tuple(float(e) for e in edges), tuple(float(m) for m in mean + cx.r_mean),
+                  tuple(float(m) for m in hmean + cx.heat_mean), tuple(float(c) for c in level))
 
 
-def _lagged(X: np.ndarray, tau: float, dt: float) -> np.ndarray:
-    """Columns of X through a unit-gain first-order lag of time constant ``tau`` (started at the first row)."""
-    if not tau > 0:
-        return X
-    phi = math.exp(-dt / tau)
-    zi = (phi * X[0])[None, :]
-    return lfilter([1.0 - phi], [1.0, -phi], X, axis=0, zi=zi)[0]
+def _split_means(sums: np.ndarray, i: int, j: int, n_in: float, n: int) -> tuple[float, float]:
+    """The mean inside bins i..j and outside them, from the bins' sums (NaN for an empty side)."""
+    s_in = float(sums[i:j + 1].sum())
+    s_out = float(sums.sum()) - s_in
+    return (s_in / n_in if n_in > 0 else math.nan), (s_out / (n - n_in) if n > n_in else math.nan)
+
+
+#: per built model, its flows and quantities in one function mapped over a number of rows
+_EVALUATORS: "weakref.WeakKeyDictionary[object, dict[int, ca.Function]]" = weakref.WeakKeyDictionary()
+
+
+def flows_and_quantities(built, X: np.ndarray, U: np.ndarray, p: np.ndarray, cvec: np.ndarray) -> np.ndarray:
+    """The model's heat flows, then its quantities, at every row of states ``X`` and inputs ``U``: one
+    evaluation through CasADi's buffers, with no conversion of the arrays."""
+    n = X.shape[0]
+    mapped = _EVALUATORS.setdefault(built, {})
+    f = mapped.get(n)
+    if f is None:
+        args = [ca.SX.sym(name, built.flows.size1_in(i)) for i, name in enumerate(("x", "u", "p", "c"))]
+        one = ca.Function("flows_quantities", args, [ca.vertcat(built.flows(*args), built.quantities(*args))])
+        f = mapped[n] = one.map("flows_quantities_rows", "serial", n, [2, 3], [])
+    arrays = [np.ascontiguousarray(a, dtype=float) for a in (X, U, p, cvec)]
+    out = np.empty((n, f.size1_out(0)))
+    buf, run = f.buffer()
+    for i, a in enumerate(arrays):
+        buf.set_arg(i, memoryview(a))
+    buf.set_res(0, memoryview(out))
+    run()
+    return out
 
 
 def regimes(tel: "Telemetry", corner: str, cf: "CornerFit", floor: float) -> RegimeAnalysis:
@@ -351,16 +427,24 @@ def regimes(tel: "Telemetry", corner: str, cf: "CornerFit", floor: float) -> Reg
     cvec = built.constants(corner)
     modelled = res["modelled"].to_numpy()
     X = np.column_stack([modelled, res["carcass"].to_numpy()] + [modelled] * (built.nx - 2))
-    Q = np.asarray(built.flows.map(r.size)(X.T, U.T, p, cvec)).T
-    qa = np.asarray(built.quantities.map(r.size)(X.T, U.T, p, cvec)).T
+    both = flows_and_quantities(built, X, U, p, cvec)
+    Q, qa = both[:, :len(built.terms)], both[:, len(built.terms):]
     qv = {n: qa[:, i] for i, n in enumerate(built.quantity_names)}
     heat = missing_heat_series(cf, qv, p, cvec)
     variables = _variables(tel, corner, cf, rows, Q, qv)
     structured = cf.rmse**2 - floor**2 if math.isfinite(floor) else float(np.var(r))
     taus = _time_constants(cf, corner, U, p)
     dt = float(np.median(np.diff(t)))
+    blocks = S.Blocks.of(r.size, dt, taus[TREAD] if TREAD in taus else 0.0, BLOCK_SHARE, MIN_BLOCKS)
+    r_block = blocks.mean(r - r.mean())
+    r_block -= r_block.mean()
+    nk = r_block.size
+    near = int(round(SLOW_FACTOR * taus[TREAD] / (dt * blocks.length))) if TREAD in taus else nk // FALLBACK_LAGS
     negligible = NEGLIGIBLE_SHARE * floor**2 if math.isfinite(floor) else 0.0
-    found = [_regime(n, v, r, heat, structured, negligible, len(variables), dt, taus) for n, v in variables.items()]
+    cx = _Corner(r - r.mean(), heat - heat.mean(), float(np.var(r)), float(np.var(heat)), float(r.mean()),
+                 float(heat.mean()), blocks, r_block, structured, negligible, len(variables), dt, taus,
+                 int(np.clip(near, 1, nk // FALLBACK_LAGS)))
+    found = [_regime(n, v, cx) for n, v in variables.items()]
     found.sort(key=lambda g: (-g.share, g.p_value))
     top = found[0] if found else None
     slow = _slow_share(r, dt, taus, structured)
@@ -368,7 +452,7 @@ def regimes(tel: "Telemetry", corner: str, cf: "CornerFit", floor: float) -> Reg
     if top is not None and top.p_value < LOCATION_ALPHA and top.share > 0:
         slow_tread = top.way == TREAD and slow >= SLOW_SHARE
         location = CARCASS if top.channel in SLOW_VARIABLES or slow_tread else top.way
-    return RegimeAnalysis(found[:TOP], location, taus, len(variables), slow)
+    return RegimeAnalysis(found[:TOP], location, taus, len(variables), slow, blocks.length * dt)
 
 
 def _slow_share(r: np.ndarray, dt: float, taus: dict[str, float], structured: float) -> float:

@@ -1,4 +1,4 @@
-"""Residual statistics: whiteness, repeatability over the lap, driving phases, lags."""
+"""Residual statistics: whiteness, repeatability over the lap, driving phases, lags, block means."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats as _st
 from scipy.fft import next_fast_len
+from scipy.signal import lfilter
 
 
 def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
@@ -18,6 +19,52 @@ def autocorrelation(x: np.ndarray, max_lag: int) -> np.ndarray:
     f = np.fft.rfft(x, size)
     acf = np.fft.irfft(f * np.conj(f), size)[: max_lag + 1]
     return acf / acf[0] if acf[0] > 0 else np.zeros(max_lag + 1)
+
+
+@dataclass(frozen=True)
+class Blocks:
+    """Consecutive samples averaged in blocks of ``length`` samples (the last block takes the remainder)."""
+
+    length: int
+    #: the block of each sample, the first sample of each block and each block's number of samples
+    index: np.ndarray
+    starts: np.ndarray
+    size: np.ndarray
+
+    @classmethod
+    def of(cls, n: int, dt: float, scale: float, share: float, fewest: int) -> "Blocks":
+        """Blocks ``share`` of the time scale ``scale`` long (samples ``dt`` apart), at least ``fewest`` of
+        them; single samples without a time scale."""
+        m = int(round(share * scale / dt)) if scale > 0 and dt > 0 else 1
+        m = max(1, min(m, n // fewest))
+        count = n // m
+        starts = np.arange(count) * m
+        return cls(m, np.minimum(np.arange(n) // m, count - 1), starts, np.diff(np.append(starts, n)))
+
+    def mean(self, x: np.ndarray) -> np.ndarray:
+        """Block means of a series or of a matrix's columns."""
+        s = np.add.reduceat(x, self.starts, axis=0)
+        return s / (self.size if s.ndim == 1 else self.size[:, None])
+
+    def fractions(self, idx: np.ndarray, nb: int) -> np.ndarray:
+        """Each block's share of samples in each of ``nb`` bins (block means of the bins' indicators)."""
+        hits = np.bincount(self.index * nb + idx, minlength=self.size.size * nb).reshape(-1, nb)
+        return hits / self.size[:, None]
+
+    def lagged(self, F: np.ndarray, tau: float, dt: float, first: np.ndarray | None = None) -> np.ndarray:
+        """Block means of the series whose block means are ``F`` (columns), through a unit-gain first-order
+        lag of time constant ``tau`` started in steady state at ``first`` (the first sample's values; default
+        the first block's means); exact for series constant over each block."""
+        if not tau > 0:
+            return F
+        start = F[0] if first is None else np.asarray(first, dtype=float)
+        phi = math.exp(-dt / tau)
+        phi_m = phi**self.length
+        # the lag's state at the end of each block, then the mean over a block from the previous end
+        end = lfilter([1.0 - phi_m], [1.0, -phi_m], F, axis=0, zi=(phi_m * start)[None, :])[0]
+        prev = np.vstack([start[None, :], end[:-1]])
+        a = phi * (1.0 - phi_m) / (self.length * (1.0 - phi))
+        return a * prev + (1.0 - a) * F
 
 
 def ljung_box(x: np.ndarray, lags: int = 20) -> tuple[float, float]:
@@ -118,10 +165,9 @@ def cross_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> tuple[np.nd
     lags = np.arange(-max_lag, max_lag + 1)
     if den == 0:
         return lags, np.zeros(lags.size)
-    f = np.fft.rfft(a, 2 * n) * np.conj(np.fft.rfft(b, 2 * n))
-    cc = np.fft.irfft(f)
-    vals = np.array([cc[k] if k >= 0 else cc[2 * n + k] for k in lags]) / den
-    return lags, vals
+    size = next_fast_len(2 * n - 1, real=True)  # as in autocorrelation: exact for any length >= 2n - 1
+    cc = np.fft.irfft(np.fft.rfft(a, size) * np.conj(np.fft.rfft(b, size)), size)
+    return lags, cc[lags % size] / den
 
 
 @dataclass(frozen=True)
