@@ -169,6 +169,13 @@ class RaceSolution:
     def final(self) -> NlpResult:
         return self.stages[-1]
 
+    def to_dict(self, check=None, *, params_path: str | None = None) -> dict:
+        """The race in plain types (``race.yaml``): settings, result, laps, solver stages, and the fine-grid
+        ``check`` (:func:`~tyrefit.race.check.resimulate`) when given."""
+        from .results import summary
+
+        return summary(self, check, params_path=params_path)
+
 
 def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
                track: Track | None = None, car: Car | None = None,
