@@ -157,7 +157,10 @@ plots.compare_figure("FL", series["FL"])
 code("""
 import json
 summary = {"best": best, "rmse_before": float(result["held-out lap 5 before"].mean()),
-           "rmse_after": float(result["held-out lap 5 after"].mean())}
+           "rmse_after": float(result["held-out lap 5 after"].mean()),
+           "verdicts": [diag[c].verdict for c in CORNERS],
+           "regimes": [diag[c].regimes[0].channel if diag[c].regimes else None for c in CORNERS],
+           "discovered": [bool(diag[c].discovered and diag[c].discovered.features) for c in CORNERS]}
 print("SUMMARY", json.dumps(summary))
 """)
 md("""

@@ -28,6 +28,10 @@ def test_find_the_missing_effect_notebook(monkeypatch):
     summary = json.loads(line[len("SUMMARY "):])
     assert summary["best"] == MYSTERY_EFFECT
     assert summary["rmse_after"] < 0.6 < summary["rmse_before"]
+    # a library effect: explained, living at positions on the lap, and rediscovered by the regression
+    assert set(summary["verdicts"]) == {"explained"}, summary
+    assert set(summary["regimes"]) == {"distance"}, summary
+    assert all(summary["discovered"]), summary
     line = next(ln for ln in text.splitlines() if ln.startswith("UNKNOWN "))
     unknown = json.loads(line[len("UNKNOWN "):])
     assert all(v in ("partly_explained", "unexplained") for v in unknown["verdicts"]), unknown
