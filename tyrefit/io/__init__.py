@@ -13,15 +13,26 @@ Public API
     what ``tyrefit inspect`` shows, as a dict.
 """
 
-from .channel_map import ChannelMap, list_presets, resolve_channel_map
-from .inspect import inspect_file
-from .loader import detect_format, load
 from .schema import CHANNELS, CORNERS, Channel, column
-from .telemetry import ChannelInfo, GapInfo, LapInfo, Telemetry, TelemetryMeta
-from .writers import write_csv, write_mcap, write_motec_csv
+
+#: the rest of the API, imported on first use: the schema alone (what most modules need) stays light
+_LAZY = {
+    "ChannelMap": "channel_map", "list_presets": "channel_map", "resolve_channel_map": "channel_map",
+    "inspect_file": "inspect", "detect_format": "loader", "load": "loader",
+    "ChannelInfo": "telemetry", "GapInfo": "telemetry", "LapInfo": "telemetry", "Telemetry": "telemetry",
+    "TelemetryMeta": "telemetry", "write_csv": "writers", "write_mcap": "writers", "write_motec_csv": "writers",
+}
 
 __all__ = [
     "CHANNELS", "CORNERS", "Channel", "column", "Telemetry", "TelemetryMeta", "LapInfo", "ChannelInfo",
     "GapInfo", "load", "detect_format", "write_csv", "write_motec_csv", "write_mcap", "ChannelMap",
     "resolve_channel_map", "list_presets", "inspect_file",
 ]
+
+
+def __getattr__(name: str):
+    import importlib
+
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
