@@ -342,7 +342,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
                   "are dropped because it has no value there")
     check_grid_size(t0, t1, rate, rec)
     n_rows = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
-    grid = t0 + np.arange(n_rows) / rate
+    grid = np.minimum(t0 + np.arange(n_rows) / rate, t1)  # the last row within 1e-6 periods of t1 ends at t1
 
     # -- gaps
     gaps: list[GapInfo] = []

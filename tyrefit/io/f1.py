@@ -42,9 +42,10 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import FileFormatError
+from .capture import PacketScanner
 from .channel_map import ChannelMap
+from .games import increasing
 from .mcap_records import MAGIC
-from .mcap_scan import RecordScanner
 from .raw import Diagnostics, RawChannel, RawRecording
 from .telemetry import derived_to_provenance
 
@@ -69,18 +70,10 @@ def is_capture(path: Path, head: bytes) -> bool:
     return head.startswith(MAGIC) and ENCODING.encode() in head
 
 
-class _Packets(RecordScanner):
+class _Packets(PacketScanner):
     """Collects the payloads and log times of the capture's packet channel (whole, truncated or damaged)."""
 
-    def __init__(self, path: Path) -> None:
-        super().__init__(path)
-        self.payloads: list[bytes] = []
-
-    def _flush(self, groups) -> None:
-        for cid, (_times, payloads) in groups.items():
-            ch = self.channels.get(cid)
-            if ch is not None and getattr(ch, "message_encoding", "") == ENCODING:
-                self.payloads.extend(bytes(p) for p in payloads)
+    encoding = ENCODING
 
 
 def _header(buf: bytes):
@@ -126,7 +119,7 @@ def _decoded(payloads: list[bytes], path: Path, diag: Diagnostics) -> dict[int, 
 def _monotonic(packets: list, what: str, diag: Diagnostics) -> tuple[np.ndarray, list]:
     """Session times and packets, keeping only packets later than every one before (flashbacks dropped)."""
     t = np.array([p.header.session_time for p in packets], dtype=float)
-    keep = t > np.maximum.accumulate(np.r_[-np.inf, t[:-1]])
+    keep = increasing(t)
     if not keep.all():
         diag.warn(f"{what}: {int((~keep).sum())} packet(s) with a session time not after the one before "
                   "(a flashback or a repeat) dropped")

@@ -1,126 +1,43 @@
 """Writing F1 UDP captures: raw datagrams as MCAP messages, from a list or live from a socket.
 
-A capture is what :mod:`tyrefit.io.f1` reads.  A live capture (``live=True``, what
-:func:`record` writes) puts each datagram in its own record, unchunked, and flushes the file to
-disk at least every :data:`FLUSH_SECONDS`, so a crash or a power cut loses at most the last
-second: the reader salvages a capture cut anywhere.  Otherwise the messages go in zstd chunks of
-:data:`CHUNK_BYTES` (small files to keep or ship).
+A capture is what :mod:`tyrefit.io.f1` reads; the writer, the live recorder and their crash
+guarantees are the generic ones of :mod:`tyrefit.io.capture` (a crash loses at most the last
+:data:`~tyrefit.io.capture.FLUSH_SECONDS`), with the F1 format :data:`F1`.
 """
 
 from __future__ import annotations
 
-import os
-import socket
-import time
 from pathlib import Path
-from typing import BinaryIO, Callable, Iterable, Mapping
+from typing import Callable, Iterable, Mapping
 
-from ..exceptions import OutputError
+from . import capture
+from .capture import CHUNK_BYTES, FLUSH_SECONDS, CaptureFormat
 from .f1 import ENCODING, PACKET_FORMAT, SCHEMA, TOPIC
 
-#: chunk size of a capture written whole [bytes]
-CHUNK_BYTES = 64 * 1024
-#: longest time between two flushes to disk [s]
-FLUSH_SECONDS = 1.0
-#: the largest UDP datagram read
-MAX_DATAGRAM = 2048
+#: the F1 game's capture format
+F1 = CaptureFormat(TOPIC, ENCODING, SCHEMA, {"packet_format": str(PACKET_FORMAT)})
+#: the F1 game's default UDP port
+PORT = 20777
 
 
-class CaptureWriter:
-    """An open capture: :meth:`add` datagrams, then :meth:`close` (or use it as a context manager)."""
+class CaptureWriter(capture.CaptureWriter):
+    """An open F1 capture: :meth:`add` datagrams, then :meth:`close` (or use it as a context manager)."""
 
     def __init__(self, path: str | Path, metadata: Mapping[str, str] | None = None, *, live: bool = False) -> None:
-        from mcap.writer import CompressionType, Writer
-
-        self.path = Path(path)
-        try:
-            self._fh: BinaryIO = open(self.path, "xb")
-        except FileExistsError:
-            raise OutputError(f"{self.path} exists; a capture is never written over a file: give a new name") from None
-        except OSError as exc:
-            raise OutputError(f"{self.path} cannot be written ({exc.strerror or exc})") from None
-        self._writer = Writer(self._fh, chunk_size=CHUNK_BYTES, compression=CompressionType.ZSTD, use_chunking=not live)
-        self._live = live
-        self._writer.start(profile="", library="tyrefit")
-        sid = self._writer.register_schema(SCHEMA, "", b"")
-        self._cid = self._writer.register_channel(TOPIC, ENCODING, sid)
-        meta = {"format": ENCODING, "packet_format": str(PACKET_FORMAT)}
-        meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
-        self._writer.add_metadata("capture", meta)
-        self._seq = 0
-        self._flushed = time.monotonic()
-        self.count = 0
-
-    def add(self, datagram: bytes, log_time_ns: int) -> None:
-        self._writer.add_message(self._cid, log_time=int(log_time_ns), data=bytes(datagram),
-                                 publish_time=int(log_time_ns), sequence=self._seq)
-        self._seq += 1
-        self.count += 1
-        if self._live and time.monotonic() - self._flushed >= FLUSH_SECONDS:
-            self.flush()
-
-    def flush(self) -> None:
-        """Push what was written to disk (a live capture's every datagram so far)."""
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._flushed = time.monotonic()
-
-    def close(self) -> None:
-        self._writer.finish()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
-
-    def __enter__(self) -> "CaptureWriter":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        super().__init__(path, metadata, live=live, fmt=F1)
 
 
 def write_capture(path: str | Path, datagrams: Iterable[tuple[int, bytes]],
                   metadata: Mapping[str, str] | None = None) -> Path:
-    """Write (log time [ns], datagram) pairs as a capture; returns the path."""
-    with CaptureWriter(path, metadata) as w:
-        for t, d in datagrams:
-            w.add(d, t)
-    return Path(path)
+    """Write (log time [ns], datagram) pairs as an F1 capture; returns the path."""
+    return capture.write_capture(path, datagrams, F1, metadata)
 
 
-def record(path: str | Path, port: int = 20777, host: str = "0.0.0.0", *,
+def record(path: str | Path, port: int = PORT, host: str = "0.0.0.0", *,
            stop: Callable[[], bool] | None = None, on_packet: Callable[[int], None] | None = None,
            timeout: float = 0.5) -> int:
-    """Capture the game's UDP packets on ``host:port`` into ``path`` until ``stop()`` is true or Ctrl-C.
-
-    Returns the number of datagrams written.  The file is complete after an interrupt and, after a
-    crash, holds everything up to the last flush (at most :data:`FLUSH_SECONDS` ago).
-    """
-    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        sock.bind((host, int(port)))
-    except OSError as exc:
-        sock.close()
-        raise OutputError(f"cannot listen on UDP {host}:{port} ({exc.strerror or exc}); is another recorder "
-                          "running? choose another --port and set the game's UDP port to it") from None
-    sock.settimeout(timeout)
-    writer = CaptureWriter(path, {"port": str(port)}, live=True)
-    try:
-        while not (stop and stop()):
-            try:
-                data = sock.recv(MAX_DATAGRAM)
-            except socket.timeout:
-                if writer.count:
-                    writer.flush()
-                continue
-            writer.add(data, time.time_ns())
-            if on_packet:
-                on_packet(writer.count)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        sock.close()
-        writer.close()
-    return writer.count
+    """Capture the F1 game's UDP packets into ``path`` until ``stop()`` or Ctrl-C (:func:`.capture.record`)."""
+    return capture.record(path, F1, port, host, stop=stop, on_packet=on_packet, timeout=timeout)
 
 
-__all__ = ["CaptureWriter", "write_capture", "record", "CHUNK_BYTES", "FLUSH_SECONDS"]
+__all__ = ["F1", "PORT", "CaptureWriter", "write_capture", "record", "CHUNK_BYTES", "FLUSH_SECONDS"]

@@ -20,8 +20,13 @@ from .raw import Diagnostics, RawRecording
 from .readers import readers
 
 
-#: importer kind -> the reader that reads its captures
-KINDS = {"f1": "f1-udp"}
+#: importer kind -> the readers that read its captures (or files)
+KINDS: dict[str, tuple[str, ...]] = {"f1": ("f1-udp",), "forza": ("forza-udp", "forza-csv"),
+                                     "iracing": ("iracing-ibt",)}
+#: how a kind's files are made, for the refusal of a wrong file
+MADE_BY = {"f1": "record one with `tyrefit record f1`",
+           "forza": "record one with `tyrefit record forza` or a recorder's CSV of the Data Out fields",
+           "iracing": "iRacing writes .ibt files to Documents/iRacing/telemetry (Alt-L in the car)"}
 
 
 def raw_frame(rec: RawRecording) -> pd.DataFrame:
@@ -42,11 +47,12 @@ def import_file(kind: str, path: str | Path, out: str | Path) -> tuple[Path, lis
     if kind not in KINDS:
         raise FileFormatError(f"unknown capture kind {kind!r}; tyrefit imports: {', '.join(KINDS)}")
     path = Path(path)
-    reader = next(r for r in readers() if r.name == KINDS[kind])
+    candidates = [r for r in readers() if r.name in KINDS[kind]]
     head = _open_check(path)
-    if not reader.recognise(path, head):
-        raise FileFormatError(f"{path}: not a {kind} capture ({reader.description}); record one with "
-                              f"`tyrefit record {kind}`")
+    reader = next((r for r in candidates if r.recognise(path, head)), None)
+    if reader is None:
+        raise FileFormatError(f"{path}: not a {kind} capture ({' or '.join(r.description for r in candidates)}); "
+                              f"{MADE_BY[kind]}")
     diag = Diagnostics()
     rec = reader.read(path, None, diag)
     convert_units(rec)
@@ -57,4 +63,4 @@ def import_file(kind: str, path: str | Path, out: str | Path) -> tuple[Path, lis
     return Path(out), diag.warnings
 
 
-__all__ = ["KINDS", "import_file", "raw_frame"]
+__all__ = ["KINDS", "MADE_BY", "import_file", "raw_frame"]

@@ -24,6 +24,9 @@ channels:
   wheel_speed_{corner}: {column: "wheel_speed_{corner}", topic: "/wheel/{corner}", field: speed,  unit: rad/s}
   damper_{corner}:      {column: "damper_{corner}",      topic: "/wheel/{corner}", field: damper, unit: m}
   tread_temp_{corner}:   {column: "tread_temp_{corner}",   topic: "/tyre/{corner}/temperature", field: tread,   unit: degC}
+  tread_temp_inner_{corner}:  {column: "tread_temp_inner_{corner}",  topic: "/tyre/{corner}/temperature", field: inner,  unit: degC}
+  tread_temp_middle_{corner}: {column: "tread_temp_middle_{corner}", topic: "/tyre/{corner}/temperature", field: middle, unit: degC}
+  tread_temp_outer_{corner}:  {column: "tread_temp_outer_{corner}",  topic: "/tyre/{corner}/temperature", field: outer,  unit: degC}
   carcass_temp_{corner}: {column: "carcass_temp_{corner}", topic: "/tyre/{corner}/carcass",     field: carcass, unit: degC}
   brake_temp_{corner}:   {column: "brake_temp_{corner}",   topic: "/brake/{corner}",          field: temp,     unit: degC}
   pressure_{corner}:     {column: "pressure_{corner}",     topic: "/tyre/{corner}/pressure",  field: pressure, unit: kPa}

@@ -20,6 +20,9 @@ channels:
   slip_angle_{corner}:   {column: "Tyre Slip Angle {corner}"}
   slip_ratio_{corner}:   {column: "Tyre Slip Ratio {corner}"}
   tread_temp_{corner}:   {column: "Tyre Temp {corner} Centre"}
+  tread_temp_inner_{corner}:  {column: "Tyre Temp {corner} Inner"}
+  tread_temp_middle_{corner}: {column: "Tyre Temp {corner} Middle"}
+  tread_temp_outer_{corner}:  {column: "Tyre Temp {corner} Outer"}
   carcass_temp_{corner}: {column: "Tyre Carcass Temp {corner}"}
   brake_temp_{corner}:   {column: "Brake Temp {corner}"}
   pressure_{corner}:     {column: "Tyre Pres {corner}"}
