@@ -378,6 +378,13 @@ class BuiltModel:
                 f"params={self.param_names}, "
                 f"inputs={self.input_names}>")
 
+    @cached_property
+    def state_jacobian(self) -> ca.Function:
+        """``d xdot / d x (x, u, p, c)``: the linearised model, built once."""
+        s = self._sym
+        return ca.Function("dxdot_dx", [s["x"], s["u"], s["p"], s["c"]],
+                           [ca.jacobian(self.rhs(s["x"], s["u"], s["p"], s["c"]), s["x"])])
+
     def time_constants(self, corner: str, inputs: dict[str, float], params=None,
                        state: Sequence[float] | None = None) -> np.ndarray:
         """Time constants [s] of the linearised model at an operating point, slowest first.
@@ -393,10 +400,7 @@ class BuiltModel:
         u = np.array([float(inputs.get(n, defaults.get(n, 0.0))) for n in self.input_names])
         p = self.param_vector(params if params is not None else self.default_parameters(corner))
         x = np.asarray(state if state is not None else self.initial_state(80.0, 80.0), dtype=float)
-        J = ca.Function("J", [self._sym["x"], self._sym["u"], self._sym["p"], self._sym["c"]],
-                        [ca.jacobian(self.rhs(self._sym["x"], self._sym["u"], self._sym["p"], self._sym["c"]),
-                                     self._sym["x"])])
-        eig = np.linalg.eigvals(np.asarray(J(x, u, p, self.constants(corner))))
+        eig = np.linalg.eigvals(np.asarray(self.state_jacobian(x, u, p, self.constants(corner))))
         return np.sort(-1.0 / eig.real)[::-1]
 
     def equations(self) -> str:

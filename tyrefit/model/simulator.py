@@ -42,10 +42,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 from typing import TYPE_CHECKING, Mapping, Sequence
 
-import casadi as ca
 import numpy as np
 
 from ..exceptions import FitSetupError, TelemetryError
@@ -179,16 +177,10 @@ class Simulator:
         self.model: BuiltModel = model.build() if isinstance(model, ThermalModel) else model
         self.gaps = gaps or GapPolicy()
 
-    @cached_property
-    def _state_jacobian(self) -> ca.Function:
-        s = self.model._sym
-        return ca.Function("dxdot_dx", [s["x"], s["u"], s["p"], s["c"]],
-                           [ca.jacobian(self.model.rhs(s["x"], s["u"], s["p"], s["c"]), s["x"])])
-
     def tread_time_constant(self, corner: str, inputs: np.ndarray, params: np.ndarray, temp: float) -> float:
         """The tread's time constant [s]: the faster mode of the tread/carcass pair at one operating point."""
         x = self.model.initial_state(temp, temp)
-        J = np.asarray(self._state_jacobian(x, inputs, params, self.model.constants(corner)))[:2, :2]
+        J = np.asarray(self.model.state_jacobian(x, inputs, params, self.model.constants(corner)))[:2, :2]
         rates = -np.linalg.eigvals(J).real
         rates = rates[rates > 0]
         return float(1.0 / rates.max()) if rates.size else math.inf
@@ -287,6 +279,8 @@ class Simulator:
             X[a:b] = Xs
             Y[a:b] = Ys
             x = Xs[-1]
+        if M == trace.time.size:  # no step inside a gap: the grid is the recording's rows
+            return Run(X, Y, SX, DY)
         r = trace.rows
         return Run(X[r], Y[r], SX[r] if sens else None, DY[r] if sens else None)
 
