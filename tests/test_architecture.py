@@ -14,6 +14,7 @@ LAYERS = {
     "vehicle": 3, "model": 3,
     "fitting": 4, "params": 4, "synth": 4,
     "diagnostics": 5, "compare": 5, "validate": 5, "derived_fit": 5,
+    "batch": 6,
     "report": 6,
     "race": 7,
     "cli": 8, "__main__": 9, "tyrefit": 10,

@@ -2,7 +2,7 @@
 
 One function per result (in the spirit of lmfit's ``printfuncs``): :func:`inspect`,
 :func:`fit`, :func:`replay`, :func:`effects`, :func:`synth`, :func:`diagnosis`,
-:func:`comparison`, :func:`race`, :func:`strategy`.  Each takes a rich ``Console``
+:func:`comparison`, :func:`race`, :func:`strategy`, :func:`batch`, :func:`trend`.  Each takes a rich ``Console``
 and the dict; none computes anything the result does not hold.
 """
 
@@ -268,3 +268,57 @@ def strategy(con: Console, doc: dict, folder: str) -> None:
     con.print(ts)
     con.print(f"best: {doc['best']['plan']}; results written to {folder}/ (stints.csv, plans.csv, sensitivity.csv, "
               "strategy.yaml, strategy.png)", highlight=False)
+
+
+# ----------------------------------------------------------------- batch and trend
+#: most recordings listed one per line in the batch summary (the table holds them all)
+BATCH_LIST = 30
+
+
+def batch(con: Console, doc: dict) -> None:
+    """Per recording one line (corners fitted, RMSE range, verdicts), the failures, the totals and the memory."""
+    by_path: dict[str, list[dict]] = {}
+    for r in doc["rows"]:
+        by_path.setdefault(r["path"], []).append(r)
+    t = _table("recordings", ["recording", "corners", "RMSE °C", "converged", "verdicts", "laps", "status"])
+    for path, rows in list(by_path.items())[:BATCH_LIST]:
+        ok = [r for r in rows if r.get("status") == "ok"]
+        rmse = [r["rmse_C"] for r in ok]
+        verdicts = sorted({str(r["verdict"]) for r in ok if r.get("verdict")})
+        status = "[red]failed[/red]" if any(r.get("status") == "failed" for r in rows) else "ok"
+        t.add_row(rows[0]["recording"], str(len(ok)), f"{min(rmse):.3f}–{max(rmse):.3f}" if rmse else "-",
+                  f"{sum(bool(r['converged']) for r in ok)}/{len(ok)}" if ok else "-", ", ".join(verdicts) or "-",
+                  str(ok[0].get("laps_used") or "-") if ok else "-", status)
+    con.print(t)
+    if len(by_path) > BATCH_LIST:
+        con.print(f"  … and {len(by_path) - BATCH_LIST} more recordings in the results table", highlight=False)
+    for f in doc["failures"]:
+        con.print(f"[red]failed:[/red] {f['path']}: {f['error']}", highlight=False, soft_wrap=True)
+    peaks = doc["peak_rss_mb"]
+    memory = f"; peak memory per worker {max(peaks.values()):.0f} MB" if peaks else ""
+    con.print(f"{doc['recordings']} recordings: {doc['fitted']} fitted, {doc['resumed']} unchanged since the last run "
+              f"(kept), {doc['failed']} failed; {doc['seconds']:.1f} s on {doc['workers'] or 'no'} worker(s) at "
+              f"{doc['scheduler']}{memory}", highlight=False)
+    con.print(f"results written to {', '.join(doc['results'])}", highlight=False)
+
+
+def trend(con: Console, doc: dict) -> None:
+    """Per corner and parameter: the weighted mean, the homogeneity test, the drift test; then the flags."""
+    t = _table(f"{doc['recordings']} recordings; drift against {doc['time_axis']}"
+               + (f" and {doc['by']}" if doc["by"] else "") + f"; level {doc['alpha']:g}",
+               ["corner", "parameter", "n", "weighted mean", "± stderr", "Birge ratio", "drift / unit", "drift p",
+                *([f"vs {doc['by']} p"] if doc["by"] else []), "outliers"])
+    for s in doc["series"]:
+        d, db = s["drift"], s.get("drift_by")
+        t.add_row(s["corner"], s["parameter"], str(s["n"]), f"{s['weighted_mean']:.5g}", fmt(s["mean_stderr"], ".2g"),
+                  fmt(s["birge_ratio"], ".3g"), fmt(d["slope"] if d else None, ".3g"),
+                  fmt(d["p_value"] if d else None, ".2g"),
+                  *([fmt(db["p_value"] if db else None, ".2g")] if doc["by"] else []),
+                  str(sum(p["outlier"] for p in s["points"])))
+    con.print(t)
+    for o in doc["outliers"]:
+        con.print(f"[yellow]outlier:[/yellow] {o['corner']} {o['parameter']} = {o['value']:.5g} ± {o['stderr']:.2g} in "
+                  f"{o['recording']} (z = {o['z']:+.1f})", highlight=False)
+    for d in doc["drifts"]:
+        con.print(f"[yellow]drift:[/yellow] {d['corner']} {d['parameter']} against {d['against']}: "
+                  f"{d['slope']:+.3g} ± {d['slope_stderr']:.2g} per unit (p {d['p_value']:.2g})", highlight=False)
