@@ -386,7 +386,8 @@ def read_mcap(path: str | Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecor
                 # time stamps are those of the messages that carry it, so a slow channel sharing a
                 # topic with fast ones keeps its own rate, and its gaps are judged against that rate
                 has = ~np.isnan(v)
-                rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, t[has], v[has],
+                tc, vc = (t, v) if has.all() else (t[has], v[has])  # the topic's time stamps shared when whole
+                rec.channels[name] = RawChannel(name, f"{tname}.{f}", src.unit if src else None, tc, vc,
                                                 "channel map" if src and src.unit else "")
     if content.truncated:
         diag.warn(
