@@ -4,7 +4,9 @@ Stages (each warm-starts the next):
 
 1. one periodic lap on a grid ``coarse`` times coarser than the final one,
    started from a point-mass speed profile and uniform temperatures;
-2. the same periodic lap on the final grid (linear interpolation of stage 1);
+2. the same periodic lap on the final grid (linear interpolation of stage 1); when IPOPT has not
+   solved it within :data:`WARM_LAP_MAX_ITER` iterations, it is solved again from a point-mass
+   profile on the final grid;
 3. the race: stage 2 tiled ``laps`` times (wear tiled as the lap's wear
    profile plus the wear of the laps before), with the given initial
    temperatures and wear.
@@ -28,13 +30,17 @@ from ..vehicle import Car, Track
 from .constraints import NodeConstraint
 from .errors import RaceError
 from .grid import Grid
-from .guess import first_guess, interpolate, simulated_guess, tiled_guess
+from .guess import first_guess, interpolate, simulated_guess, stretched_guess, tiled_guess
 from .ipopt import IpoptSettings
 from .layout import CONTROL
 from .model import RaceModel
 from .ocp import NlpResult, solve_nlp
 
-__all__ = ["RaceOptions", "RaceSolution", "solve_race"]
+__all__ = ["RaceOptions", "RaceSolution", "WarmStart", "solve_race"]
+
+#: iterations allowed to the periodic lap on the final grid started from the coarse one (it takes
+#: 30-60 when the start is good; past this it is solved afresh from a point-mass profile)
+WARM_LAP_MAX_ITER = 150
 
 
 @dataclass(frozen=True)
@@ -117,6 +123,17 @@ class RaceOptions:
         return float(v)
 
 
+@dataclass(frozen=True)
+class WarmStart:
+    """What a solve can start from instead of solving its own periodic lap: the periodic lap of the
+    same model and grid step (scaled, one lap) and, optionally, a solved stint of another length
+    (scaled) that the new stint is cut from or extended from (:func:`~tyrefit.race.guess.stretched_guess`)."""
+
+    lap: np.ndarray
+    nx: int
+    stint: np.ndarray | None = None
+
+
 @dataclass
 class RaceSolution:
     """The optimal race: node values on the final grid, lap times, and the solver's record."""
@@ -165,6 +182,13 @@ class RaceSolution:
         """Nodes of lap ``lap`` (from 1), both ends included."""
         return slice((lap - 1) * self.grid.n, lap * self.grid.n + 1)
 
+    def warm_start(self, *, with_stint: bool = False) -> WarmStart:
+        """This solution's periodic lap (and, with ``with_stint``, its whole scaled solution) for
+        starting other solves of the same model."""
+        if self.lap_guess is None:
+            raise RaceError("this solution has no periodic lap to start other solves from")
+        return WarmStart(self.lap_guess, self.model.nx, self.final.W if with_stint else None)
+
     @property
     def final(self) -> NlpResult:
         return self.stages[-1]
@@ -180,12 +204,14 @@ class RaceSolution:
 def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
                track: Track | None = None, car: Car | None = None,
                progress: Optional[Callable[[str, int, float, float], None]] = None,
-               warm: "RaceSolution | None" = None) -> RaceSolution:
+               warm: WarmStart | None = None) -> RaceSolution:
     """Minimise the race time over ``options.laps`` laps (staged, see the module docstring).
 
     ``progress(stage, iteration, objective, constraint_violation)`` is called at
-    every IPOPT iteration.  ``warm``: a solution of the same model whose first
-    lap is used instead of stages 1-2 (e.g. when solving many stint lengths).
+    every IPOPT iteration.  ``warm``: the periodic lap of another solve of the same model
+    (:meth:`RaceSolution.warm_start`), used instead of stages 1-2 (e.g. when solving many stint
+    lengths); with its ``stint``, the race starts from that stint cut or extended to ``options.laps``
+    (no pit stops) instead of from the tiled lap.
     """
     t0 = _time.perf_counter()
     comp = load_compound(compound) if isinstance(compound, str) else compound
@@ -200,9 +226,8 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     def cb(stage):
         return None if progress is None else (lambda i, f, v: progress(stage, i, f, v))
 
-    if warm is not None and warm.lap_guess is not None and warm.lap_guess.shape[1] == final_lap.n + 1 \
-            and warm.model.nx == model.nx:
-        W_lap = warm.lap_guess
+    if warm is not None and warm.lap.shape[1] == final_lap.n + 1 and warm.nx == model.nx:
+        W_lap = warm.lap
         lap_result = None
     else:
         coarse_lap = Grid(track, max(20, final_lap.n // options.coarse), 1)
@@ -212,9 +237,15 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
         stages.append(r1)
         W_lap = r1.W
         if coarse_lap.n != final_lap.n:
+            capped = replace(options.ipopt, max_iter=min(options.ipopt.max_iter, WARM_LAP_MAX_ITER))
             r2 = solve_nlp(model, final_lap, interpolate(r1.W, coarse_lap, final_lap), x0=x0, periodic=True,
-                           settings=options.ipopt, progress=cb("periodic lap"), label="periodic lap", warm=True)
+                           settings=capped, progress=cb("periodic lap"), label="periodic lap", warm=True)
             stages.append(r2)
+            if not r2.success:  # the interpolated start can lead IPOPT astray: start afresh on the final grid
+                r2 = solve_nlp(model, final_lap, first_guess(model, final_lap, x0), x0=x0, periodic=True,
+                               settings=options.ipopt, progress=cb("periodic lap, fresh start"),
+                               label="periodic lap, fresh start")
+                stages.append(r2)
             W_lap = r2.W
         lap_result = stages[-1]
     if options.laps == 1 and options.periodic:
@@ -223,7 +254,11 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
         grid, final = final_lap, lap_result
     else:
         grid = Grid(track, final_lap.n, options.laps)
-        guess = tiled_guess(model, W_lap, final_lap, options.laps, options.pit_laps, x0)
+        if warm is not None and warm.stint is not None and not options.pit_laps and warm.nx == model.nx \
+                and (warm.stint.shape[1] - 1) % final_lap.n == 0:
+            guess = stretched_guess(model, warm.stint, final_lap.n, options.laps)
+        else:
+            guess = tiled_guess(model, W_lap, final_lap, options.laps, options.pit_laps, x0)
         # slowing each lap to its tyres' grip pays off with wear (late laps on worn tyres); without wear
         # only the cold first lap is off and the tiled speeds are the better start (docs/race.md)
         resets = options.pit_nodes(grid)
