@@ -34,13 +34,30 @@ def test_race_command_writes_results(fitted_params, tmp_path, capsys):
 def test_strategy_command(fitted_params, tmp_path, capsys):
     out = tmp_path / "strat"
     main(["strategy", "--params", str(fitted_params), "--race-laps", "2", "--compound", "supersoft",
-          "--grid", "50", "--wear-scale", "4", "--max-stops", "1", "--pit-loss", "5", "-o", str(out)])
-    text = capsys.readouterr().out
+          "--grid", "50", "--wear-scale", "4", "--max-stops", "1", "--pit-loss", "5", "--workers", "1",
+          "-o", str(out)])
+    text = " ".join(capsys.readouterr().out.split())  # rich wraps to the terminal's width
     assert "best:" in text and "sensitivity" in text
+    assert "stints solved (adaptive): 2 (3 laps) on 1 worker(s)" in text and "supersoft 1-2; settled" in text
     for name in ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png"):
         assert (out / name).is_file(), name
     doc = yaml.safe_load((out / "strategy.yaml").read_text())
     assert sum(n for _, n in doc["best"]["stints"]) == 2
+    assert doc["stint_search"]["settled"] is True and doc["stint_search"]["solved"] == {"supersoft": [1, 2]}
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--lengths", "0-3"], "laps are numbered from 1"),
+    (["--lengths", "2,9"], "stint lengths must be within 1..4"),
+    (["--tolerance", "-1"], "tolerance must be a number of seconds >= 0"),
+    (["--max-stops", "-1"], "largest number of stops must be a whole number >= 0"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
+])
+def test_strategy_bad_input(fitted_params, tmp_path, capsys, extra, message):
+    code = _run(["strategy", "--params", str(fitted_params), "--race-laps", "4", "-o", str(tmp_path / "x"), *extra])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -74,3 +74,28 @@ def test_strategy_agrees_with_brute_force(pf):
     np.testing.assert_allclose(best.get_xdata(), [0.0, loss])
     best_at_loss = by_pit_lap.get_ydata().min()
     np.testing.assert_allclose(best.get_ydata(), [best_at_loss - loss, best_at_loss], rtol=1e-12)
+
+
+def test_sparse_lengths_pick_the_dense_plan(pf):
+    """A 7-lap race, both compounds, on a local Dask cluster of two worker processes: the adaptive
+    lengths choose the same stops, pit laps and compounds as solving every length, from fewer stints."""
+    from tyrefit.race.stint_search import SearchSettings
+    from tyrefit.race.strategy_run import run_strategy
+
+    R, loss = 7, 4.0
+    opts = RaceOptions(laps=1, ds=50.0, wear=True, wear_scale=6.0, ipopt=FAST)
+    kw = dict(options=opts, max_stops=2, workers=2, settings=SearchSettings(tolerance=0.05))
+    sparse = run_strategy(pf, R, ["supersoft", "medium"], loss, **kw)
+    dense = run_strategy(pf, R, ["supersoft", "medium"], loss, lengths=range(1, R + 1), **kw)
+    assert dense.search["stints_solved"] == 2 * R and dense.search["mode"] == "fixed lengths"
+    assert sparse.search["settled"] and sparse.search["mode"] == "adaptive"
+    assert sparse.search["stints_solved"] < dense.search["stints_solved"]
+    assert sorted(sparse.best.stints) == sorted(dense.best.stints)
+    assert sparse.best.stops == dense.best.stops
+    # the sparse plan's stints were solved, and their times agree with the dense solves (warm starts differ)
+    for c, n in sparse.best.stints:
+        assert n in sparse.search["solved"][c]
+    assert sparse.best.race_time == pytest.approx(dense.best.race_time, abs=0.05)
+    # the dense plan the sparse search passed over are no faster than its bound allows
+    others = S.best_by_stops(dense.curves, R, loss, max_stops=2)
+    assert min(p.race_time for p in others.values() if p) == pytest.approx(dense.best.race_time)

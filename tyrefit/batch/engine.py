@@ -14,16 +14,15 @@ gives up with ``KilledWorker``) becomes a failed row: the batch always finishes.
 from __future__ import annotations
 
 import io
-import logging
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..exceptions import TyrefitError
 from ..io.loader import sha256_of
 from ..outputs import atomic_write_bytes, atomic_write_text, check_outputs, output_folder
+from .cluster import open_client
 from .inputs import (MANIFEST, expand_inputs, load_manifest, manifest_text, options_key, params_names,
                      reusable)
 from .task import PARAMETERS, TaskOptions, fit_recording
@@ -37,10 +36,6 @@ COLUMNS = ["path", "recording", "corner", "status", "error", *[c for p in PARAME
            "track_temp_from", "sha256", "params_file", "n_warnings", "fit_message", "seconds"]
 #: seconds between manifest rewrites while tasks finish (and once at the end)
 MANIFEST_EVERY_S = 1.0
-#: how long to try to reach a ``--scheduler``
-CONNECT_TIMEOUT = "10s"
-#: how long to wait for the workers a ``--workers`` count asks of an existing scheduler
-WAIT_FOR_WORKERS_S = 120.0
 
 
 @dataclass(frozen=True)
@@ -68,32 +63,6 @@ class BatchResult:
                 "results": [str(Path(self.folder) / n) for n in RESULTS],
                 "failures": [{"path": p, "error": e} for p, e in failed],
                 "rows": list(self.rows)}
-
-
-def _client(scheduler: str | None, workers: int | None, processes: bool):
-    """A Dask client (and the LocalCluster it owns, or None) for ``scheduler`` or a local cluster."""
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            raise TyrefitError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc}); start it with "
-                               "`dask scheduler` and give its tcp://HOST:PORT address") from None
-        if workers:
-            try:
-                client.wait_for_workers(workers, timeout=WAIT_FOR_WORKERS_S)
-            except TimeoutError:
-                client.close()
-                raise TyrefitError(f"--workers {workers}: fewer workers joined {scheduler} within "
-                                   f"{WAIT_FOR_WORKERS_S:.0f} s") from None
-        return client, None
-    n = workers or os.cpu_count() or 1
-    if n < 1:
-        raise TyrefitError("--workers: give at least 1")
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None,
-                           silence_logs=logging.ERROR)
-    return Client(cluster), cluster
 
 
 def _error_row(path: str, sha: str, message: str) -> dict:
@@ -136,11 +105,18 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     options = options or TaskOptions()
     files = expand_inputs(inputs)
     out = Path(folder)
-    check_outputs([*map(str, files), options.channel_map], folders={"-o": (out, [*RESULTS, MANIFEST])})
+    check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out, [*RESULTS, MANIFEST])})
+    if options.car is not None:  # checked once here (a bad car file is one clear error, not a failed row each)
+        from dataclasses import replace
+
+        from ..vehicle.carfile import load_car
+
+        load_car(options.car)
+        options = replace(options, car=str(Path(options.car).resolve()), car_sha256=sha256_of(Path(options.car)))
     out = output_folder(out, "-o")
     shas = [sha256_of(f) for f in files]
     names = params_names(files, shas)
-    check_outputs([*map(str, files), options.channel_map], folders={"-o": (out / PARAMS_DIR, names)})
+    check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out / PARAMS_DIR, names)})
     params_dir = output_folder(out / PARAMS_DIR, "-o")
     key = options_key(options)
     manifest = load_manifest(out)
@@ -153,7 +129,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
         progress(dict(counts))
     address, n_workers = scheduler or "local", 0
     if todo:
-        client, cluster = _client(scheduler, workers, processes)
+        client, cluster = open_client(scheduler, workers, processes)
         try:
             address = client.scheduler.address
             n_workers = len(client.nthreads())

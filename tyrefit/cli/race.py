@@ -68,8 +68,15 @@ def strategy(
     compound: Optional[list[str]] = typer.Option(None, "--compound", help="Compound(s) to choose from "
                                                                           "(repeatable; default supersoft, medium)."),
     max_stops: int = typer.Option(2, "--max-stops", help="Largest number of stops considered."),
-    lengths: Optional[str] = typer.Option(None, "--lengths", help="Stint lengths to solve, e.g. 1-10 or 2,4,6,8 "
-                                                                  "(others interpolated; default 1..race laps)."),
+    lengths: Optional[str] = typer.Option(None, "--lengths", help="Solve exactly these stint lengths, e.g. 1-10, "
+                                          "2,4,6,8 or all (others interpolated); default: chosen adaptively, "
+                                          "only those that can change the plan."),
+    tolerance: float = typer.Option(0.1, "--tolerance", help="Adaptive lengths: stop once no unsolved stint "
+                                    "can beat the best plan by more than this [s]."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
+                                            "tcp://host:8786 (default: a local cluster)."),
+    workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default one "
+                                          "per core); with --scheduler, wait until this many have joined."),
     two_compounds: bool = typer.Option(False, "--two-compounds", help="Use at least two compounds (F1 rule)."),
     wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compounds' wear rates."),
     grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),
@@ -81,15 +88,26 @@ def strategy(
     """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
     from .. import params as P
     from ..race import RaceOptions
+    from ..race.stint_search import SearchSettings
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
     guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
     opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
-    with err_console.status("solving stints…") as status:
+    chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")
+    t0 = time.perf_counter()
+    with err_console.status("starting the workers…") as status:
+        def tick(p: dict) -> None:
+            st, last = p["status"], p["last"]
+            best = "" if st["best"] is None or st["best_upper_s"] == float("inf") else \
+                f"; best so far {st['best_upper_s']:.2f} s"
+            status.update(f"[bold]stints[/bold]: {p['solved']} solved, {p['running']} running "
+                          f"(last: {last.laps} laps on {last.compound}, {last.seconds:.0f} s){best}, "
+                          f"{time.perf_counter() - t0:.0f} s")
+
         result = run_strategy(pf, race_laps, compound or ["supersoft", "medium"], pit_loss, options=opts,
-                              max_stops=max_stops, two_compounds=two_compounds,
-                              lengths=parse_laps(lengths, "--lengths"),
-                              progress=lambda msg: status.update(f"solving stints: {msg}"))
+                              max_stops=max_stops, two_compounds=two_compounds, lengths=chosen,
+                              settings=SearchSettings(tolerance=tolerance), scheduler=scheduler, workers=workers,
+                              progress=tick)
     write_strategy(result, output)
     show.strategy(console, result.to_dict(), output)

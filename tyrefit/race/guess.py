@@ -6,8 +6,9 @@ car is a point mass with a friction circle ``mu (m g + downforce)`` (``mu`` a li
 tyre's, so the guess is feasible-ish), engine power and drag.
 
 :func:`interpolate` carries a solution to a finer grid; :func:`tiled_guess` repeats a one-lap
-solution over a race (tyre states restarting at the pit stops); :func:`simulated_guess`
-replaces its tyre states by a simulation under its control and slows each lap to its grip.
+solution over a race (tyre states restarting at the pit stops); :func:`stretched_guess` cuts or
+extends a stint of another length; :func:`simulated_guess` replaces the tyre states of a guess by a
+simulation under its control and slows each lap to its grip.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from .check import simulate_controls
 from .grid import Grid
 from .layout import CONTROL
 
-__all__ = ["speed_guess", "first_guess", "interpolate", "tiled_guess", "simulated_guess"]
+__all__ = ["speed_guess", "first_guess", "interpolate", "tiled_guess", "stretched_guess", "simulated_guess"]
 
 #: uniform tyre temperature of the first guess [degC]
 _FIRST_GUESS_TEMP = 80.0
@@ -86,10 +87,11 @@ def interpolate(W: np.ndarray, src: Grid, dst: Grid) -> np.ndarray:
     return np.vstack([np.interp(dst.s, src.s, row) for row in W])
 
 
-def _tile(model, W: np.ndarray, lap_grid: Grid, laps: int, x0: np.ndarray) -> np.ndarray:
-    """Repeat a one-lap solution ``laps`` times: time and wear accumulate, the rest repeats."""
+def _tile(model, W: np.ndarray, lap_grid: Grid | None, laps: int, x0: np.ndarray, *, n: int | None = None) -> np.ndarray:
+    """Repeat a one-lap solution ``laps`` times (``n`` nodes, default ``lap_grid.n``): time and wear
+    accumulate from ``x0``'s wear, the rest repeats."""
     lay = model.layout
-    n = lap_grid.n
+    n = lap_grid.n if n is None else n
     out = np.empty((W.shape[0], n * laps + 1))
     sc = lay.x_scale
     it = lay.index("t")
@@ -117,6 +119,21 @@ def tiled_guess(model, W_lap: np.ndarray, lap_grid: Grid, laps: int, pit_laps, x
         if a:
             out[rows, a * n:b * n + 1] = out[rows, 0:(b - a) * n + 1]
     return out
+
+
+def stretched_guess(model, W: np.ndarray, n: int, laps: int) -> np.ndarray:
+    """A stint of ``laps`` laps from a solved stint ``W`` (scaled, ``n`` nodes per lap) of another length:
+    its first ``laps`` laps, or all of it followed by its last lap repeated (time and wear going on)."""
+    have = (W.shape[1] - 1) // n
+    if laps <= have:
+        return W[:, :laps * n + 1].copy()
+    lay = model.layout
+    it = lay.index("t")
+    last = W[:, (have - 1) * n:].copy()
+    last[it] -= last[it, 0]
+    extra = _tile(model, last, None, laps - have, W[:lay.nx, -1] * lay.x_scale, n=n)
+    extra[it] += W[it, -1]
+    return np.hstack([W[:, :-1], extra])
 
 
 def simulated_guess(model, grid: Grid, guess: np.ndarray, x0: np.ndarray, resets, passes: int = 0) -> np.ndarray:

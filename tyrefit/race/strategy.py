@@ -2,14 +2,17 @@
 
 1. For each compound, the optimal stint of ``L`` laps on new tyres (from the
    given initial tyre state, with wear) is solved for every ``L`` in
-   ``lengths`` (default 1..R); its driving time is ``T_c(L)``.  Lengths not
-   solved are interpolated linearly.
+   ``lengths``; its driving time is ``T_c(L)``.  Lengths not solved are
+   interpolated by the shape-preserving cubic through the solved ones.  Which
+   lengths to solve, by default, :mod:`.stint_search` decides (a sparse start,
+   then only the lengths that can still change the plan), with the stints
+   solved as Dask tasks (:func:`~tyrefit.race.strategy_run.run_strategy`).
 2. A race of ``R`` laps is split into stints ``L_1 + ... + L_m = R`` with
    compounds ``c_i``; its time is ``sum T_ci(L_i) + (m - 1) * pit_loss``.
-   Every split with up to ``max_stops`` stops is enumerated (for two stops
-   and R = 66 that is about 2000 splits per compound pair: trivial next to
-   the stint solves), and the best one for each number of stops is kept.
-   Optionally at least two different compounds must be used (the F1 rule).
+   The best split for each number of stops is found by dynamic programming
+   (:func:`~tyrefit.race.stint_plan.best_split`); :func:`plans` enumerates
+   every split, for short races.  Optionally at least two different compounds
+   must be used (the F1 rule).
 3. The choice is recomputed for a range of pit losses (sensitivity).
 
 The stints are solved independently (each ends the race or the stint at the
@@ -23,6 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Callable, Optional, Sequence
 
 import numpy as np
@@ -32,10 +36,11 @@ from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Track
 from .errors import RaceError
-from .solve import RaceOptions, RaceSolution, solve_race
+from .solve import RaceOptions, WarmStart, solve_race
+from .stint_plan import Split, StintTable, best_split
 
-__all__ = ["StintCurve", "Plan", "stint_curves", "plans", "best_plan", "pit_loss_sensitivity",
-           "brute_force_pit_lap", "strategy_figure"]
+__all__ = ["StintCurve", "Plan", "stint_curves", "plans", "best_plan", "best_by_stops", "nearby_plans",
+           "pit_loss_sensitivity", "brute_force_pit_lap", "strategy_figure"]
 
 
 @dataclass(frozen=True)
@@ -49,9 +54,22 @@ class StintCurve:
 
     def time(self, laps: int) -> float:
         """Stint time for ``laps`` laps (interpolated between the solved lengths; inf beyond them)."""
-        if laps < self.lengths.min() or laps > self.lengths.max():
-            return math.inf
-        return float(np.interp(laps, self.lengths, self.times))
+        est = self._estimate
+        return float(est[int(laps)]) if 0 <= laps < est.size else math.inf
+
+    def array(self, race_laps: int) -> np.ndarray:
+        """Stint time for ``0..race_laps`` laps: the solved ones, the shape-preserving cubic through them
+        in between (:class:`~tyrefit.race.stint_plan.StintTable`), inf outside the solved range."""
+        out = np.full(race_laps + 1, math.inf)
+        n = min(race_laps + 1, self._estimate.size)
+        out[:n] = self._estimate[:n]
+        return out
+
+    @cached_property
+    def _estimate(self) -> np.ndarray:
+        top = int(self.lengths.max())
+        est, _, _ = StintTable(top, dict(zip(self.lengths.astype(int), self.times))).arrays()
+        return est
 
     def mean_lap(self) -> np.ndarray:
         return self.times / self.lengths
@@ -92,13 +110,13 @@ def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     for comp in compounds:
         c = load_compound(comp) if isinstance(comp, str) else comp
         times, laps_t = [], []
-        warm: RaceSolution | None = None
+        warm: WarmStart | None = None
         for L in Ls:
             if progress:
                 progress(f"{c.name}: stint of {L} lap(s)")
             sol = solve_race(pf, replace(options, laps=L, wear=True, periodic=False, pit_laps=()), compound=c,
                              track=track, warm=warm)
-            warm = warm or sol
+            warm = warm or sol.warm_start()
             times.append(sol.total_time)
             laps_t.append(sol.lap_times)
         out[c.name] = StintCurve(c.name, np.array(Ls, float), np.array(times), laps_t)
@@ -114,7 +132,8 @@ def _compositions(total: int, parts: int):
 
 def plans(curves: dict[str, StintCurve], race_laps: int, pit_loss: float, *, max_stops: int = 2,
           two_compounds: bool = False) -> list[Plan]:
-    """Every plan with up to ``max_stops`` stops, fastest first."""
+    """Every plan with up to ``max_stops`` stops, fastest first (enumerated: for short races and few
+    stops; :func:`best_plan` and :func:`best_by_stops` search any number)."""
     if pit_loss < 0 or not math.isfinite(pit_loss):
         raise RaceError(f"the pit loss must be a number of seconds >= 0, got {pit_loss!r}")
     names = list(curves)
@@ -132,30 +151,65 @@ def plans(curves: dict[str, StintCurve], race_laps: int, pit_loss: float, *, max
     return sorted(out, key=lambda p: p.race_time)
 
 
+def _split_plan(split: Split | None, pit_loss: float) -> Plan | None:
+    return None if split is None else Plan(split.stints, split.time, pit_loss)
+
+
 def best_plan(curves, race_laps, pit_loss, *, max_stops: int = 2, two_compounds: bool = False,
               stops: int | None = None) -> Plan:
-    """The fastest plan (with exactly ``stops`` stops if given)."""
-    cands = plans(curves, race_laps, pit_loss, max_stops=max_stops if stops is None else stops,
-                  two_compounds=two_compounds)
-    if stops is not None:
-        cands = [p for p in cands if p.stops == stops]
-        if not cands:
-            raise RaceError(f"no plan with {stops} stop(s)")
-    return cands[0]
+    """The fastest plan (with exactly ``stops`` stops if given), by dynamic programming over the stints."""
+    if pit_loss < 0 or not math.isfinite(pit_loss):
+        raise RaceError(f"the pit loss must be a number of seconds >= 0, got {pit_loss!r}")
+    times = {name: c.array(race_laps) for name, c in curves.items()}
+    split = best_split(times, race_laps, pit_loss, max_stops=max_stops if stops is None else stops,
+                       two_compounds=two_compounds, stops=stops)
+    if split is None:
+        raise RaceError(f"no plan with {stops} stop(s)" if stops is not None else
+                        "no plan is possible with these stint lengths (solve longer stints or allow more stops)")
+    return _split_plan(split, pit_loss)
+
+
+def best_by_stops(curves, race_laps: int, pit_loss: float, *, max_stops: int = 2,
+                  two_compounds: bool = False) -> dict[int, Plan | None]:
+    """The fastest plan with exactly ``k`` stops, for ``k = 0..max_stops`` (None: not possible)."""
+    times = {name: c.array(race_laps) for name, c in curves.items()}
+    return {k: _split_plan(best_split(times, race_laps, pit_loss, max_stops=k, two_compounds=two_compounds,
+                                      stops=k), pit_loss) for k in range(max_stops + 1)}
+
+
+def nearby_plans(curves, race_laps: int, plan: Plan, *, reach: int = 3) -> list[Plan]:
+    """``plan`` with one pit stop moved by up to ``reach`` laps either way (the laps a stint gains, the
+    next one loses), each timed on the curves: how much the choice of pit lap matters."""
+    out = []
+    stints = list(plan.stints)
+    for i in range(len(stints) - 1):
+        for d in range(-reach, reach + 1):
+            if d == 0:
+                continue
+            (a, la), (b, lb) = stints[i], stints[i + 1]
+            if la + d < 1 or lb - d < 1:
+                continue
+            new = stints[:i] + [(a, la + d), (b, lb - d)] + stints[i + 2:]
+            t = sum(curves[c].time(n) for c, n in new) + plan.stops * plan.pit_loss
+            if math.isfinite(t):
+                out.append(Plan(tuple(new), t, plan.pit_loss))
+    return out
 
 
 def pit_loss_sensitivity(curves, race_laps, losses: Sequence[float], *, max_stops: int = 2,
                          two_compounds: bool = False) -> pd.DataFrame:
-    """Best plan (and best one-stop / two-stop plan) for each pit loss."""
+    """Best plan (and best plan with each number of stops) for each pit loss."""
     rows = []
     for loss in losses:
-        allp = plans(curves, race_laps, float(loss), max_stops=max_stops, two_compounds=two_compounds)
-        best = allp[0]
+        by = best_by_stops(curves, race_laps, float(loss), max_stops=max_stops, two_compounds=two_compounds)
+        found = [p for p in by.values() if p is not None]
+        if not found:
+            raise RaceError("no plan is possible with these stint lengths (solve longer stints or allow more stops)")
+        best = min(found, key=lambda p: p.race_time)
         row = {"pit_loss_s": float(loss), "best": best.describe(), "stops": best.stops,
                "pit_laps": " ".join(map(str, best.pit_laps)), "race_time_s": best.race_time}
         for k in range(max_stops + 1):
-            pk = [p for p in allp if p.stops == k]
-            row[f"best_{k}_stop_s"] = pk[0].race_time if pk else math.nan
+            row[f"best_{k}_stop_s"] = by[k].race_time if by[k] is not None else math.nan
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -179,7 +233,7 @@ def brute_force_pit_lap(pf: ParamsFile, race_laps: int, pit_loss: float, *, comp
             progress(f"whole race, pit after lap {p}")
         sol = solve_race(pf, replace(options, laps=race_laps, wear=True, periodic=False, pit_laps=(p,),
                                      pit_loss=float(pit_loss)), compound=c, track=track, warm=warm)
-        warm = warm or sol
+        warm = warm or sol.warm_start()
         rows.append({"pit_lap": p, "race_time_s": sol.race_time, "driving_time_s": sol.total_time})
     return pd.DataFrame(rows)
 

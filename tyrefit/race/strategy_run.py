@@ -1,24 +1,29 @@
 """A whole strategy study as one result: the stint curves, every plan, the pit-loss sensitivity.
 
->>> res = run_strategy(pf, 20, ("supersoft", "medium"), pit_loss=20.0, options=RaceOptions(ds=10.0))
+>>> res = run_strategy(pf, 20, ("supersoft", "medium"), pit_loss=20.0, options=RaceOptions(ds=10.0))  # local cluster
 >>> res.best.describe(), res.to_dict()["best_by_stops"]
 >>> write_strategy(res, "strategy/")        # stints.csv, plans.csv, sensitivity.csv, strategy.yaml, strategy.png
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
+import numpy as np
 import pandas as pd
 import yaml
 
+from ..model.grip import Compound, load_compound
 from ..outputs import atomic_write_text, output_folder
 from ..params import ParamsFile
+from ..vehicle import Track
+from .errors import RaceError
 from .results import csv_text
 from .solve import RaceOptions
-from .strategy import Plan, StintCurve, pit_loss_sensitivity, plans, stint_curves, strategy_figure
+from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
+from .strategy import Plan, StintCurve, best_by_stops, nearby_plans, pit_loss_sensitivity, strategy_figure
 
 #: the files :func:`write_strategy` writes
 STRATEGY_FILES = ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png")
@@ -40,13 +45,17 @@ class StrategyResult:
     curves: dict[str, StintCurve]
     plans: list[Plan]
     sensitivity: pd.DataFrame
+    #: how the stint lengths were chosen and solved (:func:`run_strategy`)
+    search: dict = field(default_factory=dict)
+    two_compounds: bool = False
 
     @property
     def best(self) -> Plan:
         return self.plans[0]
 
     def best_by_stops(self) -> dict[int, Plan | None]:
-        return {k: next((p for p in self.plans if p.stops == k), None) for k in range(self.max_stops + 1)}
+        return best_by_stops(self.curves, self.race_laps, self.pit_loss, max_stops=self.max_stops,
+                             two_compounds=self.two_compounds)
 
     def stint_table(self) -> pd.DataFrame:
         return pd.DataFrame([{"compound": name, "stint_laps": int(L), "stint_time_s": float(T),
@@ -68,20 +77,79 @@ class StrategyResult:
                 "best_by_stops": {k: (None if p is None else {"plan": p.describe(), "race_time_s": p.race_time,
                                                               "gap_s": p.race_time - best.race_time})
                                   for k, p in self.best_by_stops().items()},
-                "sensitivity": self.sensitivity.to_dict("records")}
+                "sensitivity": self.sensitivity.to_dict("records"),
+                "stint_search": {k: v for k, v in self.search.items() if k != "stints"}}
 
 
-def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str], pit_loss: float, *,
+def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
                  options: RaceOptions, max_stops: int = 2, two_compounds: bool = False,
-                 lengths: Sequence[int] | None = None,
-                 progress: Optional[Callable[[str], None]] = None) -> StrategyResult:
-    """Solve the stints, enumerate the plans and tabulate the sensitivity to the pit loss."""
-    curves = stint_curves(pf, race_laps, compounds, options=options, lengths=lengths, progress=progress)
-    every = plans(curves, race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds)
+                 lengths: Sequence[int] | None = None, settings: SearchSettings = SearchSettings(),
+                 scheduler: str | None = None, workers: int | None = None, processes: bool = True,
+                 track: Track | None = None, progress: Optional[Callable[[dict], None]] = None) -> StrategyResult:
+    """Solve the stints as Dask tasks, then find the best plan and its sensitivity to the pit loss.
+
+    By default the stint lengths are chosen adaptively (:mod:`.stint_search`); ``lengths`` solves
+    exactly those (the others interpolated).  ``scheduler``/``workers``/``processes``: the Dask cluster,
+    as for ``tyrefit batch`` (:func:`tyrefit.batch.cluster.open_client`).  ``progress`` is called with
+    ``{"solved", "running", "status", "last"}`` as each stint finishes."""
+    from ..batch.cluster import open_client
+
+    if not (isinstance(race_laps, int) and race_laps >= 1):
+        raise RaceError(f"the race needs a whole number of laps >= 1, got {race_laps!r}")
+    if not (isinstance(max_stops, int) and max_stops >= 0):
+        raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
+    comps = {c.name: c for c in (load_compound(x) if isinstance(x, str) else x for x in compounds)}
+    if lengths is not None:
+        Ls = sorted({int(v) for v in lengths})
+        if not Ls or Ls[0] < 1 or Ls[-1] > race_laps:
+            raise RaceError(f"stint lengths must be within 1..{race_laps}, got {list(lengths)}")
+        settings = replace(settings, initial=tuple(Ls), fixed=True)
+    searcher = StintSearch(list(comps), race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds,
+                           settings=settings)
+    client, cluster = open_client(scheduler, workers, processes)
+    try:
+        pool = DaskStintPool(client, pf, comps, options, track)
+        found = search(pool, searcher, progress)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    curves = {}
+    for name in comps:
+        recs = sorted((r for r in found.records if r.compound == name and r.time is not None), key=lambda r: r.laps)
+        if not recs:
+            why = next((r.error for r in found.records if r.compound == name), "no stint was solved")
+            raise RaceError(f"no stint on {name} could be solved: {why}")
+        curves[name] = StintCurve(name, np.array([r.laps for r in recs], float), np.array([r.time for r in recs]),
+                                  [r.lap_times for r in recs])
+    by = best_by_stops(curves, race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds)
+    found_plans = [p for p in by.values() if p is not None]
+    if not found_plans:
+        raise RaceError("no plan is possible with the stints solved (allow more stops, or a longer --lengths)")
+    best = min(found_plans, key=lambda p: p.race_time)
+    every = sorted({p.stints: p for p in [*found_plans, *nearby_plans(curves, race_laps, best)]}.values(),
+                   key=lambda p: p.race_time)
     losses = sorted({max(0.0, pit_loss * f) for f in PIT_LOSS_FACTORS})
     sens = pit_loss_sensitivity(curves, race_laps, losses, max_stops=max_stops, two_compounds=two_compounds)
     return StrategyResult(race_laps, float(pit_loss), max_stops, float(options.ds), float(options.wear_scale),
-                          curves, every, sens)
+                          curves, every, sens, _search_record(found, searcher, settings), two_compounds)
+
+
+def _search_record(found: SearchResult, searcher: StintSearch, settings: SearchSettings) -> dict:
+    st = found.status
+    return {"mode": "fixed lengths" if settings.fixed else "adaptive",
+            "settled": bool(st["settled"]), "tolerance_s": settings.tolerance,
+            "best_upper_s": None if st["best"] is None else float(st["best_upper_s"]),
+            "lowest_bound_unsolved_s": None if st["threat_lower_s"] is None else float(st["threat_lower_s"]),
+            "stints_solved": sum(1 for r in found.records if r.time is not None),
+            "laps_solved": int(sum(r.laps for r in found.records if r.time is not None)),
+            "failed": [{"compound": r.compound, "laps": r.laps, "error": r.error} for r in found.records
+                       if r.time is None],
+            "solved": {c: sorted(int(L) for L in searcher.solved[c]) for c in searcher.compounds},
+            "seconds": found.seconds, "workers": found.workers,
+            "stint_seconds": float(sum(r.seconds for r in found.records)),
+            "stints": [{"compound": r.compound, "laps": r.laps, "seconds": r.seconds, "iterations": r.iterations}
+                       for r in found.records]}
 
 
 def write_strategy(result: StrategyResult, folder: str | Path) -> list[Path]:

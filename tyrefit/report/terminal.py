@@ -266,8 +266,32 @@ def strategy(con: Console, doc: dict, folder: str) -> None:
     for r in doc["sensitivity"]:
         ts.add_row(f"{r['pit_loss_s']:.1f}", r["best"].split(":")[0], f"{r['race_time_s']:.3f}")
     con.print(ts)
+    se = doc.get("stint_search") or {}
+    if se:
+        solved = ", ".join(f"{c} {_lengths_text(v)}" for c, v in se["solved"].items())
+        how = ("settled: no unsolved stint can beat it by more than "
+               f"{se['tolerance_s']:g} s" if se["settled"] else
+               "[yellow]not settled[/yellow]: an unsolved stint could still beat it (lowest bound "
+               f"{se['lowest_bound_unsolved_s']:.2f} s)" if se["lowest_bound_unsolved_s"] is not None else "")
+        con.print(f"stints solved ({se['mode']}): {se['stints_solved']} ({se['laps_solved']} laps) on "
+                  f"{se['workers']} worker(s) in {se['seconds']:.0f} s: {solved}; {how}", highlight=False)
+        for f in se["failed"]:
+            con.print(f"[yellow]stint of {f['laps']} laps on {f['compound']} not solved[/yellow]: {f['error']}",
+                      highlight=False)
     con.print(f"best: {doc['best']['plan']}; results written to {folder}/ (stints.csv, plans.csv, sensitivity.csv, "
               "strategy.yaml, strategy.png)", highlight=False)
+
+
+def _lengths_text(values: list[int]) -> str:
+    """[1, 2, 3, 5, 9, 10, 11] -> '1-3,5,9-11'."""
+    parts, start = [], None
+    for i, v in enumerate(values):
+        if start is None:
+            start = v
+        if i + 1 == len(values) or values[i + 1] != v + 1:
+            parts.append(str(v) if v == start else f"{start}-{v}")
+            start = None
+    return ",".join(parts)
 
 
 # ----------------------------------------------------------------- batch and trend
