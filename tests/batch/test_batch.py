@@ -135,3 +135,45 @@ def test_cli_exit_codes_and_trend(season, tmp_path, capsys):
     assert code == 2 and "no such column" in err
     code, _, err = run_cli(["trend", str(root / "a.mcap")], capsys)
     assert code == 2 and "results table" in err
+
+
+def test_car_derives_the_missing_inputs_like_fit_car(tmp_path):
+    """Recordings without wheel forces: without --car each is a failed row naming the missing
+    channels; with it, the rows equal fitting the derived telemetry, and the car is in the resume key."""
+    import warnings
+
+    from tyrefit.derived_fit import motion_only
+    from tyrefit.io import load, write_mcap
+    from tyrefit.io.schema import DERIVE_INPUTS
+    from tyrefit.synth.generator import generate
+    from tyrefit.vehicle.carfile import load_car, sample_car_path
+    from tyrefit.vehicle.derive import derive
+
+    root = tmp_path / "logger"
+    root.mkdir()
+    generate(1, seed=41).write(tmp_path / "full.mcap", truth_file=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tel = motion_only(load(tmp_path / "full.mcap"))
+    frame = tel.data.copy()
+    for name in tel.measured.columns:
+        frame[name] = frame[name].where(tel.measured[name])
+    write_mcap(frame.reset_index(), root / "club.mcap")
+    plain = _batch(root, tmp_path / "plain")
+    assert plain.failed == 1 and "ChannelMissingError" in plain.rows[0]["error"] and "--map" in plain.rows[0]["error"]
+    car = tmp_path / "car.yaml"
+    shutil.copy(sample_car_path(), car)
+    res = _batch(root, tmp_path / "out", options=TaskOptions(car=str(car)))
+    assert res.failed == 0
+    df = pd.read_parquet(tmp_path / "out" / "results.parquet").set_index("corner")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = tyrefit.fit(derive(load(root / "club.mcap", inputs=DERIVE_INPUTS), load_car(car)))
+    for c in CORNERS:
+        assert df.loc[c, "p1"] == pytest.approx(ref[c].params["p1"].value, rel=1e-9)
+    # the same car again: resumed; an edited car file: refitted
+    assert _batch(root, tmp_path / "out", options=TaskOptions(car=str(car))).resumed == 1
+    car.write_text(car.read_text() + "\n# edited\n")
+    assert _batch(root, tmp_path / "out", options=TaskOptions(car=str(car))).resumed == 0
+    with pytest.raises(TyrefitError, match="missing.yaml"):
+        _batch(root, tmp_path / "x", options=TaskOptions(car=str(tmp_path / "missing.yaml")))

@@ -40,9 +40,14 @@ class TaskOptions:
 
     channel_map: str | None = None
     diagnose: bool = False
+    #: car description YAML (docs/car.md): derive the wheel inputs a recording lacks before fitting
+    car: str | None = None
+    #: sha256 of the car file (set by the engine, so an edited car file refits every recording)
+    car_sha256: str | None = None
 
     def to_dict(self) -> dict:
-        return {"channel_map": self.channel_map, "diagnose": self.diagnose}
+        return {"channel_map": self.channel_map, "diagnose": self.diagnose, "car": self.car,
+                "car_sha256": self.car_sha256}
 
 
 def recording_metadata(tel) -> dict:
@@ -128,7 +133,14 @@ def fit_recording(path: str, sha256: str, options: TaskOptions) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TyrefitWarning)  # kept in meta.warnings and counted below
-            tel = load(path, options.channel_map)
+            if options.car is None:
+                tel = load(path, options.channel_map)
+            else:
+                from ..io.schema import DERIVE_INPUTS
+                from ..vehicle.carfile import load_car
+                from ..vehicle.derive import derive
+
+                tel = derive(load(path, options.channel_map, inputs=DERIVE_INPUTS), load_car(options.car))
             result = fit(tel)
             diagnosis = None
             if options.diagnose:

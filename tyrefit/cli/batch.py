@@ -19,6 +19,8 @@ def batch(
     inputs: list[str] = typer.Argument(..., help="Telemetry files, folders (their *.mcap and *.csv) or patterns."),
     output: str = typer.Option(..., "-o", "--output", help="Folder for results.parquet, results.csv and params/."),
     map_: Optional[str] = typer.Option(None, "--map", help="Channel map (YAML file or preset name) for every file."),
+    car: Optional[str] = typer.Option(None, "--car", help="Car description YAML: derive the wheel inputs the "
+                                                          "loggers lack from speed and accelerations (docs/car.md)."),
     diagnose: bool = typer.Option(False, "--diagnose", help="Also diagnose each fit (verdict, top candidate)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
                                             "tcp://host:8786 (default: a local cluster)."),
@@ -39,7 +41,7 @@ def batch(
             prog.update(task, total=c["total"], completed=c["done"] + c["failed"],
                         description=f"{c['done']} done, {c['failed']} failed, {c['running']} running")
 
-        result = run_batch(inputs, output, options=TaskOptions(channel_map=map_, diagnose=diagnose),
+        result = run_batch(inputs, output, options=TaskOptions(channel_map=map_, diagnose=diagnose, car=car),
                            scheduler=scheduler, workers=workers, progress=tick)
     show.batch(console, result.to_dict())
     if result.failed:
