@@ -114,3 +114,32 @@ def test_killed_worker_loses_no_recording(recordings, tmp_path):
         p1 = good[good["recording"].str.startswith(f"s{seed}_")].groupby("corner")["p1"]
         assert (p1.max() - p1.min()).max() < 1e-9
     assert not [p for p in out.rglob("*") if p.name.startswith(".")]
+
+
+def test_strategy_on_the_cluster_equals_the_local_strategy(tmp_path):
+    """tyrefit strategy --scheduler: the stints are solved by the cluster's workers, and the plan and
+    stint times equal those of the same strategy on a local cluster."""
+    import yaml
+
+    from tyrefit import params
+    from tyrefit.fitting import fit
+    from tyrefit.io import load
+    from tyrefit.synth.generator import generate
+
+    generate(1, seed=0).write(tmp_path / "stint.mcap", truth_file=False)
+    params.write(fit(load(tmp_path / "stint.mcap")), tmp_path / "fitted.yaml")
+    args = ["strategy", "--params", str(tmp_path / "fitted.yaml"), "--race-laps", "3", "--compound", "supersoft",
+            "--grid", "50", "--wear-scale", "4", "--max-stops", "1", "--pit-loss", "3"]
+    with Cluster(1, tmp_path) as cluster:
+        remote = _cli([*args, "--scheduler", cluster.address, "--workers", "1", "-o", str(tmp_path / "remote")])
+    assert remote.returncode == 0, remote.stderr
+    local = _cli([*args, "--workers", "1", "-o", str(tmp_path / "local")])
+    assert local.returncode == 0, local.stderr
+    a, b = (yaml.safe_load((tmp_path / d / "strategy.yaml").read_text()) for d in ("remote", "local"))
+    assert a["best"]["stints"] == b["best"]["stints"]
+    assert a["best"]["race_time_s"] == pytest.approx(b["best"]["race_time_s"], abs=1e-6)
+    assert a["stint_search"]["solved"] == b["stint_search"]["solved"]
+    assert a["stint_search"]["workers"] == 1 and "Traceback" not in remote.stderr
+    sa = pd.read_csv(tmp_path / "remote" / "stints.csv")
+    sb = pd.read_csv(tmp_path / "local" / "stints.csv")
+    np.testing.assert_allclose(sa["stint_time_s"], sb["stint_time_s"], atol=1e-6)
