@@ -250,20 +250,19 @@ class DaskStintPool:
         self._pf = client.scatter(pf, broadcast=True)
         self._compounds, self._options, self._track = dict(compounds), options, track
         self._done = as_completed()
-        self._futures: set = set()
+        self._futures: dict = {}   # future -> (compound, laps)
 
     def submit(self, compound: str, laps: int, warm: WarmStart | None) -> None:
         fut = self.client.submit(solve_stint, self._pf, self._compounds[compound], laps, self._options, self._track,
                                  warm, pure=False, key=f"tyrefit-stint-{compound}-{laps}-{time.monotonic_ns()}")
-        self._futures.add(fut)
+        self._futures[fut] = (compound, laps)
         self._done.add(fut)
 
     def next_done(self) -> StintSolve:
         fut = next(self._done)
-        self._futures.discard(fut)
+        name, laps = self._futures.pop(fut)
         if fut.status != "finished":
             exc = fut.exception()
-            name, laps = fut.key.split("-")[2], int(fut.key.split("-")[3])
             why = (f"the workers solving it died ({exc})" if type(exc).__name__ == "KilledWorker"
                    else f"internal error (a bug in tyrefit): {type(exc).__name__}: {exc}")
             return StintSolve(name, laps, None, None, 0, 0.0, why)
@@ -275,6 +274,7 @@ class DaskStintPool:
         for fut in list(self._futures):
             fut.cancel()
         self._futures.clear()
+        self._done.clear()
 
 
 @dataclass
