@@ -76,7 +76,8 @@ def strategy(
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler address, e.g. "
                                             "tcp://host:8786 (default: a local cluster)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default one "
-                                          "per core); with --scheduler, wait until this many have joined."),
+                                          "per two cores: a solve keeps two busy); with --scheduler, wait until "
+                                          "this many have joined."),
     two_compounds: bool = typer.Option(False, "--two-compounds", help="Use at least two compounds (F1 rule)."),
     wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compounds' wear rates."),
     grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
@@ -90,7 +91,8 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
 
     By default the stint lengths are chosen adaptively (:mod:`.stint_search`); ``lengths`` solves
     exactly those (the others interpolated).  ``scheduler``/``workers``/``processes``: the Dask cluster,
-    as for ``tyrefit batch`` (:func:`tyrefit.batch.cluster.open_client`).  ``progress`` is called with
+    as for ``tyrefit batch`` (:func:`tyrefit.batch.cluster.open_client`), but a local cluster has one
+    worker per ``options.ipopt.threads`` cores by default (a solve keeps that many busy).  ``progress`` is called with
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
     from ..batch.cluster import open_client
 
@@ -106,6 +108,8 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
         settings = replace(settings, initial=tuple(Ls), fixed=True)
     searcher = StintSearch(list(comps), race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds,
                            settings=settings)
+    if scheduler is None and workers is None:  # each solve already runs its Hessian blocks on this many threads
+        workers = max(1, (os.cpu_count() or 1) // max(1, options.ipopt.threads))
     client, cluster = open_client(scheduler, workers, processes)
     try:
         pool = DaskStintPool(client, pf, comps, options, track)
