@@ -150,7 +150,7 @@ class StintSearch:
         est, _, _ = self._arrays()
         return best_split(est, self.R, self.pit_loss, max_stops=self.max_stops, two_compounds=self.two)
 
-    def _threat(self, lo, hi, best: Split, excluded: set) -> Split | None:
+    def _threat(self, lo, excluded: set) -> Split | None:
         """The fastest plan by the lower bounds among those with a stint neither solved nor in ``excluded``."""
         open_ = {c: np.array([L >= 1 and not self._known(c, L) and (c, L) not in excluded for L in range(self.R + 1)])
                  for c in self.compounds}
@@ -169,7 +169,7 @@ class StintSearch:
         if best is None:
             return {"best": None, "best_upper_s": math.inf, "threat_lower_s": None, "settled": False}
         upper = self._upper(hi, best)
-        threat = self._threat(lo, hi, best, set())
+        threat = self._threat(lo, set())
         t = None if threat is None else threat.time
         solved = all(L in self.solved[c] for c, L in best.stints)
         settled = solved and (t is None or t >= upper - self.settings.tolerance)
@@ -190,23 +190,16 @@ class StintSearch:
         busy = set(in_flight)
         cap = max(0, min(slots, self.budget_left - len(in_flight)))
 
-        def take(items) -> None:
+        def take(items, step: bool = True) -> None:
             for c, L in items:
-                L = self._step_out(c, L, busy)
+                L = self._step_out(c, L, busy) if step else L
                 if len(out) < cap and c not in waiting and (c, L) not in busy and not self._known(c, L):
                     out.append((c, L))
                     busy.add((c, L))
 
-        if self.settings.fixed:
-            for q in self._queue:
-                if len(out) < cap and q[0] not in waiting and q not in busy and not self._known(*q):
-                    out.append(q)
-                    busy.add(q)
-            self._queue = [q for q in self._queue if q not in busy and not self._known(*q)]
-            return out
-        take(self._queue)
+        take(self._queue, step=not self.settings.fixed)
         self._queue = [q for q in self._queue if q not in busy and not self._known(*q)]
-        if len(out) >= cap or self._queue:
+        if self.settings.fixed or len(out) >= cap or self._queue:
             return out
         est, lo, hi = self._arrays()
         best = best_split(est, self.R, self.pit_loss, max_stops=self.max_stops, two_compounds=self.two)
@@ -216,7 +209,7 @@ class StintSearch:
         take(best.stints)
         upper = self._upper(hi, best)
         while len(out) < cap:
-            threat = self._threat(lo, hi, best, busy)
+            threat = self._threat(lo, busy)
             if threat is None or threat.time >= upper - self.settings.tolerance:
                 break
             before = len(out)
