@@ -87,7 +87,8 @@ def interpolate(W: np.ndarray, src: Grid, dst: Grid) -> np.ndarray:
     return np.vstack([np.interp(dst.s, src.s, row) for row in W])
 
 
-def _tile(model, W: np.ndarray, lap_grid: Grid | None, laps: int, x0: np.ndarray, *, n: int | None = None) -> np.ndarray:
+def _tile(model, W: np.ndarray, lap_grid: Grid | None, laps: int, x0: np.ndarray, *,
+          n: int | None = None) -> np.ndarray:
     """Repeat a one-lap solution ``laps`` times (``n`` nodes, default ``lap_grid.n``): time and wear
     accumulate from ``x0``'s wear, the rest repeats."""
     lay = model.layout

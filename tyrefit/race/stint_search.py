@@ -90,7 +90,8 @@ def solve_stint(pf: ParamsFile, compound: Compound, laps: int, options: RaceOpti
                          compound=compound, track=track, warm=warm)
     except RaceError as exc:
         return StintSolve(compound.name, laps, None, None, 0, time.perf_counter() - t0, str(exc))
-    return StintSolve(compound.name, laps, sol.total_time, np.asarray(sol.lap_times), sum(s.iterations for s in sol.stages),
+    return StintSolve(compound.name, laps, sol.total_time, np.asarray(sol.lap_times),
+                      sum(s.iterations for s in sol.stages),
                       time.perf_counter() - t0, None, sol.warm_start(with_stint=True))
 
 

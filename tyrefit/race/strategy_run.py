@@ -24,7 +24,8 @@ from .errors import RaceError
 from .results import csv_text
 from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
-from .strategy import Plan, StintCurve, best_by_stops, nearby_plans, pit_loss_sensitivity, strategy_figure
+from .strategy import (Plan, StintCurve, best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity,
+                       strategy_figure)
 
 #: the files :func:`write_strategy` writes
 STRATEGY_FILES = ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png")
@@ -96,16 +97,12 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
     from ..batch.cluster import open_client
 
-    if not (isinstance(race_laps, int) and race_laps >= 1):
-        raise RaceError(f"the race needs a whole number of laps >= 1, got {race_laps!r}")
+    checked_lengths(race_laps, [1])
     if not (isinstance(max_stops, int) and max_stops >= 0):
         raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
     comps = {c.name: c for c in (load_compound(x) if isinstance(x, str) else x for x in compounds)}
     if lengths is not None:
-        Ls = sorted({int(v) for v in lengths})
-        if not Ls or Ls[0] < 1 or Ls[-1] > race_laps:
-            raise RaceError(f"stint lengths must be within 1..{race_laps}, got {list(lengths)}")
-        settings = replace(settings, initial=tuple(Ls), fixed=True)
+        settings = replace(settings, initial=tuple(checked_lengths(race_laps, lengths)), fixed=True)
     searcher = StintSearch(list(comps), race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds,
                            settings=settings)
     if scheduler is None and workers is None:  # each solve already runs its Hessian blocks on this many threads
