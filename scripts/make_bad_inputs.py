@@ -10,6 +10,7 @@ file in the corpus changes.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import sys
@@ -431,7 +432,23 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
         lambda d, ctx: _mcap_patch(d, "length", _absurd_length))
     add(Case("mcap_named_csv", "mcap", ["inspect", "{d}/t.csv"], 0, "format mcap"),
         lambda d, ctx: shutil.copy(SAMPLES / "lap.mcap", d / "t.csv"))
+    c.extend(_more_cases())
     return c
+
+
+#: further cases, one module per group of surfaces beside this file; each defines
+#: ``cases(corpus)`` (``corpus`` is this module, for ``Case`` and the helpers) returning (case, setup) pairs
+MORE_CASE_MODULES = ("bad_inputs_security.py", "bad_inputs_surfaces.py")
+
+
+def _more_cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
+    out = []
+    for file in MORE_CASE_MODULES:
+        spec = importlib.util.spec_from_file_location(file[:-3], Path(__file__).with_name(file))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        out.extend(module.cases(sys.modules[__name__]))
+    return out
 
 
 def _header_line(text: str) -> str:

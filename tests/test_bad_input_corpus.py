@@ -63,7 +63,7 @@ def _snapshot(root: Path) -> dict[str, tuple]:
 def test_the_corpus_is_large_and_covers_every_kind():
     kinds = {c.kind for c in CASES}
     assert len(CASES) >= 60
-    assert kinds == {"usage", "output", "params", "plugin", "physics", "csv", "mcap"}
+    assert kinds >= {"usage", "output", "params", "plugin", "physics", "csv", "mcap"}
     assert len({c.name for c in CASES}) == len(CASES)
     assert all(c.fragment for c in CASES)
 

@@ -73,6 +73,10 @@ class UntrustedCodeError(ParamsFileError):
     """A parameter file names a user term (Python code) that was not trusted, or whose file changed."""
 
 
+class MissingExtraError(TyrefitError):
+    """A command needs an optional extra (``pip install 'tyrefit[NAME]'``) that is not installed."""
+
+
 class FitError(TyrefitError):
     """A fit ran but did not converge (exit code 1 from the CLI)."""
 

@@ -1,0 +1,42 @@
+"""Optional extras: import a dependency that only some commands need, or say which extra to install.
+
+``pip install tyrefit`` installs what loading, fitting, diagnosing, reporting and the race need.
+The rest comes with an extra (see ``[project.optional-dependencies]`` in pyproject.toml)::
+
+    mod = require("export", "fmpy")      # the module, or MissingExtraError naming tyrefit[export]
+
+A missing extra is a :class:`~tyrefit.exceptions.MissingExtraError`: the CLI prints it in one line
+and exits with code 2.  Nothing is imported silently in its place.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from .exceptions import MissingExtraError
+
+__all__ = ["EXTRAS", "require"]
+
+#: extra -> what it is for (the message's words)
+EXTRAS = {
+    "games": "game telemetry (F1 and iRacing readers)",
+    "batch": "batch fits and strategies on Dask",
+    "export": "exporting the fitted model (FMU validation with FMPy)",
+    "live": "the live estimator's Foxglove server",
+}
+
+
+def require(extra: str, module: str, *, what: str | None = None) -> ModuleType:
+    """Import ``module``, or raise :class:`MissingExtraError` naming ``pip install 'tyrefit[extra]'``."""
+    if extra not in EXTRAS:
+        raise ValueError(f"unknown extra {extra!r}")
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        top = module.split(".")[0]
+        if getattr(exc, "name", None) not in (None, module, top) and not str(getattr(exc, "name", "")).startswith(top):
+            raise
+        raise MissingExtraError(
+            f"{what or EXTRAS[extra]} needs the optional package {top!r}, which is not installed; "
+            f"install it with: pip install 'tyrefit[{extra}]'") from None
