@@ -117,7 +117,8 @@ def test_simulate_replays_on_a_held_out_lap(synth_cache, tmp_path, capsys):
     assert code == 0, err
     rows = json.loads(stdout)
     for c in ("FL", "FR", "RL", "RR"):
-        assert abs(rows[c]["rmse_C"] - 0.5) < 0.05  # same car, same physics: the noise
+        assert abs(rows[c]["fit"]["rmse_C"] - 0.5) < 0.05  # same car, same physics: the noise
+        assert rows[c]["initial"] == "estimated"  # another recording: the fitted state does not apply
 
 
 def test_diagnose_and_compare_json_contract(synth_cache, tmp_path, capsys):
@@ -179,4 +180,4 @@ def test_console_script_runs_the_readme_main_job(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "tyrefit", "fit", str(REPO / "telemetry" / "lap.mcap"),
                            "-o", str(tmp_path / "lap.params.yaml")], capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    assert P.load(tmp_path / "lap.params.yaml").corners["FL"].fit["converged"] is True
+    assert P.load(tmp_path / "lap.params.yaml").corners["FL"].stats.converged is True

@@ -41,7 +41,7 @@ def _load(data: bytes, tmp_path) -> None:
             return
         for c in pf.corners:
             pf.parameters(c)
-            pf.initial_state(c)
+            pf.corners[c].initial_states[0]
 
 
 @FUZZ

@@ -27,16 +27,16 @@ def written(synth_cache, tmp_path_factory):
 def test_round_trip_values_model_and_simulation(written):
     tel, res, out = written
     pf = P.load(out)
-    assert pf.model().term_names == res.model.term_names
-    assert [s.name for s in pf.model().sensors] == ["sensor_offset"]
+    assert pf.model.term_names == res.model.term_names
+    assert [s.name for s in pf.model.sensors] == ["sensor_offset"]
     for c in ("FL", "RR"):
         assert pf.parameters(c).valuesdict() == pytest.approx({n: e.value for n, e in res[c].params.items()})
         # the one value type: the file gives back the fit's Parameter, standard error and note included
         for n, e in res[c].params.items():
             back = pf.parameters(c)[n]
             assert (back.stderr, back.vary, back.note, back.unit) == (pytest.approx(e.stderr), e.vary, e.note, e.unit)
-        st = pf.initial_state(c)
-        a = simulate(tel, c, pf.parameters(c), model=pf.model(), tread0=st["tread_temp_C"],
+        st = pf.corners[c].initial_states[0]
+        a = simulate(tel, c, pf.parameters(c), model=pf.model, tread0=st["tread_temp_C"],
                      carcass0=st["carcass_temp_C"])
         rows = tel.mask("tread_temp", c)
         r = a.output[rows] - tel.channel("tread_temp", c)[rows]

@@ -75,7 +75,7 @@ def test_trusted_terms_come_from_the_parameter_files_folder_not_the_current_one(
     monkeypatch.chdir(tmp_path)
     sys.modules.pop(f"tyrefit_user_{hashlib.sha256(term_file.read_bytes()).hexdigest()[:24]}", None)
     pf = P.load(out, trust_terms=True)
-    assert "kerb_heat" in pf.model().term_names
+    assert "kerb_heat" in pf.model.term_names
     assert (term_file.parent / "ran.txt").read_text() == "the term file ran"
     (term_file.parent / "ran.txt").unlink()
 

@@ -3,10 +3,11 @@
 The handful of names most users need::
 
     tyrefit.load(path, channel_map=None)      -> Telemetry
-    tyrefit.fit(telemetry, ...)               -> FitResult
+    tyrefit.fit(telemetry, ...)               -> FitResult (its .fitted is a FittedModel)
+    tyrefit.replay(fitted, telemetry, corner) -> Replay
     tyrefit.simulate(telemetry, corner, ...)  -> Simulation
     tyrefit.diagnose(telemetry, params)       -> Diagnosis
-    tyrefit.params.load(path) / .write(...)   parameter YAML
+    tyrefit.params.load(path) / .write(...)   parameter YAML <-> FittedModel
     tyrefit.ThermalModel, tyrefit.Term, tyrefit.Parameter
 """
 
@@ -18,6 +19,8 @@ _LAZY = {
     "load": ("tyrefit.io", "load"),
     "fit": ("tyrefit.fitting", "fit"),
     "FitResult": ("tyrefit.fitting", "FitResult"),
+    "FittedModel": ("tyrefit.fitting", "FittedModel"),
+    "replay": ("tyrefit.fitting", "replay"),
     "simulate": ("tyrefit.model.simulate", "simulate"),
     "diagnose": ("tyrefit.diagnostics.diagnose", "diagnose"),
     "ThermalModel": ("tyrefit.model.model", "ThermalModel"),

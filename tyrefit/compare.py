@@ -9,12 +9,12 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from .exceptions import TyrefitError
-from .fitting import FitOptions, fit
+from .fitting import FittedModel, replay
 from .io.schema import CORNERS
+from .model.spec import model_spec
 
 if TYPE_CHECKING:  # pragma: no cover
     from .io.telemetry import Telemetry
-    from .params import ParamsFile
 
 
 @dataclass(frozen=True)
@@ -35,25 +35,21 @@ class ModelScore:
                 "new_parameters": self.new_parameters}
 
 
-def _fitted_laps(pf: "ParamsFile", tel: "Telemetry", holdout: Sequence[int]) -> list[int]:
-    used = pf.provenance.get("laps_used")
-    laps = [int(v) for v in used] if used else list(tel.lap_numbers)
-    laps = [lp for lp in laps if lp in tel.lap_numbers and lp not in set(holdout)]
+def _fitted_laps(fm: FittedModel, tel: "Telemetry", holdout: Sequence[int]) -> list[int]:
+    laps = [lp for lp in (fm.laps or tel.lap_numbers) if lp in tel.lap_numbers and lp not in set(holdout)]
     return laps or [lp for lp in tel.lap_numbers if lp not in set(holdout)]
 
 
-def score(pf: "ParamsFile", tel: "Telemetry", corner: str, holdout: Sequence[int], label: str,
+def score(fm: FittedModel, tel: "Telemetry", corner: str, holdout: Sequence[int], label: str,
           reference_params: set[str] | None = None) -> ModelScore:
-    """RMSE of a parameter file on its fitted laps and on held-out laps of ``tel``."""
-    built = pf.build()
-    values = pf.parameters(corner).valuesdict()
-    fit_laps = _fitted_laps(pf, tel, holdout)
-    # the initial state is estimated on the fitted laps only, then the whole recording is simulated
-    first = fit(tel, model=built, corners=[corner], laps=fit_laps,
-                options=FitOptions(fix=dict(values), estimate_tread0=True))[corner]
-    init = first.initial_states[0]
-    whole = fit(tel, model=built, corners=[corner], options=FitOptions(
-        fix={**values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}))[corner]
+    """RMSE of a fitted model on its fitted laps and on held-out laps of ``tel``.
+
+    The whole recording is replayed from its start, the initial state estimated on the fitted
+    laps only (:func:`tyrefit.fitting.replay`): a held-out lap before them is scored fairly.
+    """
+    values = fm.parameters(corner).valuesdict()
+    fit_laps = _fitted_laps(fm, tel, holdout)
+    whole = replay(fm, tel, corner, initial="estimate", estimate_on=fit_laps).fit
     res = whole.residuals
     lap = res["lap"].to_numpy()
     r = res["residual"].to_numpy()
@@ -61,7 +57,7 @@ def score(pf: "ParamsFile", tel: "Telemetry", corner: str, holdout: Sequence[int
     in_hold = np.isin(lap, list(holdout))
     n = int(in_fit.sum())
     ssr = float(np.sum(r[in_fit] ** 2))
-    fitted = pf.parameters(corner)
+    fitted = fm.parameters(corner)
     k = len(fitted.free) + 2  # + initial carcass and tread
     aic = n * math.log(ssr / n) + 2 * k
     bic = n * math.log(ssr / n) + k * math.log(n)
@@ -87,9 +83,9 @@ class Comparison:
         return {c: {"models": [m.to_dict() for m in ms], "verdict": verdict(ms)} for c, ms in self.corners.items()}
 
 
-def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequence[int] = (),
+def compare(files: Sequence[FittedModel], tel: "Telemetry", *, holdout: Sequence[int] = (),
             corners: Sequence[str] | None = None) -> Comparison:
-    """Score every parameter file per corner; the first is the reference."""
+    """Score every fitted model (parameter file) per corner; the first is the reference."""
     if len(files) < 2:
         raise TyrefitError("compare needs at least two parameter files (the baseline first)")
     missing = [lp for lp in holdout if lp not in tel.lap_numbers]
@@ -105,8 +101,8 @@ def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequenc
         rows = []
         for i, pf in enumerate(files):
             label = "baseline" if i == 0 else "+ " + ", ".join(
-                e["name"] for e in pf.model_block.get("effects", [])) or pf.path
-            rows.append(score(pf, tel, c, holdout, f"{label} [{pf.path}]", ref if i else None))
+                e["name"] for e in model_spec(pf.model)["effects"]) or pf.source
+            rows.append(score(pf, tel, c, holdout, f"{label} [{pf.source}]", ref if i else None))
         out[c] = rows
     return Comparison(out, tuple(holdout))
 
@@ -118,7 +114,7 @@ def verdict(rows: list[ModelScore], min_gain: float = 0.01) -> str:
              f"ΔBIC {b.bic - a.bic:+.1f}"]
     if a.rmse_holdout is not None and b.rmse_holdout is not None:
         gain = (a.rmse_holdout - b.rmse_holdout) / a.rmse_holdout
-        parts.append(f"held-out RMSE {a.rmse_holdout:.3f} → {b.rmse_holdout:.3f} °C ({100 * gain:+.1f} %)")
+        parts.append(f"held-out RMSE {a.rmse_holdout:.3f} → {b.rmse_holdout:.3f} °C ({-100 * gain:+.1f} %)")
         if gain < min_gain:
             parts.append("the added term does NOT pay for itself on held-out data: keep the simpler model")
         elif b.bic > a.bic:

@@ -10,6 +10,11 @@ from __future__ import annotations
 import math
 
 
+def _num(v: float | None, spec: str) -> str:
+    """``v`` formatted, or "n/a" when a file does not record it."""
+    return "n/a" if v is None else format(v, spec)
+
+
 def _correlation_pairs(corr: dict, min_correl: float) -> list[tuple[float, str, str, float]]:
     names, matrix = corr["names"], corr["matrix"]
     pairs = []
@@ -21,16 +26,17 @@ def _correlation_pairs(corr: dict, min_correl: float) -> list[tuple[float, str, 
     return sorted(pairs, reverse=True)
 
 
-def corner_report(d: dict, min_correl: float = 0.3) -> str:
-    """One corner's fit (``CornerFit.to_dict()``) as text: statistics, variables, correlations."""
+def corner_report(corner: str, d: dict, min_correl: float = 0.3) -> str:
+    """One corner's fit (a corner block: ``CornerFit.to_dict()`` or a parameter file's) as text:
+    statistics, variables, correlations."""
     s = d["fit"]
-    lines = [f"[[Corner {d['corner']}]]",
-             f"    converged:  {s['converged']} ({s['message']})",
-             f"    samples:    {s['n_samples']}",
-             f"    RMSE:       {s['rmse_C']:.3f} degC   bias {s['bias_C']:+.3f} degC   "
-             f"max |error| {s['max_error_C']:.3f} degC",
-             f"    evaluations: {s['nfev']}"]
-    if s["per_lap_rmse_C"]:
+    lines = [f"[[Corner {corner}]]",
+             f"    converged:  {s.get('converged')} ({s.get('message', '')})",
+             f"    samples:    {s.get('n_samples')}",
+             f"    RMSE:       {_num(s.get('rmse_C'), '.3f')} degC   bias {_num(s.get('bias_C'), '+.3f')} degC   "
+             f"max |error| {_num(s.get('max_error_C'), '.3f')} degC",
+             f"    evaluations: {s.get('nfev')}"]
+    if s.get("per_lap_rmse_C"):
         lines.append("    per lap RMSE: " + ", ".join(f"{k}: {v:.3f}" for k, v in s["per_lap_rmse_C"].items()))
     lines.append("[[Variables]]")
     for name, e in d["parameters"].items():
@@ -41,10 +47,10 @@ def corner_report(d: dict, min_correl: float = 0.3) -> str:
         else:
             unc = f" ({e['note']})" if e.get("note") else ""
         lines.append(f"    {name:<12s} {e['value']:12.6g}{unc}  [{e['unit']}]")
-    for i, st in enumerate(d["initial_states"]):
+    for i, st in enumerate(d.get("runs") or [d["initial_state"]]):
         lines.append(f"    run {i + 1} initial: tread {st['tread_temp_C']:.2f} degC, "
                      f"carcass {st['carcass_temp_C']:.2f} degC")
-    corr = d["correlation"]
+    corr = d.get("correlation") or {"names": [], "matrix": [], "condition_number": None}
     cond = corr["condition_number"]
     lines.append(f"[[Correlations]] (unreported correlations are < {min_correl:.3f}; "
                  f"condition number {cond if cond is None else format(cond, '.3g')})")
@@ -54,8 +60,9 @@ def corner_report(d: dict, min_correl: float = 0.3) -> str:
 
 
 def fit_report(d: dict, min_correl: float = 0.3) -> str:
-    """A whole fit (``FitResult.to_dict()``): every corner, then the corners skipped and why."""
-    parts = [corner_report(c, min_correl) for c in d["corners"].values()]
+    """A whole fit (``FitResult.to_dict()``, or a parameter file's layout): every corner, then the corners
+    skipped and why."""
+    parts = [corner_report(c, block, min_correl) for c, block in d["corners"].items()]
     parts += [f"[[Corner {c}]] skipped: {why}" for c, why in d["skipped"].items()]
     return "\n\n".join(parts)
 

@@ -191,7 +191,7 @@ def test_written_sensor_loads_through_add_and_fits(glare_case, tmp_path, capsys)
     assert res.rmse <= 1.1 * NOISE
     out = _fit_with_cli(path, d, tmp_path, capsys)
     pf = tparams.load(out, trust_terms=True)
-    assert [s.name for s in pf.model().sensors] == [f"discovered_{CORNER}"]
+    assert [s.name for s in pf.model.sensors] == [f"discovered_{CORNER}"]
     assert pf.parameters(CORNER)["k_speed_ramp1"].value == pytest.approx(K_GLARE, rel=0.1)
 
 

@@ -140,13 +140,13 @@ def test_the_gap_policy_is_recorded_and_checked(gapped, tmp_path):
     policy = GapPolicy(integrate_up_to_tau=3.0, tread_after_gap="bridge")
     res = fit(gapped, corners=["RR"], options=FitOptions(gaps=policy, fix={"p1": 1.0, "p2": 0.02, "p3": 180.0}))
     pf = load_params(write_params(res, tmp_path / "p.yaml"))
-    assert pf.gap_policy() == policy
+    assert pf.gaps == policy
     assert pf.provenance["fit_options"]["gaps"] == {"integrate_up_to_tau": 3.0, "tread_after_gap": "bridge"}
     text = (tmp_path / "p.yaml").read_text().replace("tread_after_gap: bridge", "tread_after_gap: jump")
     (tmp_path / "bad.yaml").write_text(text)
     with pytest.raises(ParamsFileError, match=r"provenance.fit_options.gaps: gap policy: tread_after_gap "
                                               r"'jump' is unknown; use one of reanchor, bridge"):
-        load_params(tmp_path / "bad.yaml").gap_policy()
+        load_params(tmp_path / "bad.yaml")
 
 
 @pytest.mark.parametrize("kw, message", [

@@ -139,16 +139,16 @@ def test_non_default_option_is_recorded_and_rebuilt_on_load(saturating_file):
     assert data["model"]["version"] == "2"
     assert data["model"]["options"] == SATURATE
     pf = P.load(out)
-    assert pf.model().options == ModelOptions(SATURATE)
-    assert pf.model().signature() == res.model.model.signature()
+    assert pf.model.options == ModelOptions(SATURATE)
+    assert pf.model.signature() == res.model.model.signature()
     assert pf.parameters("FL")["p1"].value == pytest.approx(res["FL"].value("p1"))
 
 
 def test_file_without_options_loads_as_the_paper(saturating_file, tmp_path):
     _, out = saturating_file
     p = _rewrite(out, tmp_path / "plain.yaml", lambda m: m.pop("options"))
-    assert P.load(p).model().options == ModelOptions()
-    assert P.load(p).model().signature() == ThermalModel().signature()
+    assert P.load(p).model.options == ModelOptions()
+    assert P.load(p).model.signature() == ThermalModel().signature()
 
 
 def test_version_1_file_loads_with_the_saturating_c_s_it_was_fitted_with(saturating_file, tmp_path):
@@ -159,7 +159,7 @@ def test_version_1_file_loads_with_the_saturating_c_s_it_was_fitted_with(saturat
         m["version"] = "1"
 
     p = _rewrite(out, tmp_path / "v1.yaml", to_v1)
-    assert P.load(p).model().options == ModelOptions(SATURATE)
+    assert P.load(p).model.options == ModelOptions(SATURATE)
 
 
 @pytest.mark.parametrize("change, message", [

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import resource
-import tempfile
 import time
 import warnings
 from dataclasses import dataclass
@@ -88,14 +87,9 @@ def _laps_text(laps: list[int]) -> str:
 
 
 def _params_text(result) -> str:
-    """The parameter YAML of ``result`` as written by :func:`tyrefit.params.write` (to a private
-    temporary folder on the worker; the client writes the text into the batch folder)."""
-    from .. import params as P
-
-    with tempfile.TemporaryDirectory(prefix="tyrefit-batch-") as tmp:
-        path = Path(tmp) / "params.yaml"
-        P.write(result, path, command="tyrefit batch")
-        return path.read_text()
+    """The parameter YAML of ``result``, the text :func:`tyrefit.params.write` writes (the client writes
+    it into the batch folder)."""
+    return result.fitted.with_command("tyrefit batch").dumps()
 
 
 def _corner_rows(result, diagnosis) -> list[dict]:

@@ -159,20 +159,22 @@ def simulate(
     params_: str = typer.Option(..., "--params", help="Parameter YAML written by tyrefit fit."),
     map_: Optional[str] = typer.Option(None, "--map", help=MAP_HELP),
     laps: Optional[str] = typer.Option(None, "--laps", help="Laps to compare, e.g. 2-6."),
-    carcass0: Optional[float] = typer.Option(None, "--carcass0", help="Initial carcass [°C] (default from the file)."),
+    carcass0: Optional[float] = typer.Option(None, "--carcass0", help="Initial carcass [°C] (default: the "
+                                             "fitted one on the fitted recording, else estimated)."),
     plot: Optional[str] = typer.Option(None, "--plot", help="Folder for one PNG per corner."),
     as_json: bool = typer.Option(False, "--json", help="Print the RMSE table as JSON."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Replay fitted parameters over another recording (validation) and print the RMSE per corner."""
     from .. import params as P
+    from ..fitting import replay_corners
     from ..outputs import json_text
-    from ..validate import replay
 
     guard([file, params_, map_], folders={"--plot": (plot, per_corner("simulate"))})
-    pf = P.load(params_, trust_terms=trust_terms)
+    fm = P.load(params_, trust_terms=trust_terms)
     tel = load_all([file], map_)[0]
-    rows = replay(pf, tel, laps=parse_laps(laps), carcass0=carcass0)
+    initial = {"carcass_temp_C": carcass0} if carcass0 is not None else "auto"
+    rows = replay_corners(fm, tel, laps=parse_laps(laps), initial=initial)
     table = {c: r.to_dict() for c, r in rows.items()}
     if as_json:
         typer.echo(json_text(table, indent=2))
@@ -181,8 +183,8 @@ def simulate(
     if plot:
         from ..report.plots import fit_figure
 
-        save_plots({f"simulate_{c}.png": fit_figure(r.fit, title=f"{c} replayed: RMSE {r.rmse:.2f} °C "
-                                                                 f"(fitted {r.fitted_rmse or float('nan'):.2f} °C)")
+        save_plots({f"simulate_{c}.png": fit_figure(r.fit, title=f"{c} replayed: RMSE {r.stats.rmse:.2f} °C "
+                                                                 f"(fitted {r.fitted.rmse or float('nan'):.2f} °C)")
                     for c, r in rows.items()}, plot)
 
 

@@ -29,20 +29,17 @@ from scipy import stats as _st
 from scipy.signal import savgol_filter
 
 from ..exceptions import TyrefitError
-from ..fitting import CornerFit, FitOptions, fit
+from ..fitting import CornerFit, FitOptions, FitResult, FittedModel, fit, replay
 from ..io.schema import CORNERS
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
-from .baseline import Baseline, baselines
 from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
 from .regimes import EMPTY, RegimeAnalysis, flows_and_quantities, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fitting import FitResult
     from ..io.telemetry import Telemetry
-    from ..params import ParamsFile
     from .discover import Discovery
 
 
@@ -154,35 +151,28 @@ class Diagnosis:
 
 
 # ----------------------------------------------------------------- pieces
-def _replay(tel, base: Baseline, corner: str) -> CornerFit:
-    """The baseline along ``tel``: on the recording it was fitted on, exactly the fit's trajectory;
-    elsewhere with the initial state estimated (the initial tread too: a first reading carries the
-    sensor noise, and the transient it leaves would otherwise look like a missing effect)."""
-    init = base.initial_for(tel)
-    if init is not None:
-        fixed = {**base.values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}
-        options = FitOptions(fix=fixed, gaps=base.gaps)
-    else:
-        options = FitOptions(fix=dict(base.values), estimate_tread0=True, gaps=base.gaps)
-    return fit(tel, model=base.model, corners=[corner], options=options)[corner]
+def _replay(tel, base: FittedModel, corner: str) -> CornerFit:
+    """The fitted model along ``tel`` (:func:`tyrefit.fitting.replay`): on the recording and laps it was
+    fitted on, exactly the fit's trajectory; elsewhere from an estimated initial state."""
+    return replay(base, tel, corner).fit
 
 
-def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], dict]:
+def _stability(tel, base: FittedModel, corner: str) -> tuple[list[StabilityRow], dict]:
     rows: list[StabilityRow] = []
     laps = [lp.lap for lp in tel.meta.laps if lp.complete] or tel.lap_numbers
     if len(laps) < 2:
         return rows, {}
-    fixed = {n: v for n, v in base.values.items() if n not in base.free}
+    fixed = base.held(corner)
     for lap in laps:
         try:
             f = fit(tel, model=base.model, corners=[corner], laps=[lap], options=FitOptions(
-                fix=fixed, start=dict(base.values), gaps=base.gaps))[corner]
+                fix=fixed, start=base.values(corner), gaps=base.gaps))[corner]
         except TyrefitError:
             continue
-        rows.append(StabilityRow(lap, {n: f.params[n].value for n in base.free},
-                                 {n: f.params[n].stderr for n in base.free}, f.rmse))
+        rows.append(StabilityRow(lap, {n: f.params[n].value for n in base.free(corner)},
+                                 {n: f.params[n].stderr for n in base.free(corner)}, f.rmse))
     drift = {}
-    for n in base.free:
+    for n in base.free(corner):
         v = np.array([r.values[n] for r in rows])
         se = np.array([r.stderr[n] if r.stderr[n] else np.nan for r in rows])
         ok = np.isfinite(se) & (se > 0)
@@ -199,7 +189,7 @@ def _stability(tel, base: Baseline, corner: str) -> tuple[list[StabilityRow], di
     return rows, drift
 
 
-def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects) -> dict:
+def _missing_heat(tel, base: FittedModel, corner: str, cf: CornerFit, cand_effects) -> dict:
     """The heat the tread balance misses, and its correlation with each candidate heat flow.
 
     With ``e = measured - modelled`` (smoothed by a 0.5 s Savitzky-Golay filter), the tread
@@ -225,7 +215,7 @@ def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects)
     model = base.model.add(*terms) if terms else base.model
     built = model.build()
     params = built.default_parameters(corner)
-    for k, v in base.values.items():
+    for k, v in base.values(corner).items():
         params.set(k, value=v)
     for e in terms:
         primary = getattr(e, "primary", "")
@@ -248,7 +238,7 @@ def _missing_heat(tel, base: Baseline, corner: str, cf: CornerFit, cand_effects)
     qn = built.quantity_names
     qv = both[:, len(built.terms):]
     a_tot = np.pi * cvec[built.constant_names.index("D")] * cvec[built.constant_names.index("W")]
-    G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values.get("p3", 0.0) * a_tot
+    G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values(corner).get("p3", 0.0) * a_tot
     err = savgol_filter(meas - model_out, win, 2)
     missing = mc * d_err + G * err
     corr = {}
@@ -293,9 +283,9 @@ def _lags(tel, corner: str, cf: CornerFit, max_lag_s: float = 2.0) -> tuple[dict
     return lag, out
 
 
-def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: Sequence[int] | None) -> dict:
-    fixed = {n: v for n, v in base.values.items() if n not in base.free}
-    start = dict(base.values)
+def _refit(tel, base: FittedModel, corner: str, cand: Candidate, effect, holdout: Sequence[int] | None) -> dict:
+    fixed = base.held(corner)
+    start = base.values(corner)
     for n, v in cand.estimate.items():
         lo, hi = next(p.bounds for p in effect.parameters if p.name == n)
         start[n] = float(np.clip(v, lo + 1e-9 * (abs(lo) + 1), hi - 1e-9 * (abs(hi) + 1)))
@@ -312,7 +302,7 @@ def _refit(tel, base: Baseline, corner: str, cand: Candidate, effect, holdout: S
     out = {"rmse_C": f.rmse, "converged": f.converged,
            "parameters": {n: {"value": f.params[n].value, "stderr": f.params[n].stderr, "unit": f.params[n].unit,
                               "note": f.params[n].note} for n in cand.parameters},
-           "baseline_parameters": {n: f.params[n].value for n in base.free}}
+           "baseline_parameters": {n: f.params[n].value for n in base.free(corner)}}
     return out
 
 
@@ -330,7 +320,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
                             tel.channel("fz", corner)[rows])
     phases = S.phase_table(r, phase)
     lag, chans = _lags(tel, corner, cf)
-    sens = sensitivities(tel, corner, base.values, base.free, cf.initial_states[0]["carcass_temp_C"],
+    sens = sensitivities(tel, corner, base.values(corner), base.free(corner), cf.initial_states[0]["carcass_temp_C"],
                          cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
                                                                 if e.name not in base.model.term_names],
                          base_model=base.model, gaps=base.gaps)
@@ -369,7 +359,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
         advice=advice, judgement=judgement, baseline=cf, regime_analysis=_regimes(tel, corner, cf, floor))
 
 
-def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Sequence[str] | None = None,
+def diagnose(tel: "Telemetry", params: FittedModel | FitResult, *, corners: Sequence[str] | None = None,
              candidates: Sequence[str] | None = None, extra: Sequence[Term | Sensor | str] = (),
              refit_top: int = 3, stability: bool = True, thresholds: S.Thresholds | None = None,
              progress=None, discover: "str | os.PathLike | None" = None,
@@ -382,7 +372,8 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     """
     th = thresholds or S.Thresholds()
     wanted = [c for c in (corners or CORNERS) if c in tel.corners]
-    bases = baselines(params, wanted)
+    fm = params.fitted if isinstance(params, FitResult) else params
+    bases = {c: fm for c in wanted if c in fm.corners}
     if not bases:
         raise TyrefitError("no corner of the parameter file matches a usable corner of the recording")
     cand_effects = library(tel, candidates, extra)
@@ -391,8 +382,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     L = tel.lap_length()
     # compile the shared models once, before the threads start
     cand_list = [e for e in cand_effects]
-    for base in {id(b.model): b for b in bases.values()}.values():
-        base.model.add(*[e for e in cand_list if e.name not in base.model.term_names]).build().kernels
+    fm.model.add(*[e for e in cand_list if e.name not in fm.model.term_names]).build().kernels
 
     def one(item):
         corner, base = item
@@ -411,8 +401,8 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
         done = [one(i) for i in items]
     out = {d.corner: d for d in done}
     if discover is not None:
-        out = _with_discovery(tel, params, out, discover, holdout_laps)
-    return Diagnosis(out, tel.meta.source, bases[next(iter(bases))].source, th, n_tests)
+        out = _with_discovery(tel, fm, out, discover, holdout_laps)
+    return Diagnosis(out, tel.meta.source, fm.source, th, n_tests)
 
 
 def discovery_laps(tel: "Telemetry", holdout_laps: Sequence[int] | None = None) -> tuple[list[int], list[int]]:

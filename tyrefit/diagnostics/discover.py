@@ -41,13 +41,11 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from ..exceptions import TyrefitError
-from ..fitting import CornerFit, FitOptions, fit
+from ..fitting import CornerFit, FitOptions, FitResult, FittedModel, fit, replay
 from ..model.effects import resolve
-from ..model.simulator import GapPolicy
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
-from .baseline import Baseline, baselines
 from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
                                 module_source, term_source)
 from .features import Feature, FeatureSampler, feature_library
@@ -56,9 +54,7 @@ from .sparse import physical_coefficients, prune, refine_shapes, sparse_regressi
 from .verdict import FLOOR_MARGIN, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fitting import FitResult
     from ..io.telemetry import Telemetry
-    from ..params import ParamsFile
 
 __all__ = ["CLASS_NAME", "FILE_NAME", "Discovery", "TermSpec", "class_source", "discover", "discover_corners",
            "expression", "holdout_rmse", "module_source", "term_source"]
@@ -154,28 +150,22 @@ def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[fl
 
 
 # ----------------------------------------------------------------- held-out replay
-def _replay(tel: "Telemetry", model, values: dict[str, float], corner: str, laps: Sequence[int],
-            gaps: GapPolicy) -> CornerFit:
-    return fit(tel, model=model, corners=[corner], laps=list(laps),
-               options=FitOptions(fix=dict(values), estimate_tread0=True, gaps=gaps))[corner]
+def _replay(tel: "Telemetry", fm: FittedModel, corner: str, laps: Sequence[int]) -> CornerFit:
+    """The fitted model over ``laps``, its initial state estimated on them."""
+    return replay(fm, tel, corner, laps=laps, initial="estimate", estimate_on=laps).fit
 
 
-def holdout_rmse(tel: "Telemetry", model, values: dict[str, float], cf: CornerFit, fit_laps: Sequence[int],
-                 holdout_laps: Sequence[int], gaps: GapPolicy | None = None) -> float:
-    """RMSE on the held-out laps with every parameter and the fitted initial state held.
+def holdout_rmse(tel: "Telemetry", fm: FittedModel, cf: CornerFit, fit_laps: Sequence[int],
+                 holdout_laps: Sequence[int]) -> float:
+    """RMSE on the held-out laps with every parameter of ``fm`` and the initial state of ``cf`` held.
 
     The stint is simulated from the start of the first fit lap through the last
     held-out lap, so the held-out laps start from the state the model carries there.
     """
-    init = cf.initial_states[0]
     first = min(fit_laps)
     span = [lp for lp in tel.lap_numbers if first <= lp <= max([*fit_laps, *holdout_laps])]
-    fixed = {**values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}
-    whole = fit(tel, model=model, corners=[cf.corner], laps=span,
-                options=FitOptions(fix=fixed, gaps=gaps or GapPolicy()))[cf.corner]
-    res = whole.residuals
-    r = res["residual"].to_numpy()[np.isin(res["lap"].to_numpy(), list(holdout_laps))]
-    return float(np.sqrt(np.mean(r ** 2))) if r.size else math.nan
+    rmse = replay(fm, tel, cf.corner, laps=span, initial=dict(cf.initial_states[0])).rmse_on(holdout_laps)
+    return math.nan if rmse is None else rmse
 
 
 # ----------------------------------------------------------------- main
@@ -195,23 +185,21 @@ def _check_laps(tel: "Telemetry", fit_laps: Sequence[int], holdout_laps: Sequenc
     return fl, hl
 
 
-def _base(params: "ParamsFile | FitResult | Baseline", corner: str) -> Baseline:
-    if isinstance(params, Baseline):
-        return params
-    found = baselines(params, [corner])
-    if corner not in found:
+def _base(params: FittedModel | FitResult, corner: str) -> FittedModel:
+    fm = params.fitted if isinstance(params, FitResult) else params
+    if corner not in fm.corners:
         raise TyrefitError(f"corner {corner} is not in the fitted parameters")
-    return found[corner]
+    return fm
 
 
-def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corner: str, *,
+def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
              fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
              max_terms: int = 3, features: Sequence[Feature] | None = None,
              reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE) -> Discovery:
     """Discover what ``corner``'s model misses (a tread heat or a sensor effect), refit it, judge it on held-out laps.
 
-    ``params``: the fitted baseline (a parameter file, a fit result or a
-    :class:`~tyrefit.diagnostics.diagnose.Baseline`).  ``out_dir``: the folder that
+    ``params``: the fitted baseline (a :class:`~tyrefit.fitting.FittedModel`, as a parameter file
+    loads, or a fit result).  ``out_dir``: the folder that
     receives ``discovered.py`` (default: a temporary folder, ``file`` is then None).
     ``features``: the heat library (default :func:`~.features.feature_library` for the
     recording's lap length); ``reading_features``: the sensor-side library (default
@@ -231,10 +219,9 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
                            "without it (the new one would replace it, not add to it)")
     lib = list(features) if features is not None else feature_library(tel.lap_length())
     rlib = list(reading_features) if reading_features is not None else reading_library(tel.lap_length())
-    base_model = base.model.build()
-    cf = _replay(tel, base_model, base.values, corner, fl, base.gaps)
+    cf = _replay(tel, base, corner, fl)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
-    base_hold = holdout_rmse(tel, base_model, base.values, cf, fl, hl, base.gaps)
+    base_hold = holdout_rmse(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
     kind, chosen, smp, choice, cv_err, cv_empty = _propose(tel, base, corner, fl, sampler, lib, rlib, max_terms,
                                                            min_cv_share)
@@ -285,7 +272,7 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
                      spec=spec, **common)
 
 
-def _propose(tel: "Telemetry", base: Baseline, corner: str, fit_laps: list[int], sampler: FeatureSampler,
+def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int], sampler: FeatureSampler,
              lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float
              ) -> tuple[str, list[Feature], FeatureSampler, FormChoice | None, float, float]:
     """The form to write, its features (shapes refined), its sampler, the comparison of the forms
@@ -333,11 +320,11 @@ def _refine(sampler: FeatureSampler, chosen: list[Feature], cv_err: float) -> tu
     return [_with_shape(chosen[j], shape) for j in keep], cv_err
 
 
-def _reading_jacobian(tel: "Telemetry", base: Baseline, corner: str, fit_laps: list[int]) -> np.ndarray:
+def _reading_jacobian(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int]) -> np.ndarray:
     """d reading / d (free parameters, initial states) on the fit laps, from the baseline refitted there."""
-    fixed = {n: v for n, v in base.values.items() if n not in base.free}
+    fixed = base.held(corner)
     res = fit(tel, model=base.model.build(), corners=[corner], laps=fit_laps,
-              options=FitOptions(fix=fixed, start=dict(base.values), estimate_tread0=True, tol=JACOBIAN_TOL, gaps=base.gaps,
+              options=FitOptions(fix=fixed, start=base.values(corner), estimate_tread0=True, tol=JACOBIAN_TOL, gaps=base.gaps,
                                  threads=1))[corner]
     return res.jacobian[: res.n_samples]
 
@@ -360,26 +347,25 @@ def _judge(converged: bool, base_hold: float, hold: float, floor: float) -> tupl
     return kept, why
 
 
-def _refit(tel: "Telemetry", base: Baseline, corner: str, term: Term | Sensor, start: dict[str, float],
+def _refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, start: dict[str, float],
            fit_laps: list[int], holdout_laps: list[int]) -> tuple[dict[str, float], float, float, bool]:
     """Refit the baseline's free parameters with the discovered term (or sensor); its values, RMSEs, convergence."""
-    fixed = {n: v for n, v in base.values.items() if n not in base.free}
+    fixed = base.held(corner)
     model = base.model.add(term).build()
     res = fit(tel, model=model, corners=[corner], laps=fit_laps,
-              options=FitOptions(fix=fixed, start={**base.values, **start}, estimate_tread0=True, gaps=base.gaps,
+              options=FitOptions(fix=fixed, start={**base.values(corner), **start}, estimate_tread0=True, gaps=base.gaps,
                                  tol=REFIT_TOL, threads=1))[corner]
     values = {n: e.value for n, e in res.params.items()}
-    hold = holdout_rmse(tel, model, values, res, fit_laps, holdout_laps, base.gaps)
+    hold = holdout_rmse(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
     return values, res.rmse, hold, res.converged
 
 
-def _replay_values(tel: "Telemetry", base: Baseline, corner: str, term: Term | Sensor, values: dict[str, float],
+def _replay_values(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, values: dict[str, float],
                    fit_laps: list[int], holdout_laps: list[int]) -> tuple[float, float]:
     """RMSE on the fit laps and on the held-out laps of the baseline plus ``term``, every value held."""
-    built = base.model.add(term).build()
-    held = {n: v for n, v in values.items() if n in built.param_names}
-    cf = _replay(tel, built, held, corner, fit_laps, base.gaps)
-    return cf.rmse, holdout_rmse(tel, built, held, cf, fit_laps, holdout_laps, base.gaps)
+    fm = base.with_corner(corner, base.model.add(term), values)
+    cf = _replay(tel, fm, corner, fit_laps)
+    return cf.rmse, holdout_rmse(tel, fm, cf, fit_laps, holdout_laps)
 
 
 def _contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], values: dict[str, float]
@@ -419,7 +405,7 @@ class _TermFile:
             self._tmp.cleanup()
 
 
-def discover_corners(tel: "Telemetry", params: "ParamsFile | FitResult", corners: Sequence[str], *,
+def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners: Sequence[str], *,
                      fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
                      max_terms: int = 3, threads: int = 1) -> dict[str, Discovery]:
     """:func:`discover` for several corners, one ``discovered.py`` for all of them.

@@ -46,9 +46,8 @@ from ..model.terms import Context, Term
 from .sparse import RegressionData
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..fitting import CornerFit
+    from ..fitting import CornerFit, FittedModel
     from ..io.telemetry import Telemetry
-    from .baseline import Baseline
 
 #: prefix of the feature terms' names while the library is evaluated
 FEATURE_PREFIX = "discover_feature_"
@@ -293,7 +292,7 @@ class FeatureSampler:
     another target (the sensor form of :mod:`.reading`: what the reading misses).
     """
 
-    def __init__(self, tel: "Telemetry", base: "Baseline", corner: str, cf: "CornerFit") -> None:
+    def __init__(self, tel: "Telemetry", base: "FittedModel", corner: str, cf: "CornerFit") -> None:
         res = cf.residuals
         t = res["time"].to_numpy(dtype=float)
         if t.size < MIN_SAMPLES:
@@ -316,7 +315,7 @@ class FeatureSampler:
         Q = np.asarray(flows(X.T, U.T, p, cvec)).T
         sign = np.array([tm.into.get("tread", 0) for tm in built.terms], dtype=float)
         absorbed = []
-        for name in base.free:
+        for name in base.free(corner):
             if name not in built.param_names:
                 continue
             j = built.param_names.index(name)
@@ -332,7 +331,7 @@ class FeatureSampler:
         mc = cvec[const.index("m_t")] * cvec[const.index("c_t")]
         a_tot = math.pi * cvec[const.index("D")] * cvec[const.index("W")]
         #: the tread's conductance to the carcass [W/K] and the carcass's heat capacity [J/K]
-        self.carcass_conductance = base.values.get("p3", 0.0) * a_tot
+        self.carcass_conductance = base.values(corner).get("p3", 0.0) * a_tot
         self.carcass_capacity = cvec[const.index("m_c")] * cvec[const.index("c_c")]
         G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + self.carcass_conductance
         #: sample times [s], the tread's heat capacity [J/K] and its conductance to air, track and carcass [W/K]
@@ -368,7 +367,7 @@ class FeatureSampler:
         if key not in self._inputs:
             self._inputs[key] = model_inputs(built, self.tel, self.corner)[self.rows]
         params = built.default_parameters(self.corner)
-        for k, v in {**self.base.values, **shape}.items():
+        for k, v in {**self.base.values(self.corner), **shape}.items():
             if k in params:
                 params.set(k, value=v)
         return self._inputs[key], built.param_vector(params), built.constants(self.corner)

@@ -41,6 +41,10 @@ class FitOptions:
     #: solver tolerances (scipy ftol, xtol, gtol; 1e-8 is scipy's default)
     tol: float = 1e-8
     threads: int | None = None
+    #: laps whose readings enter the residual (default: every lap fitted).  The model is still
+    #: integrated over every lap fitted, so an initial state estimated on later laps is the state
+    #: at the start of the first (what :func:`~tyrefit.fitting.replay.replay` needs)
+    residual_laps: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.loss not in LOSSES:

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..exceptions import FitSetupError
 from ..model.constants import INITIAL_TEMP_RANGE_C
 from ..model.parameters import Parameters
 from ..model.simulator import Simulator, Trace
@@ -24,30 +25,42 @@ class Run:
     carcass0_guess: float
     lap: np.ndarray
     distance: np.ndarray
+    #: which of the trace's tread readings enter the residual (all, unless FitOptions.residual_laps)
+    used: np.ndarray
 
     @property
     def meas_rows(self) -> np.ndarray:
-        return self.trace.reading_rows
+        return self.trace.reading_rows[self.used]
 
     @property
     def meas(self) -> np.ndarray:
-        return self.trace.readings
+        return self.trace.readings[self.used]
 
 
-def prepare_run(sim: Simulator, tel: "Telemetry", corner: str, params: Parameters) -> Run:
+def prepare_run(sim: Simulator, tel: "Telemetry", corner: str, params: Parameters,
+                residual_laps: tuple[int, ...] | None = None) -> Run:
     trace = sim.trace(tel, corner, params)
+    lap = tel.lap_index()
     if tel.has("carcass_temp", corner):
         crows = np.flatnonzero(tel.mask("carcass_temp", corner))
         carc = tel.channel("carcass_temp", corner)[crows]
     else:
         crows = np.zeros(0, dtype=int)
         carc = np.zeros(0)
-    t, rows, meas = trace.time, trace.reading_rows, trace.readings
+    used = np.ones(trace.reading_rows.size, dtype=bool)
+    if residual_laps is not None:
+        used = np.isin(lap[trace.reading_rows], list(residual_laps))
+        keep = np.isin(lap[crows], list(residual_laps))
+        crows, carc = crows[keep], carc[keep]
+    t, rows, meas = trace.time, trace.reading_rows[used], trace.readings[used]
+    if not rows.size:
+        raise FitSetupError(f"corner {corner}: no tread reading on laps {list(residual_laps or [])} "
+                            f"of {tel.meta.source}")
     # the carcass starts near the tread's early mean: a neutral guess; the fit refines it
     window = meas[t[rows] < t[rows[0]] + 30.0]
     guess = float(carc[0]) if carc.size else float(np.mean(window))
     dist = tel.channel("distance") if tel.has("distance") else np.full(len(t), np.nan)
-    return Run(trace, crows, carc, guess, tel.lap_index(), dist)
+    return Run(trace, crows, carc, guess, lap, dist, used)
 
 
 class CornerProblem:

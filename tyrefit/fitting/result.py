@@ -1,9 +1,15 @@
-"""The frozen results of a fit: one :class:`CornerFit` per corner, gathered in a :class:`FitResult`."""
+"""The frozen results of a fit: one :class:`CornerFit` per corner, gathered in a :class:`FitResult`.
+
+A fit's fitted model (:class:`~tyrefit.fitting.fitted.FittedModel`, what the parameter file holds) is
+``FitResult.fitted``; a corner's is ``CornerFit.fitted``.  The heavy arrays (residual series,
+covariance, Jacobian) stay here.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -12,6 +18,7 @@ from ..exceptions import FitError
 from ..model.model import BuiltModel
 from ..model.parameters import Parameters
 from ..printfuncs import corner_report, fit_report
+from .fitted import CornerModel, FitStats, FittedModel
 from .options import CARCASS0, TREAD0, FitOptions
 
 @dataclass(frozen=True)
@@ -27,14 +34,7 @@ class CornerFit:
     correlation_names: list[str]
     correlation: np.ndarray
     condition_number: float
-    rmse: float
-    bias: float
-    max_error: float
-    per_lap_rmse: dict[int, float]
-    n_samples: int
-    converged: bool
-    message: str
-    nfev: int
+    stats: FitStats
     cost: float
     #: residual series: run, time, lap, distance, measured, modelled, residual, carcass
     residuals: pd.DataFrame
@@ -68,23 +68,32 @@ class CornerFit:
         var = float(self.covariance[j, j])
         return math.sqrt(var) if math.isfinite(var) and var >= 0 else None
 
+    # the fit statistics, read through: they are held once, in ``stats``
+    rmse = property(lambda self: self.stats.rmse)
+    bias = property(lambda self: self.stats.bias)
+    max_error = property(lambda self: self.stats.max_error)
+    per_lap_rmse = property(lambda self: self.stats.per_lap_rmse)
+    n_samples = property(lambda self: self.stats.n_samples)
+    converged = property(lambda self: self.stats.converged)
+    message = property(lambda self: self.stats.message)
+    nfev = property(lambda self: self.stats.nfev)
+
+    @cached_property
+    def fitted(self) -> CornerModel:
+        """This corner of the fitted model (what the parameter file holds)."""
+        return CornerModel(self.params.copy(), tuple(dict(s) for s in self.initial_states), self.stats,
+                           {"names": list(self.correlation_names), "matrix": self.correlation.tolist(),
+                            "condition_number": self.condition_number})
+
     def to_dict(self) -> dict:
-        return {
-            "corner": self.corner,
-            "parameters": {n: e.to_dict() for n, e in self.params.items()},
-            "initial_states": [dict(st, carcass_stderr_C=self._initial_stderr(i))
-                               for i, st in enumerate(self.initial_states)],
-            "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
-                            "condition_number": self.condition_number},
-            "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
-                    "per_lap_rmse_C": dict(self.per_lap_rmse), "n_samples": self.n_samples,
-                    "converged": self.converged, "message": self.message, "nfev": self.nfev},
-            "gaps": list(self.gaps),
-        }
+        """The corner block of the parameter file, plus the initial carcass's standard errors and the gaps."""
+        return {**self.fitted.to_dict(),
+                "initial_stderr_C": [self._initial_stderr(i) for i in range(len(self.initial_states))],
+                "gaps": list(self.gaps)}
 
     def fit_report(self, min_correl: float = 0.3) -> str:
         """The fit as text (:func:`tyrefit.printfuncs.corner_report`)."""
-        return corner_report(self.to_dict(), min_correl)
+        return corner_report(self.corner, self.to_dict(), min_correl)
 
 
 @dataclass(frozen=True)
@@ -101,6 +110,11 @@ class FitResult:
     @property
     def converged(self) -> bool:
         return all(c.converged for c in self.corners.values())
+
+    @cached_property
+    def fitted(self) -> FittedModel:
+        """The fitted model: what :func:`tyrefit.params.write` writes."""
+        return FittedModel.from_fit(self)
 
     def __getitem__(self, corner: str) -> CornerFit:
         return self.corners[corner]

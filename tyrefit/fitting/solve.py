@@ -34,6 +34,7 @@ from ..io.schema import CORNERS
 from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import Simulator
+from .fitted import FitStats
 from .options import FitOptions, check_options
 from .problem import CornerProblem, NoSolve, prepare_run
 from .result import CornerFit, FitResult
@@ -51,7 +52,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         if name in params:
             params.set(name, value=float(value), vary=False)
     sim = Simulator(model, options.gaps)
-    runs = [prepare_run(sim, tel, corner, params) for tel in tels]
+    runs = [prepare_run(sim, tel, corner, params, options.residual_laps) for tel in tels]
     prob = CornerProblem(sim, corner, runs, params, options)
     lo, hi = prob.bounds()
     theta0 = prob.start()
@@ -163,9 +164,9 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     return CornerFit(
         corner=corner, model=model, params=estimates, initial_states=initial,
         correlation_names=list(names), correlation=corr, condition_number=cond,
-        rmse=float(np.sqrt(np.mean(e**2))), bias=float(np.mean(e)), max_error=float(np.max(np.abs(e))),
-        per_lap_rmse=per_lap, n_samples=int(e.size), converged=converged, message=str(message),
-        nfev=int(sol.nfev), cost=float(sol.cost), residuals=res, covariance=cov,
+        stats=FitStats(float(np.sqrt(np.mean(e**2))), float(np.mean(e)), float(np.max(np.abs(e))), per_lap,
+                       int(e.size), converged, str(message), int(sol.nfev)),
+        cost=float(sol.cost), residuals=res, covariance=cov,
         jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
         gaps=[r.trace.gap_summary() for r in runs],
     )

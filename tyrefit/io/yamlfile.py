@@ -16,7 +16,7 @@ import yaml
 
 from ..exceptions import ParamsFileError, TyrefitError
 
-__all__ = ["MAX_FILE_BYTES", "read_yaml_file", "check_schema", "short"]
+__all__ = ["MAX_FILE_BYTES", "read_yaml_file", "parse_yaml_text", "check_schema", "short"]
 
 #: the largest YAML data file read (parameter file, car description) [bytes]; real ones are a few kB
 MAX_FILE_BYTES = 16 * 1024 * 1024
@@ -48,12 +48,17 @@ def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError]
     except UnicodeDecodeError as exc:
         raise error(f"{p}: not a text (UTF-8) file: undecodable byte at offset {exc.start}; "
                     f"give the YAML {what} written by tyrefit") from None
+    return parse_yaml_text(text, str(p), error)
+
+
+def parse_yaml_text(text: str, where: str, error: type[TyrefitError] = ParamsFileError) -> Any:
+    """Parse YAML text safely (no tags run code): ``error`` naming ``where`` when it is not YAML."""
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise error(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        raise error(f"{where}: not valid YAML ({str(exc).splitlines()[0]})") from None
     except RecursionError:
-        raise error(f"{p}: the YAML is nested too deeply") from None
+        raise error(f"{where}: the YAML is nested too deeply") from None
 
 
 def short(value: Any) -> str:

@@ -14,7 +14,7 @@ is divided by the speed::
     dT/ds = rhs_thermal(T, inputs(v, F, kappa), p_corner, c_corner)[:2] / v
     dw/ds = wear_rate(T_tread, Q_frict) / v
 
-``rhs_thermal`` is the thermal model of the parameter file (``pf.model()``):
+``rhs_thermal`` is the thermal model of the parameter file (``pf.model``):
 the same terms, effects and fitted parameters the fitter used.  Sensor states
 a model may carry are fed the tread temperature and their derivatives are
 ignored (they only shape what a sensor reports).  Its inputs are built from
@@ -50,7 +50,7 @@ import numpy as np
 from .. import codegen
 from ..io.schema import CORNERS
 from ..model.grip import Compound
-from ..params import ParamsFile
+from ..fitting import FittedModel
 from ..vehicle import Car
 from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack_constraints
 from .compiled import FLAGS
@@ -75,7 +75,7 @@ class RaceModel:
     added to the built-in ones (:mod:`tyrefit.race.constraints`).
     """
 
-    def __init__(self, pf: ParamsFile, compound: Compound, *, car: Car | None = None, wear: bool = True,
+    def __init__(self, pf: FittedModel, compound: Compound, *, car: Car | None = None, wear: bool = True,
                  ambient_temp: float = 25.0, track_temp: float = 35.0, wear_scale: float = 1.0,
                  constraints: tuple[NodeConstraint, ...] = ()) -> None:
         self.pf = pf
@@ -95,21 +95,21 @@ class RaceModel:
         self.built = pf.build()
         missing = [c for c in CORNERS if c not in pf.corners]
         if missing:
-            raise RaceError(f"{pf.path}: the race needs parameters for all four corners; "
+            raise RaceError(f"{pf.source}: the race needs parameters for all four corners; "
                             f"missing {', '.join(missing)} (fit them, or copy a neighbour's block)")
         for c in CORNERS:
             params = pf.parameters(c)
             for par in (params[n] for n in params):
                 lo, hi = par.bounds
                 if not (math.isfinite(par.value) and lo <= par.value <= hi):
-                    raise RaceError(f"{pf.path}: corners.{c}.parameters.{par.name} = {par.value:g} is outside its "
+                    raise RaceError(f"{pf.source}: corners.{c}.parameters.{par.name} = {par.value:g} is outside its "
                                     f"bounds [{lo:g}, {hi:g}] {par.unit}; the race needs parameters a fit can give")
         unknown = [n for n in self.built.input_names if n not in SUPPLIED_INPUTS]
         if unknown:
-            raise RaceError(f"{pf.path}: the thermal model uses input(s) {unknown} that the race optimiser "
+            raise RaceError(f"{pf.source}: the thermal model uses input(s) {unknown} that the race optimiser "
                             f"cannot compute (it supplies {', '.join(SUPPLIED_INPUTS)})")
         if "friction" not in self.built.term_names:
-            raise RaceError(f"{pf.path}: the thermal model has no 'friction' term; the wear model needs Q_frict")
+            raise RaceError(f"{pf.source}: the thermal model has no 'friction' term; the wear model needs Q_frict")
         self.friction_index = self.built.term_names.index("friction")
         self.params = {c: self.built.param_vector(pf.parameters(c)) for c in CORNERS}
         self.constants = {c: self.built.constants(c) for c in CORNERS}

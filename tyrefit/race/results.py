@@ -70,7 +70,7 @@ def summary(sol, check=None, *, params_path: str | None = None) -> dict:
         "race": {"laps": sol.grid.laps, "grid_m": float(sol.grid.ds), "nodes_per_lap": sol.grid.n,
                  "track": sol.grid.track.name, "lap_length_m": float(sol.grid.track.length),
                  "compound": comp.name, "wear": bool(sol.model.wear), "wear_scale": float(sol.model.wear_scale),
-                 "params": params_path or sol.model.pf.path,
+                 "params": params_path or sol.model.pf.source,
                  "initial": {"tread_C": {c: sol.options.corner_value("tread0", c) for c in CORNERS},
                              "carcass_C": {c: sol.options.corner_value("carcass0", c) for c in CORNERS},
                              "wear_mm": {c: sol.options.corner_value("wear0", c) for c in CORNERS}},

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..io.schema import CORNERS
 from ..model.grip import Compound, load_compound
-from ..params import ParamsFile
+from ..fitting import FittedModel
 from ..vehicle import Car, Track
 from .constraints import NodeConstraint
 from .errors import RaceError
@@ -201,7 +201,7 @@ class RaceSolution:
         return summary(self, check, params_path=params_path)
 
 
-def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
+def solve_race(pf: FittedModel, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",
                track: Track | None = None, car: Car | None = None,
                progress: Optional[Callable[[str, int, float, float], None]] = None,
                warm: WarmStart | None = None) -> RaceSolution:

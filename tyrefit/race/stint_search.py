@@ -28,7 +28,7 @@ from typing import Callable, Mapping, Optional, Protocol, Sequence
 import numpy as np
 
 from ..model.grip import Compound
-from ..params import ParamsFile
+from ..fitting import FittedModel
 from ..vehicle import Track
 from .errors import RaceError
 from .solve import RaceOptions, WarmStart, solve_race
@@ -81,7 +81,7 @@ class StintSolve:
     warm: WarmStart | None = None
 
 
-def solve_stint(pf: ParamsFile, compound: Compound, laps: int, options: RaceOptions, track: Track | None,
+def solve_stint(pf: FittedModel, compound: Compound, laps: int, options: RaceOptions, track: Track | None,
                 warm: WarmStart | None) -> StintSolve:
     """Solve one stint on new tyres (a Dask task): the optimal ``laps``-lap stint with wear."""
     t0 = time.perf_counter()
@@ -235,7 +235,7 @@ class StintPool(Protocol):
 class DaskStintPool:
     """Stints as tasks on a ``dask.distributed`` client (one per stint; results arrive as they finish)."""
 
-    def __init__(self, client, pf: ParamsFile, compounds: Mapping[str, Compound], options: RaceOptions,
+    def __init__(self, client, pf: FittedModel, compounds: Mapping[str, Compound], options: RaceOptions,
                  track: Track | None) -> None:
         from distributed import as_completed
 

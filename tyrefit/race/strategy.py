@@ -33,7 +33,7 @@ import numpy as np
 import pandas as pd
 
 from ..model.grip import Compound, load_compound
-from ..params import ParamsFile
+from ..fitting import FittedModel
 from ..vehicle import Track
 from .errors import RaceError
 from .solve import RaceOptions, WarmStart, solve_race
@@ -107,7 +107,7 @@ def checked_lengths(race_laps: int, lengths: Sequence[int]) -> list[int]:
     return Ls
 
 
-def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound] = ("supersoft", "medium"),
+def stint_curves(pf: FittedModel, race_laps: int, compounds: Sequence[str | Compound] = ("supersoft", "medium"),
                  *, options: RaceOptions = RaceOptions(), lengths: Sequence[int] | None = None,
                  track: Track | None = None, progress: Optional[Callable[[str], None]] = None) -> dict[str, StintCurve]:
     """Solve the optimal stint for each length and compound (wear on; the other options from ``options``)."""
@@ -228,7 +228,7 @@ def one_stop_table(curves, race_laps: int, pit_loss: float, compound: str) -> pd
     return pd.DataFrame(rows)
 
 
-def brute_force_pit_lap(pf: ParamsFile, race_laps: int, pit_loss: float, *, compound: str | Compound = "supersoft",
+def brute_force_pit_lap(pf: FittedModel, race_laps: int, pit_loss: float, *, compound: str | Compound = "supersoft",
                         options: RaceOptions = RaceOptions(), track: Track | None = None,
                         progress: Optional[Callable[[str], None]] = None) -> pd.DataFrame:
     """Solve the whole one-stop race as one problem for every pit lap; race time per pit lap."""

@@ -18,7 +18,7 @@ import yaml
 
 from ..model.grip import Compound, load_compound
 from ..outputs import atomic_write_text, output_folder
-from ..params import ParamsFile
+from ..fitting import FittedModel
 from ..vehicle import Track
 from .errors import RaceError
 from .results import csv_text
@@ -83,7 +83,7 @@ class StrategyResult:
                 "stint_search": {k: v for k, v in self.search.items() if k != "stints"}}
 
 
-def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
+def run_strategy(pf: FittedModel, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
                  options: RaceOptions, max_stops: int = 2, two_compounds: bool = False,
                  lengths: Sequence[int] | None = None, settings: SearchSettings = SearchSettings(),
                  scheduler: str | None = None, workers: int | None = None, processes: bool = True,

@@ -291,11 +291,11 @@ def _diagnosis_section(cd: "CornerDiagnosis") -> str:
     return "".join(parts)
 
 
-def _file_param_table(pf, corner: str) -> str:
-    cp = pf.corners[corner]
-    rows = _param_rows(cp.params)
+def _file_param_table(fm, corner: str) -> str:
+    cm = fm.corners[corner]
+    rows = _param_rows(cm.params)
     rows.append("</table>")
-    corr = cp.raw.get("correlation")
+    corr = cm.correlation
     if corr and corr.get("names"):
         names = corr["names"]
         head = "".join(f"<th>{_e(x)}</th>" for x in names)

@@ -110,10 +110,11 @@ def fit(con: Console, result: dict) -> None:
             t.add_column(col, justify="right" if col in ("value", "± stderr") else "left")
         for name, e in f["parameters"].items():
             t.add_row(name, f"{e['value']:.6g}", fmt(e["stderr"], ".3g"), e["unit"], e.get("note", ""))
-        for i, st in enumerate(f["initial_states"]):
-            key = "carcass0" if len(f["initial_states"]) == 1 else f"carcass0[{i + 1}]"
-            t.add_row(key, f"{st['carcass_temp_C']:.2f}", fmt(st.get("carcass_stderr_C"), ".3g"), "°C",
-                      "initial carcass")
+        states = f.get("runs") or [f["initial_state"]]
+        stderr = f.get("initial_stderr_C") or [None] * len(states)
+        for i, (st, se) in enumerate(zip(states, stderr)):
+            key = "carcass0" if len(states) == 1 else f"carcass0[{i + 1}]"
+            t.add_row(key, f"{st['carcass_temp_C']:.2f}", fmt(se, ".3g"), "°C", "initial carcass")
         con.print(t)
         corr = f["correlation"]
         names, matrix = corr["names"], corr["matrix"]
@@ -131,10 +132,13 @@ def fit(con: Console, result: dict) -> None:
 
 
 def replay(con: Console, rows: dict, title: str) -> None:
+    """Replays (``Replay.to_dict()`` per corner): the replay's statistics beside the fit's own RMSE."""
     t = _table(title, ["corner", "RMSE °C", "bias °C", "max °C", "fitted RMSE °C", "samples", "initial carcass °C"])
     for c, r in rows.items():
-        t.add_row(c, f"{r['rmse_C']:.3f}", f"{r['bias_C']:+.3f}", f"{r['max_error_C']:.2f}",
-                  fmt(r["fitted_rmse_C"], ".3f"), str(r["n_samples"]), f"{r['carcass0_C']:.1f}")
+        s = r["fit"]
+        t.add_row(c, f"{s['rmse_C']:.3f}", f"{s['bias_C']:+.3f}", f"{s['max_error_C']:.2f}",
+                  fmt(r["fitted"]["rmse_C"], ".3f"), str(s["n_samples"]),
+                  f"{r['initial_state']['carcass_temp_C']:.1f} ({r['initial']})")
     con.print(t)
 
 
