@@ -181,3 +181,16 @@ def test_console_script_runs_the_readme_main_job(tmp_path):
                            "-o", str(tmp_path / "lap.params.yaml")], capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert P.load(tmp_path / "lap.params.yaml").corners["FL"].stats.converged is True
+
+
+def test_help_lists_the_commands_in_the_order_of_the_work_and_flags_without_a_metavar(capsys):
+    code, out, _ = run(["--help"], capsys)
+    assert code == 0
+    box = out[out.index("Commands"):]
+    listed = [line[2:].split()[0] for line in box.splitlines() if line.startswith("│ ") and line[2] != " "]
+    assert listed[:6] == ["inspect", "fit", "diagnose", "compare", "report", "simulate"]
+    assert "batch" in listed[6:] and "trend" in listed[6:]
+    for args in (["--help"], ["fit", "--help"], ["diagnose", "--help"]):
+        code, out, _ = run(args, capsys)
+        assert code == 0 and "--help" in out
+        assert "<bool>" not in out

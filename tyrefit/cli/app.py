@@ -13,10 +13,42 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
 
 from ..exceptions import FitError, TyrefitError, TyrefitWarning
 
+#: ``tyrefit --help`` lists the commands in the order of the work (a command not named here follows them)
+COMMAND_ORDER = ("inspect", "fit", "diagnose", "compare", "report", "simulate", "derive", "synth", "import",
+                 "record", "batch", "trend", "race", "strategy")
+
+
+def _plain_flags(params) -> list:
+    """``params`` with no metavar shown for on/off flags (typer would print ``--debug <bool>``)."""
+    for param in params:
+        if getattr(param, "is_flag", False) and param.metavar is None:
+            param.metavar = ""
+    return params
+
+
+class _Commands(TyperGroup):
+    """The command group: commands listed in :data:`COMMAND_ORDER`, flags without a metavar."""
+
+    def list_commands(self, ctx) -> list[str]:
+        names = super().list_commands(ctx)
+        return [n for n in COMMAND_ORDER if n in names] + [n for n in names if n not in COMMAND_ORDER]
+
+    def get_command(self, ctx, name):
+        cmd = super().get_command(ctx, name)
+        if cmd is not None:
+            _plain_flags(cmd.get_params(ctx))
+        return cmd
+
+    def get_params(self, ctx) -> list:
+        return _plain_flags(super().get_params(ctx))
+
+
 app = typer.Typer(
+    cls=_Commands,
     name="tyrefit",
     help="Fit tyre thermal models to lap telemetry, find what they miss, feed a race optimiser.",
     no_args_is_help=True,
