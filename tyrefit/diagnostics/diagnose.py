@@ -26,7 +26,6 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 from scipy import stats as _st
-from scipy.signal import savgol_filter
 
 from ..exceptions import TyrefitError
 from ..fitting import CornerFit, FitOptions, FitResult, FittedModel, fit, replay
@@ -34,6 +33,7 @@ from ..io.schema import CORNERS
 from ..model.sensor import Sensor
 from ..model.terms import Term
 from . import stats as S
+from .heat import missing_heat, smooth, smoothing_window
 from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
 from .regimes import EMPTY, RegimeAnalysis, flows_and_quantities, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
@@ -190,12 +190,11 @@ def _stability(tel, base: FittedModel, corner: str) -> tuple[list[StabilityRow],
 
 
 def _missing_heat(tel, base: FittedModel, corner: str, cf: CornerFit, cand_effects) -> dict:
-    """The heat the tread balance misses, and its correlation with each candidate heat flow.
+    """The heat the tread balance misses (:func:`.heat.missing_heat`), and its correlation with each
+    candidate heat flow.
 
-    With ``e = measured - modelled`` (smoothed by a 0.5 s Savitzky-Golay filter), the tread
-    balance's deficit is ``m_t c_t de/dt + G e`` with ``G`` the tread's conductance to air, track
-    and carcass (the tread answers a deficit with its own time constant).  Candidate flows (at their
-    plausible magnitude, along the measured tread temperature) are smoothed alike before correlating.
+    Candidate flows (at their plausible magnitude, along the measured tread temperature) are
+    smoothed alike before correlating.
     """
     from ..model.simulate import model_inputs
 
@@ -205,12 +204,9 @@ def _missing_heat(tel, base: FittedModel, corner: str, cf: CornerFit, cand_effec
     t = tel.time[rows]
     meas = tel.channel("tread_temp", corner)[rows]
     dt = float(np.median(np.diff(t)))
-    win = max(5, int(round(0.5 / dt)) | 1)
-    if win >= rows.size:
+    if smoothing_window(dt) >= rows.size:
         return {}
-    smooth = savgol_filter(meas, win, 2)
-    model_out = cf.residuals["modelled"].to_numpy()
-    d_err = savgol_filter(meas - model_out, win, 2, deriv=1, delta=dt)
+    tread = smooth(meas, dt)
     terms = [e for e in cand_effects if isinstance(e, Term) and e.name not in base.model.term_names]
     model = base.model.add(*terms) if terms else base.model
     built = model.build()
@@ -225,25 +221,18 @@ def _missing_heat(tel, base: FittedModel, corner: str, cf: CornerFit, cand_effec
     p = built.param_vector(params)
     cvec = built.constants(corner)
     carc = cf.residuals["carcass"].to_numpy()
-    X = np.column_stack([smooth, carc] + [smooth] * (built.nx - 2))
+    X = np.column_stack([tread, carc] + [tread] * (built.nx - 2))
     both = flows_and_quantities(built, X, U, p, cvec)
     Q = both[:, :len(built.terms)]
     names = built.term_names
     base_idx = [names.index(n) for n in base.model.term_names]
     sign = np.array([built.terms[i].into.get("tread", 0) for i in base_idx])
     net = Q[:, base_idx] @ sign
-    mc = cvec[built.constant_names.index("m_t")] * cvec[built.constant_names.index("c_t")]
-    # the tread answers a heat deficit dQ as m c d(err)/dt = dQ - G err, G its conductance to air,
-    # track and carcass: so the deficit is m c d(err)/dt + G err
-    qn = built.quantity_names
-    qv = both[:, len(built.terms):]
-    a_tot = np.pi * cvec[built.constant_names.index("D")] * cvec[built.constant_names.index("W")]
-    G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + base.values(corner).get("p3", 0.0) * a_tot
-    err = savgol_filter(meas - model_out, win, 2)
-    missing = mc * d_err + G * err
+    G = both[:, len(built.terms) + built.quantity_names.index("G_tread")]
+    missing = missing_heat(meas - cf.residuals["modelled"].to_numpy(), dt, built.tread_heat_capacity(corner), G)
     corr = {}
     for e in terms:
-        q = savgol_filter(Q[:, names.index(e.name)] * (e.into.get("tread", 0) or e.into.get("carcass", 0)), win, 2)
+        q = smooth(Q[:, names.index(e.name)] * (e.into.get("tread", 0) or e.into.get("carcass", 0)), dt)
         if np.std(q) > 0 and np.std(missing) > 0:
             corr[e.name] = float(np.corrcoef(missing, q)[0, 1])
     ranked = sorted(corr.items(), key=lambda kv: -abs(kv[1]))

@@ -36,13 +36,13 @@ from typing import TYPE_CHECKING, ClassVar, Sequence
 import casadi as ca
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from ..exceptions import ModelError, TyrefitError
 from ..model.model import ThermalModel
 from ..model.parameters import Parameter
 from ..model.simulate import model_inputs
 from ..model.terms import Context, Term
+from .heat import missing_heat, smooth, smoothing_window
 from .sparse import RegressionData
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -70,8 +70,6 @@ ALPHA_THRESHOLD_RANGE = (0.0, 0.4)
 #: range a slip-ratio threshold may move in a refit [-]
 KAPPA_THRESHOLD_RANGE = (0.0, 0.3)
 
-#: smoothing window of the residual and the features [s]
-SMOOTH_S = 0.5
 #: fewest usable samples on the fit laps
 MIN_SAMPLES = 200
 #: relative step of a free parameter for the directions a refit absorbs
@@ -273,14 +271,6 @@ def _segments(t: np.ndarray, run: np.ndarray) -> list[np.ndarray]:
     return [s for s in np.split(np.arange(t.size), cut) if s.size]
 
 
-def _smooth(v: np.ndarray, segments: list[np.ndarray], win: int, deriv: int = 0, dt: float = 1.0) -> np.ndarray:
-    out = np.full(v.shape, np.nan)
-    for s in segments:
-        if s.size > win:
-            out[s] = savgol_filter(v[s], win, 2, deriv=deriv, delta=dt, axis=0)
-    return out
-
-
 class FeatureSampler:
     """Features and the missing tread heat along the replayed fit laps of one corner.
 
@@ -299,8 +289,8 @@ class FeatureSampler:
             raise TyrefitError(f"corner {corner}: {t.size} tread samples on the fit laps; discovery needs "
                                f"at least {MIN_SAMPLES}")
         self.tel, self.base, self.corner = tel, base, corner
-        dt = float(np.median(np.diff(t)))
-        self.win = max(5, int(round(SMOOTH_S / dt)) | 1)
+        self.dt = dt = float(np.median(np.diff(t)))
+        self.win = smoothing_window(dt)
         self.segs = _segments(t, res["run"].to_numpy())
         self.rows = np.searchsorted(tel.time, t)
         meas = res["measured"].to_numpy(dtype=float)
@@ -326,21 +316,19 @@ class FeatureSampler:
             if np.any(dq != 0):
                 absorbed.append(dq)
         qv = np.asarray(built.quantities.map(t.size)(X.T, U.T, p, cvec)).T
-        qn = built.quantity_names
-        const = built.constant_names
-        mc = cvec[const.index("m_t")] * cvec[const.index("c_t")]
-        a_tot = math.pi * cvec[const.index("D")] * cvec[const.index("W")]
+        const, qn = built.constant_names, built.quantity_names
         #: the tread's conductance to the carcass [W/K] and the carcass's heat capacity [J/K]
-        self.carcass_conductance = base.values(corner).get("p3", 0.0) * a_tot
+        self.carcass_conductance = base.values(corner).get("p3", 0.0) * float(qv[0, qn.index("A_tot")])
         self.carcass_capacity = cvec[const.index("m_c")] * cvec[const.index("c_c")]
-        G = qv[:, qn.index("G_conv")] + qv[:, qn.index("G_track")] + self.carcass_conductance
+        mc = built.tread_heat_capacity(corner)
+        G = qv[:, qn.index("G_tread")]
         #: sample times [s], the tread's heat capacity [J/K] and its conductance to air, track and carcass [W/K]
         self.t, self.heat_capacity, self.conductance = t, mc, G
         #: the baseline's modelled tread (its reading) and what the reading misses, measured - modelled [degC]
         self.modelled = res["modelled"].to_numpy(dtype=float)
         err_raw = meas - self.modelled
         self.missed_reading = err_raw
-        target = mc * self.smooth(err_raw, deriv=1, dt=dt) + G * self.smooth(err_raw)
+        target = missing_heat(err_raw, dt, mc, G, segments=self.segs)
         D = self.smooth(np.column_stack(absorbed)) if absorbed else np.zeros((t.size, 0))
         ok = np.isfinite(target) & np.all(np.isfinite(D), axis=1)
         half = self.win // 2
@@ -356,8 +344,9 @@ class FeatureSampler:
         self.absorbed = D[ok]
         self.laps = res["lap"].to_numpy()[ok]
 
-    def smooth(self, v: np.ndarray, deriv: int = 0, dt: float = 1.0) -> np.ndarray:
-        return _smooth(v, self.segs, self.win, deriv, dt)
+    def smooth(self, v: np.ndarray, deriv: int = 0) -> np.ndarray:
+        """``v`` smoothed (or differentiated) as the missing heat is, run by run and gap by gap."""
+        return smooth(v, self.dt, deriv=deriv, segments=self.segs)
 
     def _states(self, built) -> np.ndarray:
         return np.column_stack([self.tread, self.carcass] + [self.tread] * (built.nx - 2))

@@ -37,7 +37,7 @@ that explains more gives:
   a run that reaches an end of the span reads as a threshold (``|slip_angle| > 0.14 rad``).
 
 ``heat_share`` is the between-bin share of the variance of the missing tread heat
-``m_t c_t de/dt + G e`` (:func:`missing_heat_series`).  Variables are ranked by ``share``.
+``m_t c_t de/dt + G e`` (:func:`.heat.missing_heat`).  Variables are ranked by ``share``.
 
 Location (``missing_heat_location``), named only when the top regime's corrected p is below
 ``LOCATION_ALPHA`` (otherwise None):
@@ -61,9 +61,10 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 from scipy import stats as _st
-from scipy.signal import filtfilt, savgol_filter
+from scipy.signal import filtfilt
 
 from . import stats as S
+from .heat import missing_heat
 from .verdict import FLOOR_MARGIN
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -84,8 +85,6 @@ MIN_SAMPLES = 200
 BLOCK_SHARE = 0.05
 #: ... and on at least this many blocks
 MIN_BLOCKS = 100
-#: the Savitzky-Golay window smoothing the error before its derivative [s]
-SMOOTH_S = 0.5
 #: a variable explaining at most this share of the noise floor's variance explains nothing that matters:
 #: it would lift an RMSE at the floor by no more than the margin of a clean verdict (10 %)
 NEGLIGIBLE_SHARE = (1.0 + FLOOR_MARGIN) ** 2 - 1.0
@@ -196,29 +195,12 @@ class RegimeAnalysis:
 EMPTY = RegimeAnalysis([], None, {}, 0)
 
 
-def missing_heat_series(cf: "CornerFit", qv: dict[str, np.ndarray], p: np.ndarray,
-                        cvec: np.ndarray) -> np.ndarray:
-    """The heat the tread balance misses at each sensor sample [W]: ``m_t c_t de/dt + G e``.
-
-    ``e = measured - modelled`` (the residual's opposite) smoothed by a ``SMOOTH_S`` Savitzky-Golay
-    filter, ``G`` the tread's conductance to air, track and carcass (the tread answers a heat deficit
-    with its own time constant), as in :func:`tyrefit.diagnostics.diagnose._missing_heat`.
-    """
-    built = cf.model
+def missing_heat_series(cf: "CornerFit", qv: dict[str, np.ndarray]) -> np.ndarray:
+    """The heat the tread balance misses at each sensor sample [W] (:func:`.heat.missing_heat`)."""
     res = cf.residuals
-    t = res["time"].to_numpy()
     e = -res["residual"].to_numpy()
-    dt = float(np.median(np.diff(t)))
-    longest = e.size - 1 if (e.size - 1) % 2 else e.size - 2
-    win = min(max(5, int(round(SMOOTH_S / dt)) | 1), longest)
-    err = savgol_filter(e, win, 2)
-    d_err = savgol_filter(e, win, 2, deriv=1, delta=dt)
-    cn = built.constant_names
-    mc = cvec[cn.index("m_t")] * cvec[cn.index("c_t")]
-    a_tot = math.pi * cvec[cn.index("D")] * cvec[cn.index("W")]
-    p3 = float(p[built.param_names.index("p3")]) if "p3" in built.param_names else 0.0
-    G = qv.get("G_conv", 0.0) + qv.get("G_track", 0.0) + p3 * a_tot
-    return mc * d_err + G * err
+    dt = float(np.median(np.diff(res["time"].to_numpy())))
+    return missing_heat(e, dt, cf.model.tread_heat_capacity(cf.corner), qv["G_tread"])
 
 
 def _variables(tel: "Telemetry", corner: str, cf: "CornerFit", rows: np.ndarray, Q: np.ndarray,
@@ -430,7 +412,7 @@ def regimes(tel: "Telemetry", corner: str, cf: "CornerFit", floor: float) -> Reg
     both = flows_and_quantities(built, X, U, p, cvec)
     Q, qa = both[:, :len(built.terms)], both[:, len(built.terms):]
     qv = {n: qa[:, i] for i, n in enumerate(built.quantity_names)}
-    heat = missing_heat_series(cf, qv, p, cvec)
+    heat = missing_heat_series(cf, qv)
     variables = _variables(tel, corner, cf, rows, Q, qv)
     structured = cf.rmse**2 - floor**2 if math.isfinite(floor) else float(np.var(r))
     taus = _time_constants(cf, corner, U, p)

@@ -31,8 +31,8 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import ModelError, TyrefitError
-from ..io.schema import CHANNELS
-from .constants import TABLE1, TyreConstants, constants_for
+from ..io.schema import CHANNELS, MODEL_INPUTS
+from .constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C, TABLE1, TyreConstants, constants_for
 from .options import ModelOptions
 from .parameters import Parameters
 from .sensor import IdentitySensor, Sensor, SensorChain
@@ -42,7 +42,7 @@ MODEL_NAME = "tread-carcass"
 MODEL_VERSION = "2"
 
 #: inputs every model takes, in this order; terms may use more (appended in first-use order)
-BASE_INPUTS = ("speed", "wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio", "ambient_temp", "track_temp")
+BASE_INPUTS = ("speed", *MODEL_INPUTS, "ambient_temp", "track_temp")
 #: inputs that are not telemetry channels but are still available to terms
 EXTRA_INPUTS = ("time",)
 
@@ -251,10 +251,12 @@ class BuiltModel:
         self.rhs = ca.Function("rhs", [x, u, p, c], [xdot], ["x", "u", "p", "c"], ["xdot"])
         self.output = ca.Function("output", [x, u, p, c], [y], ["x", "u", "p", "c"], ["y"])
         self.flows = ca.Function("flows", [x, u, p, c], [Q], ["x", "u", "p", "c"], ["Q"])
-        # quantities for tables/diagnostics
-        qnames = ["h_forc", "A_conv", "A_cp", "c_l", "G_conv", "G_track", "sliding_power", "brake_power"]
-        self.quantity_names = qnames
-        self.quantities = ca.Function("quantities", [x, u, p, c], [ca.vertcat(*[ctx.q(n) for n in qnames])])
+        # quantities for tables/diagnostics; G_tread: the tread's total conductance to air, track
+        # and carcass [W/K] (eqs. 9-11: G_conv + G_track + p3 A_tot)
+        qnames = ["h_forc", "A_tot", "A_conv", "A_cp", "c_l", "G_conv", "G_track", "sliding_power", "brake_power"]
+        g_tread = ctx.q("G_conv") + ctx.q("G_track") + (par("p3") * ctx.q("A_tot") if "p3" in pidx else 0)
+        self.quantity_names = qnames + ["G_tread"]
+        self.quantities = ca.Function("quantities", [x, u, p, c], [ca.vertcat(*[ctx.q(n) for n in qnames], g_tread)])
 
         # one RK4 step, inputs linear between the two samples
         u0 = ca.SX.sym("u0", u.shape[0])
@@ -344,6 +346,11 @@ class BuiltModel:
     def default_parameters(self, corner: str | None = None) -> Parameters:
         return self.model.default_parameters(corner)
 
+    def tread_heat_capacity(self, corner: str) -> float:
+        """m_t c_t of one corner's tread [J/K]."""
+        cvec = self.constants(corner)
+        return float(cvec[self.constant_names.index("m_t")] * cvec[self.constant_names.index("c_t")])
+
     def param_vector(self, params: Parameters | dict | Sequence[float] | np.ndarray) -> np.ndarray:
         """Parameter values in ``param_names`` order (from Parameters, a dict, or a vector)."""
         if isinstance(params, (Parameters, dict)):
@@ -393,7 +400,7 @@ class BuiltModel:
         temperature 25/35 degC, everything else 0).  The carcass mode through the
         tread to air and track is minutes, the tread mode seconds.
         """
-        defaults = {"ambient_temp": 25.0, "track_temp": 35.0}
+        defaults = {"ambient_temp": DEFAULT_AMBIENT_C, "track_temp": DEFAULT_TRACK_C}
         unknown = set(inputs) - set(self.input_names)
         if unknown:
             raise ModelError(f"unknown input(s) {sorted(unknown)}; inputs: {self.input_names}")
