@@ -114,3 +114,49 @@ def test_no_module_imports_the_top_package():
 def test_modules_stay_small():
     long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, long
+
+
+#: where the compiled model kernels may be called to integrate the model: the one simulator, plus the
+#: modules that define them
+INTEGRATORS = {"tyrefit.model.simulator", "tyrefit.model.compile", "tyrefit.model.model"}
+#: the calls that integrate: ``Kernels.simulate`` / ``Kernels.simulate_sens`` (the compiled kernels, reached
+#: as ``<built model>.kernels``) and the built model's CasADi steps ``step`` / ``step_sens``
+KERNEL_CALLS = ("simulate", "simulate_sens")
+STEP_FUNCTIONS = ("step", "step_sens")
+#: names a built thermal model goes by, for telling ``built.step`` from matplotlib's ``ax.step``
+MODEL_NAMES = ("m", "model", "built", "base_model")
+
+
+def _integrations(path: Path) -> list[str]:
+    """Where a module integrates the thermal model past the Simulator (line: what)."""
+    found = []
+    tree = ast.parse(path.read_text())
+    aliases = {t.id for node in ast.walk(tree) if isinstance(node, ast.Assign)
+               and isinstance(node.value, ast.Attribute) and node.value.attr == "kernels"
+               for t in node.targets if isinstance(t, ast.Name) and t.id != "_"}
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute):
+            continue
+        receiver = node.value
+        on_kernels = (isinstance(receiver, ast.Attribute) and receiver.attr == "kernels") or \
+            (isinstance(receiver, ast.Name) and receiver.id in aliases)
+        if node.attr in KERNEL_CALLS and on_kernels:
+            found.append(f"{node.lineno}: kernels.{node.attr}")
+        named = receiver.id if isinstance(receiver, ast.Name) else receiver.attr if isinstance(
+            receiver, ast.Attribute) else ""
+        if node.attr == "step_sens" or (node.attr in STEP_FUNCTIONS and named in MODEL_NAMES):
+            found.append(f"{node.lineno}: {named}.{node.attr}")
+    return found
+
+
+def test_only_the_simulator_integrates_the_thermal_model():
+    bypass = {m: hits for m, p in MODULES.items() if m not in INTEGRATORS and (hits := _integrations(p))}
+    assert not bypass, bypass
+
+
+def test_the_integration_rule_sees_a_bypass(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text("def f(built, U, dt, p, c, x):\n    kern = built.kernels\n    return kern.simulate(U, dt, p, c, x)\n"
+                   "def g(model, x, S, u, p, c, h):\n    return model.step_sens(x, S, u, u, p, c, h), "
+                   "model.kernels.simulate_sens(u, h, p, c, x, S)\n")
+    assert sorted(_integrations(bad)) == ["3: kernels.simulate", "5: kernels.simulate_sens", "5: model.step_sens"]

@@ -88,12 +88,11 @@ def simulate_arrays(model: BuiltModel, corner: str, time: np.ndarray, inputs: np
     time = np.asarray(time, dtype=float)
     U = np.ascontiguousarray(inputs, dtype=float)
     p = np.ascontiguousarray(model.param_vector(params))
-    c = np.ascontiguousarray(model.constants(corner))
     x = np.asarray(x0, dtype=float)
     if x.size != model.nx:
         raise ValueError(f"x0 needs {model.nx} values ({model.state_names}), got {x.size}")
-    X, Y = model.kernels.simulate(U, np.ascontiguousarray(np.diff(time)), p, c, x)
-    return Simulation(model, corner, time, X, Y, U, p)
+    run = Simulator(model).run_arrays(corner, time, U, p, x)
+    return Simulation(model, corner, time, run.states, run.output, U, p)
 
 
 def first_reading(tel: "Telemetry", corner: str) -> float:

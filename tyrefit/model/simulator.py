@@ -284,6 +284,16 @@ class Simulator:
         r = trace.rows
         return Run(X[r], Y[r], SX[r] if sens else None, DY[r] if sens else None)
 
+    def run_arrays(self, corner: str, time: np.ndarray, inputs: np.ndarray, p: np.ndarray, x0: np.ndarray) -> Run:
+        """Integrate inputs given as arrays on their own grid: ``inputs`` (N, nu) in the model's
+        ``input_names`` order, ``x0`` the full state; no gaps and no readings (the generator's case)."""
+        t = np.asarray(time, dtype=float)
+        U = np.ascontiguousarray(inputs, dtype=float)
+        n = t.size
+        trace = Trace(corner, t, U, t, U, np.arange(n), [Piece(0, n, None)], [], math.nan,
+                      np.zeros(0, dtype=int), np.zeros(0), math.nan)
+        return self.run(trace, p, x0)
+
     def start_state(self, trace: Trace, p: np.ndarray, carcass0: float, tread0: float | None = None) -> np.ndarray:
         """The full initial state: ``tread0`` given, or from the first reading through the sensor model."""
         m = self.model
