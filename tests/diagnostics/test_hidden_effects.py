@@ -9,12 +9,11 @@ magnitude give p-values below 1e-50, so the suite's miss odds are negligible too
 
 import math
 
-import numpy as np
 import pytest
 
 import tyrefit.io as tio
 from tyrefit.diagnostics import diagnose
-from tyrefit.fitting import FitOptions, fit
+from tyrefit.fitting import fit, replay
 from tyrefit.model import ThermalModel, effects
 
 from .user_terms import BrakeDuctHeat
@@ -34,16 +33,6 @@ def _magnitude(name, params):
     if name == "track_temp_profile":
         return math.hypot(params["track_cos"], params["track_sin"])
     return params[effects.effect_class(name).primary]
-
-
-def _holdout_rmse(tel, model, cf, lap):
-    """RMSE of a fitted corner on a held-out lap: the fitted state carried on through the stint."""
-    fixed = {n: e.value for n, e in cf.params.items()}
-    fixed.update(carcass0=cf.initial_states[0]["carcass_temp_C"], tread0=cf.initial_states[0]["tread_temp_C"])
-    whole = fit(tel, model=model, corners=[cf.corner], options=FitOptions(fix=fixed))[cf.corner]
-    res = whole.residuals
-    r = res["residual"].to_numpy()[res["lap"].to_numpy() == lap]
-    return float(np.sqrt(np.mean(r**2)))
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -68,7 +57,8 @@ def test_identifiable_effect_is_found_refitted_and_recovered(synth_cache, name, 
         cf = ext[c]
         assert cf.converged, c
         assert cf.rmse <= 1.1 * NOISE, (c, cf.rmse)
-        assert _holdout_rmse(tel, model.build(), cf, 3) <= 1.1 * NOISE, c
+        # the held-out lap, replayed from the state estimated on the fitted laps at the start of the stint
+        assert replay(ext.fitted, tel, c).rmse_on([3]) <= 1.1 * NOISE, c
         got = _magnitude(name, {n: e.value for n, e in cf.params.items()})
         assert got == pytest.approx(truth["magnitude"], rel=0.15), (c, got)
 

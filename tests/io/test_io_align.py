@@ -12,7 +12,10 @@ import pytest
 from conftest import simple_frame
 from tyrefit.exceptions import TelemetryWarning
 from tyrefit.io import load, write_csv, write_mcap
-from tyrefit.io.align import DEFAULT_AMBIENT_TEMP, DEFAULT_TRACK_TEMP, find_gaps
+from tyrefit.io.align import find_gaps
+from tyrefit.model import ThermalModel
+from tyrefit.model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
+from tyrefit.model.inputs import model_inputs
 
 
 def test_50hz_temperatures_land_on_every_second_100hz_row(tmp_path: Path) -> None:
@@ -167,17 +170,22 @@ def test_laps_from_distance_wrapping(tmp_path: Path) -> None:
 
 
 def test_missing_ambient_and_track_use_documented_constants_without_warning(tmp_path: Path) -> None:
+    """io reports the missing channels and fills nothing in; the model applies its 25/35 degC, once."""
     path = write_csv(simple_frame(1.0), tmp_path / "a.csv")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         tel = load(path)
-    assert tel.meta.constants == {"ambient_temp": DEFAULT_AMBIENT_TEMP, "track_temp": DEFAULT_TRACK_TEMP}
-    assert (DEFAULT_AMBIENT_TEMP, DEFAULT_TRACK_TEMP) == (25.0, 35.0)
-    assert any("ambient_temp" in note and "25" in note for note in tel.meta.info)
+    assert tel.meta.constants == {}
+    assert any("no ambient_temp channel" in note and "model uses its default" in note for note in tel.meta.info)
     assert tel.meta.warnings == []
-    assert (tel.values("ambient_temp") == 25.0).all()
+    built = ThermalModel().build()
+    U = model_inputs(built, tel, "FL")
+    assert (DEFAULT_AMBIENT_C, DEFAULT_TRACK_C) == (25.0, 35.0)
+    assert (U[:, built.input_names.index("ambient_temp")] == 25.0).all()
+    assert (U[:, built.input_names.index("track_temp")] == 35.0).all()
     tel2 = load(path, ambient_temp=18.5, track_temp=41)
     assert tel2.meta.constants == {"ambient_temp": 18.5, "track_temp": 41.0}
+    assert (model_inputs(built, tel2, "FL")[:, built.input_names.index("track_temp")] == 41.0).all()
 
 
 def test_grid_covers_only_the_overlap_of_the_inputs(tmp_path: Path) -> None:

@@ -50,8 +50,9 @@ Steps (each documented where it happens):
 7. **Laps** from the ``lap`` channel, or from ``distance`` wrapping back to 0;
    laps longer than 30 min are reported with a warning.
 8. **Constants**: ambient/track temperature the file lacks come from the
-   arguments or default to 25 °C / 35 °C (``meta.constants``, noted in
-   ``meta.info``).
+   arguments (``meta.constants``, noted in ``meta.info``); without them the
+   model applies its own defaults (:mod:`tyrefit.model.constants`), io fills
+   in nothing.
 """
 
 from __future__ import annotations
@@ -77,9 +78,6 @@ MAX_INTERP_GAP = 0.2
 SLOW_CHANNELS = frozenset({"ambient_temp", "track_temp"})
 #: longest gap [s] in a slow channel that is interpolated
 SLOW_INTERP_GAP = 120.0
-#: ambient and track temperature [°C] used when the file has none and none was given
-DEFAULT_AMBIENT_TEMP = 25.0
-DEFAULT_TRACK_TEMP = 35.0
 #: medians above this [°C] look like Kelvin
 KELVIN_MEDIAN = 200.0
 _TEMPERATURE_CHECKED = ("tread_temp", "carcass_temp", "ambient_temp", "track_temp")
@@ -483,16 +481,16 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
 
     # -- constants
     constants: dict[str, float] = {}
-    for name, given, default in (("ambient_temp", ambient_temp, DEFAULT_AMBIENT_TEMP),
-                                 ("track_temp", track_temp, DEFAULT_TRACK_TEMP)):
+    for name, given in (("ambient_temp", ambient_temp), ("track_temp", track_temp)):
         if name in df.columns:
             if given is not None:
                 diag.note(f"{name} = {given} °C given, but the file has a {name} channel; the channel is used")
             continue
-        value = float(default if given is None else given)
-        constants[name] = value
-        origin = "given" if given is not None else "default of the reference paper"
-        diag.note(f"no {name} channel in the file: constant {value:g} °C used ({origin})")
+        if given is None:
+            diag.note(f"no {name} channel in the file and none given: the model uses its default")
+            continue
+        constants[name] = float(given)
+        diag.note(f"no {name} channel in the file: constant {float(given):g} °C used (given)")
 
     meta = TelemetryMeta(
         source=rec.source, sha256=rec.sha256, format=rec.format, channel_map=rec.channel_map,
@@ -513,4 +511,4 @@ def _describe(e) -> str:  # noqa: ANN001 - SourceEntry
 
 
 __all__ = ["build_telemetry", "convert_units", "check_required", "find_gaps", "MAX_INTERP_GAP",
-           "DEFAULT_AMBIENT_TEMP", "DEFAULT_TRACK_TEMP", "CHANNELS"]
+           "CHANNELS"]

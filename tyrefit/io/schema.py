@@ -82,8 +82,11 @@ _CHANNELS = [
 
 CHANNELS: dict[str, Channel] = {c.name: c for c in _CHANNELS}
 
-#: inputs the baseline thermal model needs per corner (besides speed and the temperatures)
-MODEL_INPUTS: tuple[str, ...] = ("wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio")
+#: the tread reading the model is fitted to (required, but not an input)
+READING = "tread_temp"
+#: inputs the baseline thermal model needs per corner (besides speed and the temperatures): the
+#: required per-corner channels but the reading, declared once by the ``required`` flags above
+MODEL_INPUTS: tuple[str, ...] = tuple(c.name for c in _CHANNELS if c.required and c.per_corner and c.name != READING)
 #: what :func:`tyrefit.vehicle.derive.derive` reads besides speed to estimate :data:`MODEL_INPUTS`
 #: (each optional on its own; see :mod:`tyrefit.vehicle.derive` for what it needs)
 DERIVE_INPUTS: tuple[str, ...] = ("accel_x", "accel_y", "yaw_rate", "steering", "wheel_speed", "damper")

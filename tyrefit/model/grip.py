@@ -58,7 +58,8 @@ import numpy as np
 import yaml
 
 from ..exceptions import TyrefitError
-from .wear import WearModel, smooth_pos
+from .terms import smooth_pos
+from .wear import WearModel
 
 __all__ = ["GripModel", "Compound", "CompoundError", "load_compound", "compound_names", "compound_figure"]
 
@@ -142,12 +143,12 @@ class GripModel:
     # --------------------------------------------------------------- factors
     def temperature_factor(self, t_tread):
         """f_T(T) in [floor, 1] (Fig. 3)."""
-        cold = smooth_pos(self.t_lo - t_tread, self.eps) / self.cold_width
-        hot = smooth_pos(t_tread - self.t_hi, self.eps) / self.hot_width
+        cold = smooth_pos(self.t_lo - t_tread, math.sqrt(self.eps)) / self.cold_width
+        hot = smooth_pos(t_tread - self.t_hi, math.sqrt(self.eps)) / self.hot_width
         return self.floor + (1.0 - self.floor) * _exp(-(cold * cold) - hot * hot)
 
     def _raw_wear(self, wear):
-        w_pos = smooth_pos(wear, 1e-6)
+        w_pos = smooth_pos(wear, 1e-3)
         return (1.0 - self.cure_drop * _exp(-wear / self.cure_mm) - self.slope_per_mm * wear
                 - self.end_drop * (w_pos / self.life_mm) ** self.end_power)
 

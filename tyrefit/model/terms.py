@@ -65,6 +65,7 @@ from abc import ABC, abstractmethod
 from typing import TYPE_CHECKING, Callable, ClassVar, Mapping
 
 import casadi as ca
+import numpy as np
 
 from ..exceptions import ModelError
 from .constants import air_polynomials
@@ -176,14 +177,17 @@ class Context:
         """|v| as v^2/sqrt(v^2+eps^2): 0 at 0, smooth, |v| - eps^2/(2|v|) for |v| >> eps."""
         return v * v / ca.sqrt(v * v + eps * eps)
 
-    @staticmethod
-    def smooth_pos(v: ca.SX, eps: float = 1e-6) -> ca.SX:
-        """max(v, 0) as (v + sqrt(v^2+eps^2))/2."""
-        return 0.5 * (v + ca.sqrt(v * v + eps * eps))
+    smooth_pos = staticmethod(lambda v, eps=1e-6: smooth_pos(v, eps))
 
     @staticmethod
     def smooth_min(a: ca.SX, b: ca.SX, eps: float) -> ca.SX:
         return 0.5 * (a + b - ca.sqrt((a - b) ** 2 + eps * eps))
+
+
+def smooth_pos(v, eps: float = 1e-6):
+    """max(v, 0) as (v + sqrt(v^2 + eps^2)) / 2: ``eps`` is a width in ``v``'s unit (the one convention
+    of tyrefit; the paper's footnotes write eps^2).  CasADi or NumPy values."""
+    return 0.5 * (v + (ca.sqrt if isinstance(v, (ca.SX, ca.MX, ca.DM)) else np.sqrt)(v * v + eps * eps))
 
 
 # ---------------------------------------------------------------- quantities

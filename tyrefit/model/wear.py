@@ -13,8 +13,9 @@ term (eq. 1, W), ``T_tread`` the tread temperature [degC].
 
 Smoothing (the paper's footnotes 2 and 3)
 -----------------------------------------
-``pos(d) = (d + sqrt(d^2 + eps)) / 2`` replaces ``max(d, 0)``.  We take
-``eps = 1 degC^2``: ``pos`` differs from ``max(d, 0)`` by at most
+``pos(d) = (d + sqrt(d^2 + eps)) / 2`` replaces ``max(d, 0)`` (the compound file's ``eps`` is the
+footnotes' eps, in degC^2; it is passed to :func:`tyrefit.model.terms.smooth_pos`, whose width
+is in d's unit, as ``sqrt(eps)``).  We take ``eps = 1 degC^2``: ``pos`` differs from ``max(d, 0)`` by at most
 ``sqrt(eps)/2 = 0.5 degC`` (at d = 0) and by less than ``eps / (4 |d|)``
 elsewhere (0.025 degC at 10 degC from t_tp), so the wear rate near the
 transition is raised by ``w_g1 * 0.25 = 1e-6 mm/s`` at most -- nothing on the
@@ -51,25 +52,11 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Mapping
 
-import casadi as ca
-import numpy as np
 
 from ..exceptions import ModelError
+from .terms import smooth_pos
 
-__all__ = ["WearModel", "TABLE_A3", "smooth_pos"]
-
-
-def _is_casadi(*values: Any) -> bool:
-    return any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in values)
-
-
-def _sqrt(x):
-    return ca.sqrt(x) if _is_casadi(x) else np.sqrt(x)
-
-
-def smooth_pos(d, eps: float):
-    """The footnotes' smooth ``max(d, 0)``: ``(d + sqrt(d^2 + eps)) / 2`` (``eps`` in d's unit squared)."""
-    return 0.5 * (d + _sqrt(d * d + eps))
+__all__ = ["WearModel", "TABLE_A3"]
 
 
 @dataclass(frozen=True)
@@ -128,11 +115,11 @@ class WearModel:
 
     def graining(self, t_tread):
         """eq. 16 with footnote 2, ``w_g1 pos(t_tp - T)^w_g2`` [mm/s]."""
-        return self.w_g1 * smooth_pos(self.t_tp - t_tread, self.eps) ** self.w_g2
+        return self.w_g1 * smooth_pos(self.t_tp - t_tread, math.sqrt(self.eps)) ** self.w_g2
 
     def blistering(self, t_tread):
         """eq. 17 with footnote 3, ``w_b1 pos(T - t_tp)^w_b2`` [mm/s]."""
-        return self.w_b1 * smooth_pos(t_tread - self.t_tp, self.eps) ** self.w_b2
+        return self.w_b1 * smooth_pos(t_tread - self.t_tp, math.sqrt(self.eps)) ** self.w_b2
 
     def rate(self, t_tread, q_frict):
         """Total wear rate ``wear_scale * (abrasion + graining + blistering)`` [mm/s]."""

@@ -49,6 +49,7 @@ import numpy as np
 
 from .. import codegen
 from ..io.schema import CORNERS
+from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
 from ..model.grip import Compound
 from ..fitting import FittedModel
 from ..vehicle import Car
@@ -76,7 +77,7 @@ class RaceModel:
     """
 
     def __init__(self, pf: FittedModel, compound: Compound, *, car: Car | None = None, wear: bool = True,
-                 ambient_temp: float = 25.0, track_temp: float = 35.0, wear_scale: float = 1.0,
+                 ambient_temp: float = DEFAULT_AMBIENT_C, track_temp: float = DEFAULT_TRACK_C, wear_scale: float = 1.0,
                  constraints: tuple[NodeConstraint, ...] = ()) -> None:
         self.pf = pf
         self.constraints = (*BUILTIN, *constraints)

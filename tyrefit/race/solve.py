@@ -24,6 +24,7 @@ from typing import Callable, Mapping, Optional
 import numpy as np
 
 from ..io.schema import CORNERS
+from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
 from ..model.grip import Compound, load_compound
 from ..fitting import FittedModel
 from ..vehicle import Car, Track
@@ -65,8 +66,8 @@ class RaceOptions:
     wear0: float | Mapping[str, float] = 0.0
     wear: bool = True
     wear_scale: float = 1.0
-    ambient_temp: float = 25.0
-    track_temp: float = 35.0
+    ambient_temp: float = DEFAULT_AMBIENT_C
+    track_temp: float = DEFAULT_TRACK_C
     coarse: int = 2
     periodic: bool = False
     pit_laps: tuple[int, ...] = ()

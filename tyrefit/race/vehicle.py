@@ -42,6 +42,7 @@ import casadi as ca
 import numpy as np
 
 from ..io.schema import CORNERS
+from ..model.terms import smooth_pos
 from ..vehicle import FRONT, Car
 
 __all__ = ["SmoothCar", "NEWTON_STEPS", "RHO_SAT"]
@@ -51,10 +52,6 @@ RHO_SAT = 0.999
 _RHO_EPS = 0.002
 _F_EPS = 1.0  # N, width of the smooth split between drive and brake
 _SHARE_FLOOR = 1e-6
-
-
-def _smooth_pos(x, eps):
-    return 0.5 * (x + ca.sqrt(x * x + eps * eps))
 
 
 def _smooth_min(a, b, eps):
@@ -100,7 +97,7 @@ class SmoothCar:
         z_axle = [z_front, z_front, z_rear, z_rear]
         wheels = range(len(CORNERS))
         fy = [(wf if FRONT[i] else 1.0 - wf) * m * ay * fz[i] / z_axle[i] for i in wheels]
-        drive = _smooth_pos(F, _F_EPS)
+        drive = smooth_pos(F, _F_EPS)
         brake = F - drive
         fx = []
         for i in wheels:
