@@ -34,8 +34,7 @@ def main() -> None:
 
     import tyrefit.io as tio
     from tyrefit.diagnostics import diagnose
-    from tyrefit.diagnostics.discover import holdout_rmse
-    from tyrefit.fitting import FitOptions, fit
+    from tyrefit.fitting import fit, replay
     from tyrefit.model.effects import resolve
     from tyrefit.report.plots import candidate_figure, compare_figure, regimes_figure, save
 
@@ -63,17 +62,14 @@ def main() -> None:
     save(candidate_figure(cd), args.out / f"diagnostics_candidates_{CORNER}.png")
     d = cd.discovered
     term = resolve(f"{d.file}:{d.class_name}")
-    with_term = fit(tel, laps=[1, 2, 3], corners=[CORNER], model=base.model.model.add(term))[CORNER]
+    with_term = fit(tel, laps=[1, 2, 3], corners=[CORNER], model=base.model.model.add(term))
     series = []
-    for label, model, cf in (("baseline", base.model, base[CORNER]), ("with the discovered term", with_term.model,
-                                                                      with_term)):
-        values = {n: e.value for n, e in cf.params.items()}
-        init = cf.initial_states[0]
-        fixed = {**values, "carcass0": init["carcass_temp_C"], "tread0": init["tread_temp_C"]}
-        whole = fit(tel, corners=[CORNER], model=model, options=FitOptions(fix=fixed))[CORNER]
-        res = whole.residuals
+    for label, result in (("baseline", base), ("with the discovered term", with_term)):
+        # laps 1-4 replayed, the initial state estimated on the fitted laps 1-3
+        rep = replay(result.fitted, tel.select_laps([1, 2, 3, 4]), CORNER)
+        res = rep.fit.residuals
         series.append((f"{label}, lap 4", res[res["lap"] == 4]))
-        print(f"{label}: held-out lap 4 RMSE {holdout_rmse(tel, model, values, cf, [1, 2, 3], [4]):.3f} degC")
+        print(f"{label}: held-out lap 4 RMSE {rep.rmse_on([4]):.3f} degC")
     save(compare_figure(CORNER, series), args.out / f"diagnostics_discovery_{CORNER}.png")
     print(f"figures written to {args.out}")
 

@@ -19,23 +19,36 @@ its range (:data:`PERTURBATIONS`: mass +-2 %, CoG height +-10 %, aero (ClA and C
     the sum of the half-ranges (every car parameter at the end of its range, to first order).
 
 The result is a plain dict (numbers, strings, lists), ready for a fit report or a YAML/JSON file.
+
+:func:`fit_recordings` is the recipe ``tyrefit fit`` and ``tyrefit batch`` share, in this order: the
+wheel inputs derived with the car (when one is given), the model (plus ``add``: library names or
+``file.py:Name``) configured for the first recording and fitted, and on request the input
+uncertainty; it returns a frozen :class:`FitRun` (``run.result.fitted`` is what is written).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Iterable, Mapping
+import os
+from dataclasses import dataclass
+from typing import Callable, Iterable, Mapping, Sequence
 
-from .fitting import FitResult, fit
+from .exceptions import TyrefitError
+from .fitting import FitOptions, FitResult, fit
+from .io import load
 from .io.schema import DERIVE_INPUTS, MODEL_INPUTS, split_column
 from .io.telemetry import Telemetry
+from .model import effects as fx
+from .model.data import DataContext
+from .model.model import ThermalModel
+from .model.options import ModelOptions
 from .vehicle.car import Car
-from .vehicle.carfile import perturbed
+from .vehicle.carfile import load_car, perturbed
 from .vehicle.derive import derive
 
-__all__ = ["PERTURBATIONS", "compare_fits", "fit_derived", "format_input_uncertainty", "input_uncertainty",
-           "motion_only", "with_derived_sources"]
+__all__ = ["PERTURBATIONS", "FitRun", "compare_fits", "fit_derived", "fit_recordings", "format_input_uncertainty",
+           "input_uncertainty", "load_recordings", "model_for", "motion_only", "with_derived_sources"]
 
 #: car parameter (``aero``: ClA and CdA together) -> relative half-range of the perturbation
 PERTURBATIONS: dict[str, float] = {"mass": 0.02, "cog_height": 0.10, "aero": 0.10, "roll_balance": 0.10}
@@ -134,3 +147,61 @@ def compare_fits(reference: FitResult, other: FitResult, *, names: Iterable[str]
         entry["accepted"] = bool(ok and entry["rmse_rel"] <= rmse_tol)
         out[c] = entry
     return out
+
+
+# ----------------------------------------------------------------- the fit recipe
+@dataclass(frozen=True)
+class FitRun:
+    """A fit as ``tyrefit fit`` runs it: the recordings as loaded and as fitted, the fit, the spread."""
+
+    #: the recordings as loaded
+    recorded: tuple[Telemetry, ...]
+    #: the recordings as fitted (with the derived wheel inputs when a car was given)
+    telemetry: tuple[Telemetry, ...]
+    result: FitResult
+    #: :func:`tyrefit.derived_fit.input_uncertainty`'s report, or None when not asked for
+    input_uncertainty: dict | None = None
+
+    def to_dict(self) -> dict:
+        return {"fit": self.result.to_dict(), "input_uncertainty": self.input_uncertainty}
+
+
+def load_recordings(paths: Sequence[str | os.PathLike], channel_map: str | None = None, *,
+                    derived: bool = False) -> list[Telemetry]:
+    """Load every recording; ``derived``: the wheel inputs will be derived, so only speed and the tread
+    readings are required."""
+    return [load(p, channel_map, inputs=DERIVE_INPUTS if derived else MODEL_INPUTS) for p in paths]
+
+
+def model_for(tel: Telemetry, add: Iterable[str] = (), options: ModelOptions | None = None) -> ThermalModel:
+    """The baseline model plus the effects ``add`` (library names or ``file.py:Name``), configured for
+    ``tel``, with the model ``options``."""
+    data = DataContext.of(tel)
+    extra = [fx.get(spec).configure(data) for spec in add]
+    model = ThermalModel().add(*extra) if extra else ThermalModel()
+    return model.with_options(options) if options is not None else model
+
+
+def fit_recordings(recorded: Sequence[Telemetry], *, car: Car | str | os.PathLike | None = None,
+                   add: Iterable[str] = (), model_options: ModelOptions | None = None,
+                   corners: Iterable[str] | None = None, laps: Iterable[int] | None = None,
+                   options: FitOptions | None = None, uncertainty: bool = False,
+                   progress: Callable[[str], None] | None = None) -> FitRun:
+    """The fit recipe of ``tyrefit fit`` and ``tyrefit batch``: derive the wheel inputs with ``car`` (a
+    :class:`~tyrefit.vehicle.car.Car` or a car file), build the model (plus ``add``, configured for the
+    first recording), fit, and with ``uncertainty`` refit under perturbed car parameters."""
+    if not recorded:
+        raise TyrefitError("no recording to fit")
+    if uncertainty and car is None:
+        raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
+    car = load_car(car) if car is not None and not isinstance(car, Car) else car
+    tels = list(recorded) if car is None else [derive(t, car) for t in recorded]
+    model = model_for(tels[0], add, model_options)
+    laps = list(laps) if laps is not None else None
+    corners = list(corners) if corners is not None else None
+    options = options or FitOptions()
+    result = fit(tels, model=model, corners=corners, laps=laps, options=options, progress=progress)
+    spread = None
+    if uncertainty:
+        spread = input_uncertainty(recorded[0], car, corners=corners, laps=laps, model=model, options=options)
+    return FitRun(tuple(recorded), tuple(tels), result, spread)

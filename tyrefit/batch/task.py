@@ -118,8 +118,7 @@ def _corner_rows(result, diagnosis) -> list[dict]:
 def fit_recording(path: str, sha256: str, options: TaskOptions) -> dict:
     """Fit one recording (a Dask task).  Returns ``{"rows", "params_yaml", "peak_rss_mb", "seconds",
     "worker_pid"}``; a recording that cannot be loaded or fitted returns one row with its error."""
-    from ..fitting import fit
-    from ..io import load
+    from ..derived_fit import fit_recordings, load_recordings
 
     t0 = time.perf_counter()
     base = {"path": path, "recording": Path(path).name, "sha256": sha256}
@@ -127,15 +126,9 @@ def fit_recording(path: str, sha256: str, options: TaskOptions) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TyrefitWarning)  # kept in meta.warnings and counted below
-            if options.car is None:
-                tel = load(path, options.channel_map)
-            else:
-                from ..io.schema import DERIVE_INPUTS
-                from ..vehicle.carfile import load_car
-                from ..vehicle.derive import derive
-
-                tel = derive(load(path, options.channel_map, inputs=DERIVE_INPUTS), load_car(options.car))
-            result = fit(tel)
+            recorded = load_recordings([path], options.channel_map, derived=options.car is not None)
+            run = fit_recordings(recorded, car=options.car)
+            tel, result = run.telemetry[0], run.result
             diagnosis = None
             if options.diagnose:
                 from ..diagnostics import diagnose

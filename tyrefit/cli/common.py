@@ -63,17 +63,6 @@ def parse_corners(text: Optional[str]) -> Optional[list[str]]:
     return corners
 
 
-def build_model(add: Optional[list[str]], tel):
-    """The baseline model plus --add effects (library names or path.py:Name), configured for ``tel``."""
-    from ..model import ThermalModel
-    from ..model import effects as fx
-    from ..model.data import DataContext
-
-    data = DataContext.of(tel)
-    extra = [fx.get(spec).configure(data) for spec in add or []]
-    return ThermalModel().add(*extra) if extra else ThermalModel()
-
-
 def code_files(specs: Optional[list[str]]) -> list[str]:
     """The Python files named by ``file.py:Name`` specs (inputs too: never written over)."""
     return [s.rpartition(":")[0] for s in specs or [] if ":" in s]

@@ -11,7 +11,7 @@ import typer
 from ..exceptions import TyrefitError
 from ..report import terminal as show
 from .app import app, console, err_console
-from .common import (TRUST_HELP, build_model, code_files, guard, load_all, parse_assignments, parse_corners,
+from .common import (TRUST_HELP, code_files, guard, load_all, parse_assignments, parse_corners,
                      parse_laps, per_corner, progress, save_plots)
 
 MAP_HELP = "Channel map (YAML file or preset name)."
@@ -70,41 +70,33 @@ def fit(
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     from .. import params as P
+    from ..derived_fit import fit_recordings, format_input_uncertainty
     from ..fitting import FitOptions
-    from ..fitting import fit as run_fit
     from ..model.options import ModelOptions
     from ..model.simulator import GapPolicy
 
     t0 = time.perf_counter()
-    if input_uncertainty and car is None:
-        raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
     guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_},
           {"--plot": (plot, per_corner("fit"))})
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
                          gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))
-    model_options = ModelOptions.parse(model_option) if model_option else None
-    car_desc = _car(car)
-    recorded = load_all(files, map_, derived=car_desc is not None)
-    tels = recorded if car_desc is None else [_derive(t, car_desc) for t in recorded]
-    model = build_model(add, tels[0])
-    model = model.with_options(model_options) if model_options is not None else model
+    if input_uncertainty and car is None:
+        raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
+    recorded = load_all(files, map_, derived=car is not None)
     wanted = parse_corners(corners)
-    n = len(wanted or tels[0].corners)
+    n = len(wanted or recorded[0].corners)
     with progress(n, "fitting") as prog:
-        task = prog.add_task("fitting corners", total=n)
-        result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
-                         progress=lambda c: prog.advance(task))
+        task = prog.add_task("fitting corners" + (", then under perturbed car parameters" if input_uncertainty
+                                                  else ""), total=n)
+        run = fit_recordings(recorded, car=car, add=add or (), corners=wanted, laps=parse_laps(laps),
+                             model_options=ModelOptions.parse(model_option) if model_option else None,
+                             options=options, uncertainty=input_uncertainty, progress=lambda c: prog.advance(task))
+    result = run.result
     show.fit(console, result.to_dict())
-    if input_uncertainty:
-        from ..derived_fit import format_input_uncertainty
-        from ..derived_fit import input_uncertainty as spread
-
-        with err_console.status("refitting under perturbed car parameters…"):
-            report = spread(recorded[0], car_desc, corners=wanted, laps=parse_laps(laps), model=model,
-                            options=options)
-        console.print(format_input_uncertainty(report), highlight=False, markup=False)
+    if run.input_uncertainty is not None:
+        console.print(format_input_uncertainty(run.input_uncertainty), highlight=False, markup=False)
     if plot:
         from ..report.plots import fit_figure
 
@@ -117,23 +109,8 @@ def fit(
     if report_:
         from ..report.html import fit_report_html
 
-        fit_report_html(result, tels, report_)
+        fit_report_html(result, list(run.telemetry), report_)
         console.print(f"report written to {report_}", highlight=False)
-
-
-def _car(path: Optional[str]):
-    """The car description of ``--car`` (None without it)."""
-    if path is None:
-        return None
-    from ..vehicle.carfile import load_car
-
-    return load_car(path)
-
-
-def _derive(tel, car):
-    from ..vehicle.derive import derive
-
-    return derive(tel, car)
 
 
 @app.command()

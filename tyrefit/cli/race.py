@@ -45,6 +45,7 @@ def race(
     """Minimum race time over N laps with tyre temperatures (and wear) managed by the optimiser."""
     from .. import params as P
     from ..race import RaceOptions, resimulate, solve_race, write_results
+    from ..race.results import summary
     from ..vehicle import Track
 
     guard([params_, track, compound], folders={"-o": (output, RACE_FILES)})
@@ -57,7 +58,7 @@ def race(
         chk = resimulate(sol, check) if check else None
         status.update("writing results…")
         write_results(sol, output, chk, params_path=params_)
-    show.race(console, sol.to_dict(chk, params_path=params_), output)
+    show.race(console, summary(sol, chk, params_path=params_), output)
 
 
 @app.command()

@@ -57,7 +57,7 @@ __all__ = ["NlpResult", "solve_nlp", "problem_key", "ConstraintBlock", "Variable
 _RATE_UNIT = 1000.0
 
 
-@dataclass
+@dataclass(frozen=True)
 class NlpResult:
     """Raw solution of one NLP: scaled variables (nv, K+1), multipliers and IPOPT statistics."""
 

@@ -135,7 +135,7 @@ class WarmStart:
     stint: np.ndarray | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class RaceSolution:
     """The optimal race: node values on the final grid, lap times, and the solver's record."""
 
@@ -194,12 +194,12 @@ class RaceSolution:
     def final(self) -> NlpResult:
         return self.stages[-1]
 
-    def to_dict(self, check=None, *, params_path: str | None = None) -> dict:
-        """The race in plain types (``race.yaml``): settings, result, laps, solver stages, and the fine-grid
-        ``check`` (:func:`~tyrefit.race.check.resimulate`) when given."""
+    def to_dict(self) -> dict:
+        """The race in plain types: settings, result, laps, solver stages (with its fine-grid check and the
+        parameter file's path: :func:`~tyrefit.race.results.summary`)."""
         from .results import summary
 
-        return summary(self, check, params_path=params_path)
+        return summary(self)
 
 
 def solve_race(pf: FittedModel, options: RaceOptions = RaceOptions(), *, compound: Compound | str = "supersoft",

@@ -271,7 +271,7 @@ class DaskStintPool:
         self._done.clear()
 
 
-@dataclass
+@dataclass(frozen=True)
 class SearchResult:
     """What :func:`search` found: every stint solved (in the order they finished) and the final status."""
 
