@@ -21,7 +21,7 @@ def no_wear_race(pf):
 
 def test_uses_the_fitted_model(pf, no_wear_race):
     m = no_wear_race.model
-    assert m.built.term_names == pf.model().term_names
+    assert m.built.term_names == pf.model.term_names
     for c in ("FL", "RR"):
         assert list(m.params[c]) == [pf.parameters(c)[n].value for n in m.built.param_names]
 
