@@ -61,6 +61,7 @@ from .model.options import LEGACY_OPTIONS, ModelOptions
 from .model.parameters import Parameters
 from .model.simulator import GapPolicy
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
+from .model.userterms import contained
 from .outputs import atomic_write_text
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -258,12 +259,18 @@ def thermal_model_from_spec(block: dict, *, where: str = "model", base: str | os
     if not isinstance(effects, list):
         raise ParamsFileError(f"{where}: model.effects must be a list of {{name: ..., config: ...}} entries")
     extras = {e["name"]: e for e in effects if isinstance(e, dict) and "name" in e}
+    for name in [*terms, *sensors]:
+        if ":" in name and not (extras.get(name) or {}).get("source"):
+            raise UntrustedCodeError(
+                f"{where}: model term {short(name)} names Python code with no recorded sha256; a parameter file "
+                "loads code only from a model.effects entry with its source and sha256, as tyrefit fit writes it, "
+                "and only with --trust-terms; refit with --add FILE.py:NAME to record it")
     code = user_terms(block)
     if code and not trust_terms:
         e = code[0]
         sha = e.get("sha256")
         raise UntrustedCodeError(
-            f"{where}: model term {e.get('name')!r} is Python code in {e['source']} "
+            f"{where}: model term {short(e.get('name'))} is Python code in {str(e['source'])[:80]} "
             f"(sha256 {str(sha)[:16] + '…' if sha else 'not recorded'}); loading it runs that code. "
             "If you trust the file, add --trust-terms (API: tyrefit.params.load(path, trust_terms=True))")
     base_terms = {t.name: t for t in baseline_terms()}
@@ -306,18 +313,28 @@ def model_options_from_spec(block: dict, *, where: str = "model") -> ModelOption
 def _make_effect(name: str, entry: dict, where: str, base: str | os.PathLike | None):
     try:
         if entry.get("source"):
-            sha = entry.get("sha256")
-            if not isinstance(sha, str) or len(sha) != 64:
-                raise UntrustedCodeError(f"{where}: model term {name!r} ({entry['source']}) has no sha256 of its "
-                                         "file, so tyrefit cannot tell that the code is the one that was fitted; "
-                                         "refit to record it")
-            return _effects.resolve(str(entry["source"]), base=base, sha256=sha)
+            return _user_term(name, entry, where, base)
         config = entry.get("config") or {}
         if not isinstance(config, dict):
-            raise ParamsFileError(f"{where}: model.effects {name!r}: config must be a mapping")
-        return _effects.get(name, **config)
+            raise ParamsFileError(f"{where}: model.effects {short(name)}: config must be a mapping")
+        return _effects.library(name, **config)
     except (ModelError, TypeError) as exc:
         raise ParamsFileError(f"{where}: model term {name!r} cannot be rebuilt: {exc}") from None
+
+
+def _user_term(name: str, entry: dict, where: str, base: str | os.PathLike | None):
+    """A trusted user term: its file inside the parameter file's folder, its bytes matching the recorded hash."""
+    source, sha = entry["source"], entry.get("sha256")
+    if not isinstance(source, str) or ":" not in source:
+        raise ParamsFileError(f"{where}: model.effects {short(name)}: source must be FILE.py:NAME, "
+                              f"got {short(source)}")
+    if not isinstance(sha, str) or len(sha) != 64:
+        raise UntrustedCodeError(f"{where}: model term {short(name)} ({str(source)[:80]}) has no sha256 of its "
+                                 "file, so tyrefit cannot tell that the code is the one that was fitted; "
+                                 "refit to record it")
+    path, _, attr = source.rpartition(":")
+    file = contained(path, base if base is not None else ".", where)
+    return _effects.resolve(f"{file}:{attr}", sha256=sha)
 
 
 def _number(value: Any, where: str, *, allow_none: bool = False) -> float | None:

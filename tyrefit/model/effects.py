@@ -35,9 +35,7 @@ the effect needs.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, ClassVar
@@ -49,6 +47,7 @@ from .data import DataContext, NotApplicable
 from .parameters import Parameter
 from .sensor import Sensor
 from .terms import Context, Term
+from .userterms import file_sha256, resolve  # noqa: F401  (the API of user terms)
 
 STEFAN_BOLTZMANN = 5.670374419e-8  # W m^-2 K^-4
 KELVIN = 273.15
@@ -354,9 +353,15 @@ def names() -> list[str]:
 
 
 def get(name: str, **config) -> Term | Sensor:
-    """A fresh instance of a library effect (``config``: e.g. ``lap_length=4655`` for track_temp_profile)."""
+    """A fresh instance of a library effect (``config``: e.g. ``lap_length=4655`` for track_temp_profile),
+    or a user's own term for ``path/to/file.py:Name`` (which runs that file: :func:`resolve`)."""
     if ":" in name:
         return resolve(name)
+    return library(name, **config)
+
+
+def library(name: str, **config) -> Term | Sensor:
+    """A fresh instance of a library effect only: a name that is not in the library is refused, never run."""
     try:
         cls = _REGISTRY[name]
     except KeyError:
@@ -371,61 +376,6 @@ def get(name: str, **config) -> Term | Sensor:
 
 def effect_class(name: str) -> type:
     return _REGISTRY[name]
-
-
-def file_sha256(path: str | Path) -> str:
-    """The sha256 of a user term's file (recorded in parameter files that use the term)."""
-    import hashlib
-
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def resolve(spec: str, *, base: str | Path | None = None, sha256: str | None = None) -> Term | Sensor:
-    """Load a user's term or sensor from ``path/to/file.py:Name`` (a class or an instance).
-
-    This runs the file's code. ``base``: the folder a relative path is taken from
-    (default: the current folder). ``sha256``: the file's expected hash; a file
-    that does not match is refused before it runs.
-    """
-    path, _, attr = spec.rpartition(":")
-    if not path or not attr:
-        raise ModelError(f"a user term is given as path/to/file.py:Name, got {spec!r}")
-    file = Path(path) if base is None or Path(path).is_absolute() else Path(base) / path
-    if not file.is_file():
-        raise ModelError(f"user term file {str(file)!r} not found (from {spec!r})")
-    digest = file_sha256(file)
-    if sha256 is not None and digest != sha256:
-        raise ModelError(f"user term file {str(file)} has changed: its sha256 is {digest[:16]}…, the parameter "
-                         f"file recorded {str(sha256)[:16]}…; refit with the new file, or restore the old one")
-    mod_name = f"tyrefit_user_{digest[:24]}"
-    if mod_name in sys.modules:
-        module = sys.modules[mod_name]
-    else:
-        loader_spec = importlib.util.spec_from_file_location(mod_name, file)
-        if loader_spec is None or loader_spec.loader is None:
-            raise ModelError(f"user term file {str(file)!r} is not a Python file (from {spec!r})")
-        module = importlib.util.module_from_spec(loader_spec)
-        sys.modules[mod_name] = module
-        try:
-            loader_spec.loader.exec_module(module)
-        except Exception as exc:  # the user's file failed to import: say where
-            del sys.modules[mod_name]
-            raise ModelError(f"importing {file}: {type(exc).__name__}: {exc}") from exc
-    obj = getattr(module, attr, None)
-    if obj is None:
-        raise ModelError(f"{file} has no {attr!r}; it defines: "
-                         + ", ".join(n for n in dir(module) if not n.startswith("_")))
-    if isinstance(obj, type):
-        try:
-            obj = obj()
-        except Exception as exc:  # the user's constructor failed: say which
-            raise ModelError(f"{spec}: creating {attr}() failed: {type(exc).__name__}: {exc}") from exc
-    if not isinstance(obj, (Term, Sensor)):
-        raise ModelError(f"{spec} is a {type(obj).__name__}, not a tyrefit Term or Sensor")
-    obj.source = spec  # type: ignore[attr-defined]
-    obj.source_file = str(file.resolve())  # type: ignore[attr-defined]
-    obj.source_sha256 = digest  # type: ignore[attr-defined]
-    return obj
 
 
 @dataclass(frozen=True)
