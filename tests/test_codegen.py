@@ -3,6 +3,7 @@ per source, the fallback when the compiler fails, loading, and the shared work a
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -116,3 +117,53 @@ def test_the_thermal_model_falls_back_to_the_vm_when_its_compile_fails(monkeypat
     with pytest.raises(ModelError, match="^compile=True but no C compiler"):
         compiled_kernels(built, True)
     assert not compiled_kernels(built, False).compiled
+
+
+def _sq_library(monkeypatch, tmp_path) -> Path:
+    monkeypatch.setenv("TYREFIT_CACHE", str(tmp_path))
+    return codegen.cached_library("sq", _writer([]), codegen.find_compiler(), ["-O0", "-fPIC", "-shared"],
+                                  what="sq").path
+
+
+def test_a_library_is_written_private_whatever_the_umask(monkeypatch, tmp_path):
+    old = os.umask(0o002)
+    try:
+        lib = _sq_library(monkeypatch, tmp_path / "c")
+    finally:
+        os.umask(old)
+    assert lib.stat().st_mode & 0o777 == 0o755 and lib.parent.stat().st_mode & 0o777 == 0o755
+
+
+@pytest.mark.parametrize("what, change, message", [
+    ("library", lambda lib: lib.chmod(0o775), "the cached library {lib} is writable by its group (mode -rwxrwxr-x), "
+     "who could change the code tyrefit runs: delete it (tyrefit compiles the library again), or point "
+     "TYREFIT_CACHE at a folder of yours"),
+    ("folder", lambda lib: lib.parent.chmod(0o757), "the cached folder {kernels} is writable by others (mode "
+     "drwxr-xrwx), who could change the code tyrefit runs: run chmod go-w {kernels}, or point TYREFIT_CACHE at a "
+     "folder of yours"),
+])
+def test_a_library_others_can_write_is_refused(monkeypatch, tmp_path, what, change, message):
+    lib = _sq_library(monkeypatch, tmp_path)
+    change(lib)
+    with pytest.raises(OutputError) as err:
+        codegen.cached_library("sq", _writer([]), codegen.find_compiler(), ["-O0", "-fPIC", "-shared"], what="sq")
+    assert str(err.value) == f"TYREFIT_CACHE={tmp_path}: " * (what == "folder") + (
+        "the kernel cache: " if what == "library" else "") + message.format(lib=lib, kernels=lib.parent)
+
+
+def test_a_sticky_shared_cache_root_is_accepted(monkeypatch, tmp_path):
+    (tmp_path / "shared").mkdir()
+    (tmp_path / "shared").chmod(0o1777)
+    assert _sq_library(monkeypatch, tmp_path / "shared").is_file()
+
+
+@pytest.mark.skipif(os.geteuid() != 0,
+                    reason="giving a file to another user needs root")
+def test_a_library_of_another_user_is_refused(monkeypatch, tmp_path):
+    lib = _sq_library(monkeypatch, tmp_path)
+    os.chown(lib, 65534, -1)
+    with pytest.raises(OutputError) as err:
+        codegen.cached_library("sq", _writer([]), codegen.find_compiler(), ["-O0", "-fPIC", "-shared"], what="sq")
+    assert str(err.value) == (f"the kernel cache: the cached library {lib} belongs to user 65534, not to you "
+                              f"({os.getuid()}); tyrefit runs the code of cached libraries, so it uses only your "
+                              "own: delete it")

@@ -10,6 +10,10 @@ text (or of a cheaper ``key`` of everything the text depends on), the CasADi ver
 and its flags, so the same code is compiled once per machine.  A library is moved into the cache in
 one step, so a concurrent run sees the whole library or none.  When the compiler fails, a
 :class:`~tyrefit.exceptions.TyrefitWarning` says that the CasADi virtual machine is used instead.
+
+Loading a library runs its code, so a cached library is used only when it, and the cache folders,
+belong to the user and no one else can write them (:func:`check_private`); tyrefit writes its
+folders and libraries that way whatever the umask.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import ctypes
 import hashlib
 import os
 import shutil
+import stat
 import subprocess
 import tempfile
 import time
@@ -31,7 +36,8 @@ import numpy as np
 
 from .exceptions import OutputError, TyrefitWarning
 
-__all__ = ["DOUBLES", "LONG", "Library", "cache_dir", "cached_library", "find_compiler", "load_library",
+__all__ = ["DOUBLES", "LONG", "Library", "cache_dir", "cached_library", "check_private", "find_compiler",
+           "load_library",
            "pointer", "warn_fallback", "warn_no_compiler", "work_arrays_c"]
 
 #: ctypes argument types of the C drivers: ``long long`` counts and ``double*`` arrays
@@ -48,13 +54,41 @@ def cache_dir() -> Path:
         if folder.exists() and not folder.is_dir():
             raise OutputError(f"{what}: {folder} is a file, not a folder; point TYREFIT_CACHE at a folder")
         try:
-            folder.mkdir(parents=True, exist_ok=True)
+            folder.mkdir(parents=True, exist_ok=True, mode=0o755)
         except OSError as exc:
             raise OutputError(f"{what}: {folder} cannot be created ({exc.strerror or exc}); "
                               "point TYREFIT_CACHE at a writable folder") from None
     if not os.access(root / "kernels", os.W_OK | os.X_OK):
         raise OutputError(f"{what}: {root / 'kernels'} is not writable; point TYREFIT_CACHE at a writable folder")
+    for folder in (root, root / "kernels"):
+        check_private(folder, what)
     return root / "kernels"
+
+
+def check_private(path: Path, what: str = "the kernel cache") -> None:
+    """:class:`OutputError` unless ``path`` (a cached library or a cache folder) is owned by this user and
+    writable by no one else: tyrefit runs the code of the libraries it finds there."""
+    try:
+        st = path.lstat()
+    except OSError as exc:
+        raise OutputError(f"{what}: {path} cannot be read ({exc.strerror or exc})") from None
+    kind = "folder" if stat.S_ISDIR(st.st_mode) else "library"
+    fix = ("delete it (tyrefit compiles the library again)" if kind == "library" else
+           f"run chmod go-w {path}")
+    if stat.S_ISLNK(st.st_mode):
+        raise OutputError(f"{what}: {path} is a symbolic link; tyrefit runs the code of cached libraries and "
+                          "loads only files of its own cache: delete the link")
+    if st.st_uid != os.getuid():
+        raise OutputError(f"{what}: the cached {kind} {path} belongs to user {st.st_uid}, not to you "
+                          f"({os.getuid()}); tyrefit runs the code of cached libraries, so it uses only your own: "
+                          f"{'delete it' if kind == 'library' else 'point TYREFIT_CACHE at a folder of yours'}")
+    sticky = stat.S_ISDIR(st.st_mode) and st.st_mode & stat.S_ISVTX  # others cannot replace what is in it
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH) and not sticky:
+        who = " and ".join(w for w, bit in (("its group", stat.S_IWGRP), ("others", stat.S_IWOTH))
+                           if st.st_mode & bit)
+        raise OutputError(f"{what}: the cached {kind} {path} is writable by {who} (mode "
+                          f"{stat.filemode(st.st_mode)}), who could change the code tyrefit runs: {fix}, or point "
+                          "TYREFIT_CACHE at a folder of yours")
 
 
 def find_compiler() -> str | None:
@@ -94,12 +128,14 @@ def cached_library(stem: str, write_source: Callable[[Path], Path], cc: str, fla
     if key is not None:
         target = folder / _library_name(prefix + "k", key, tag)
         if target.exists():
+            check_private(target)
             return Library(target)
     with tempfile.TemporaryDirectory(prefix="tyrefit-cc-", dir=folder) as tmp:
         c_file = write_source(Path(tmp))
         if key is None:
             target = folder / _library_name(prefix, c_file.read_text(), tag)
         if target.exists():
+            check_private(target)
             return Library(target)
         t0 = time.perf_counter()
         so_tmp = Path(tmp, f"{stem or 'kernel'}.so")
@@ -108,6 +144,7 @@ def cached_library(stem: str, write_source: Callable[[Path], Path], cc: str, fla
             warn_fallback(what, proc.stderr.strip()[:300] or f"{cc} exited with status {proc.returncode}",
                           stacklevel=stacklevel + 1)
             return Library(None)
+        os.chmod(so_tmp, 0o755)
         os.replace(so_tmp, target)  # atomic: a concurrent run sees the whole library or none
         return Library(target, time.perf_counter() - t0)
 
