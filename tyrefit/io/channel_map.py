@@ -46,6 +46,7 @@ import yaml
 
 from ..exceptions import ChannelMapError
 from .schema import CHANNELS, CORNERS, canonical_columns
+from .yamlfile import parse_yaml
 
 PRESET_DIR = Path(__file__).with_name("presets")
 
@@ -232,7 +233,7 @@ def load_channel_map(path: str | Path) -> ChannelMap:
     except (OSError, UnicodeDecodeError) as exc:
         raise ChannelMapError(f"cannot read channel map {str(p)!r}: {exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = parse_yaml(text, f"channel map {str(p)!r}", ChannelMapError)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         loc = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

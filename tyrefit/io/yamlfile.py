@@ -1,13 +1,23 @@
-"""Reading small YAML data files (parameter files, car descriptions) safely.
+"""Reading small YAML data files (parameter files, car descriptions, compounds, channel maps) safely.
 
-``yaml.safe_load`` only: no tag constructs an object or runs code.  The file is checked before it is
-read (missing, a folder, a pipe or device, oversized), and a file that is not UTF-8 or not YAML is
-refused with an error of the caller's type that names the file.
+Every YAML file tyrefit reads goes through :func:`parse_yaml`.  It uses the safe loader only (no tag
+constructs an object or runs code) and is bounded: before anything is built, one pass over the
+parser's events refuses a document of more than :data:`MAX_YAML_BYTES`, nested deeper than
+:data:`MAX_DEPTH`, of more than :data:`MAX_NODES` values once its aliases are expanded, or whose
+aliases alone expand to more than :data:`MAX_ALIAS_NODES` values (a "billion laughs" file of a few
+hundred bytes that would expand to 10^9 values is refused after reading about
+:data:`MAX_ALIAS_NODES` events, in milliseconds).  Real files are far inside these limits: a
+parameter file is a few kB, a few thousand values, nested six deep, with no aliases.
+
+:func:`read_yaml_file` also checks the file before it is read (missing, a folder, a pipe or device,
+oversized), and a file that is not UTF-8 or not YAML is refused with an error of the caller's type
+that names the file.  No message reprs an unbounded value (:func:`short` cuts at 40 characters).
 """
 
 from __future__ import annotations
 
 import os
+import reprlib
 import stat
 from pathlib import Path
 from typing import Any
@@ -16,10 +26,77 @@ import yaml
 
 from ..exceptions import ParamsFileError, TyrefitError
 
-__all__ = ["MAX_FILE_BYTES", "read_yaml_file", "check_schema", "short"]
+__all__ = ["MAX_ALIAS_NODES", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "MAX_YAML_BYTES", "check_schema",
+           "parse_yaml", "read_yaml_file", "short"]
 
-#: the largest YAML data file read (parameter file, car description) [bytes]; real ones are a few kB
-MAX_FILE_BYTES = 16 * 1024 * 1024
+#: the largest YAML data file read (parameter file, car, compound, channel map) [bytes]; real ones are a few kB
+MAX_YAML_BYTES = 1024 * 1024
+MAX_FILE_BYTES = MAX_YAML_BYTES
+#: the deepest nesting of mappings and sequences (a parameter file nests six deep)
+MAX_DEPTH = 32
+#: the most values (scalars, mappings, sequences) a document may hold, its aliases expanded
+MAX_NODES = 200_000
+#: the most values a document's aliases may stand for, all uses together
+MAX_ALIAS_NODES = 10_000
+
+#: the C parser when PyYAML has it (about 25 times faster), else the pure-Python one; both safe
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _check_bounds(text: str, where: str, error: type[TyrefitError]) -> None:
+    """``error`` when the document is deeper, larger or expands (through aliases) further than the limits.
+
+    One pass over the parser's events: the size of each anchored value is known when it ends, and
+    each alias adds that size, so the expansion is counted without building anything."""
+    sizes: dict[str, int] = {}
+    stack: list[list] = []  # [values so far, anchor] of each open mapping or sequence
+    total = aliased = 0
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            stack.append([1, event.anchor])
+            if len(stack) > MAX_DEPTH:
+                raise error(f"{where}: the YAML nests mappings and lists more than {MAX_DEPTH} deep; "
+                            "tyrefit's data files nest a few levels deep; is it the right file?")
+            continue
+        if isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            size, anchor = stack.pop()
+        elif isinstance(event, yaml.ScalarEvent):
+            size, anchor = 1, event.anchor
+        elif isinstance(event, yaml.AliasEvent):
+            if any(a == event.anchor for _, a in stack):
+                raise error(f"{where}: the YAML's alias *{str(event.anchor)[:40]} is inside the value it names "
+                            "(a loop); tyrefit's data files need no aliases: write the values out")
+            size, anchor = sizes.get(event.anchor, 1), None
+            aliased += size
+            if aliased > MAX_ALIAS_NODES:
+                raise error(f"{where}: the YAML's aliases (*name) stand for more than {MAX_ALIAS_NODES} values "
+                            "(an alias bomb?); tyrefit's data files need no aliases: write the values out")
+        else:
+            continue
+        if anchor is not None:
+            sizes[anchor] = size
+        if stack:
+            stack[-1][0] += size
+        else:
+            total += size
+        if total + sum(s for s, _ in stack) > MAX_NODES:
+            raise error(f"{where}: the YAML holds more than {MAX_NODES} values (aliases expanded); "
+                        "tyrefit's data files hold a few thousand; is it the right file?")
+
+
+def parse_yaml(text: str, where: str, error: type[TyrefitError] = ParamsFileError) -> Any:
+    """The document of ``text`` (safe loader), refused with ``error`` (naming ``where``) when it is not
+    YAML or is larger, deeper or expands further than :data:`MAX_YAML_BYTES`, :data:`MAX_DEPTH`,
+    :data:`MAX_NODES` and :data:`MAX_ALIAS_NODES` allow. ``yaml.YAMLError`` of a malformed document
+    is re-raised for the caller to word."""
+    if len(text) > MAX_YAML_BYTES:
+        raise error(f"{where}: {len(text) / 2**20:.1f} MiB of YAML; files of more than "
+                    f"{MAX_YAML_BYTES // 2**20} MiB are refused (tyrefit's data files are a few kB)")
+    try:
+        _check_bounds(text, where, error)
+        return yaml.load(text, Loader=_LOADER)  # noqa: S506 - a safe loader
+    except RecursionError:
+        raise error(f"{where}: the YAML is nested too deeply") from None
 
 
 def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError] = ParamsFileError) -> Any:
@@ -36,9 +113,9 @@ def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError]
         raise error(f"{what} {str(p)!r} is a folder, not a file")
     if not stat.S_ISREG(st.st_mode):
         raise error(f"{what} {str(p)!r} is not a regular file (a pipe or a device); give a file")
-    if st.st_size > MAX_FILE_BYTES:
-        raise error(f"{what} {str(p)!r} is {st.st_size / 2**20:.0f} MiB; files of more than "
-                    f"{MAX_FILE_BYTES // 2**20} MiB are refused")
+    if st.st_size > MAX_YAML_BYTES:
+        raise error(f"{what} {str(p)!r} is {st.st_size / 2**20:.1f} MiB; files of more than "
+                    f"{MAX_YAML_BYTES // 2**20} MiB are refused (tyrefit's data files are a few kB)")
     try:
         raw = p.read_bytes()
     except OSError as exc:
@@ -49,16 +126,20 @@ def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError]
         raise error(f"{p}: not a text (UTF-8) file: undecodable byte at offset {exc.start}; "
                     f"give the YAML {what} written by tyrefit") from None
     try:
-        return yaml.safe_load(text)
+        return parse_yaml(text, str(p), error)
     except yaml.YAMLError as exc:
         raise error(f"{p}: not valid YAML ({str(exc).splitlines()[0]})") from None
-    except RecursionError:
-        raise error(f"{p}: the YAML is nested too deeply") from None
+
+
+_SHORT = reprlib.Repr()
+_SHORT.maxlevel, _SHORT.maxstring, _SHORT.maxother = 3, 60, 60
+_SHORT.maxlist = _SHORT.maxtuple = _SHORT.maxdict = _SHORT.maxset = 6
 
 
 def short(value: Any) -> str:
-    """``repr(value)``, cut to 40 characters (for error messages about a file's content)."""
-    text = repr(value)
+    """A repr of ``value`` cut to 40 characters (for error messages about a file's content); a large or
+    deeply nested value is never repr-ed whole."""
+    text = _SHORT.repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
 
 

@@ -58,6 +58,7 @@ import numpy as np
 import yaml
 
 from ..exceptions import TyrefitError
+from ..io.yamlfile import parse_yaml, read_yaml_file
 from .wear import WearModel, smooth_pos
 
 __all__ = ["GripModel", "Compound", "CompoundError", "load_compound", "compound_names", "compound_figure"]
@@ -217,17 +218,18 @@ def load_compound(name_or_path: str | Path) -> Compound:
     text_path = str(name_or_path)
     if text_path in compound_names():
         ref = resources.files("tyrefit") / "data" / "compounds" / f"{text_path}.yaml"
-        text, where = ref.read_text(encoding="utf-8"), f"compound {text_path!r}"
+        where = f"compound {text_path!r}"
+        try:
+            data = parse_yaml(ref.read_text(encoding="utf-8"), where, CompoundError)
+        except yaml.YAMLError as exc:
+            raise CompoundError(f"{where}: not valid YAML ({str(exc).splitlines()[0]})") from None
     else:
         p = Path(text_path)
-        if not p.is_file():
+        if not p.exists():
             raise CompoundError(f"unknown compound {text_path!r}: use one of {', '.join(compound_names())} "
                                 "or the path of a compound YAML file")
-        text, where = p.read_text(encoding="utf-8"), str(p)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise CompoundError(f"{where}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        where = str(p)
+        data = read_yaml_file(p, "compound file", CompoundError)
     return compound_from_mapping(data, where=where)
 
 
