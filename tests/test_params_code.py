@@ -222,3 +222,19 @@ def test_add_file_py_name_on_the_command_line_still_loads_from_the_current_folde
     assert term.name == "kerb_heat" and term.source_sha256 == hashlib.sha256(TERM.encode()).hexdigest()
     assert os.path.samefile(term.source_file, tmp_path / "my_terms.py")
     assert not (tmp_path / "__pycache__").exists()
+
+
+def test_fit_refuses_before_work_a_term_the_parameter_file_could_not_load(tmp_path, capsys):
+    (tmp_path / "terms").mkdir()
+    (tmp_path / "terms" / "my_terms.py").write_text(TERM)
+    out = tmp_path / "fitted" / "p.yaml"
+    (tmp_path / "fitted").mkdir()
+    spec = f"{tmp_path / 'terms' / 'my_terms.py'}:KerbHeat"
+    with pytest.raises(SystemExit) as ex:
+        main(["fit", str(Path(__file__).parents[1] / "telemetry" / "lap.csv"), "--add", spec, "-o", str(out)])
+    assert ex.value.code == 2
+    assert " ".join(capsys.readouterr().err.split()) == (
+        f"error: --add {spec}: the term file {tmp_path / 'terms' / 'my_terms.py'} is outside {tmp_path / 'fitted'}, "
+        "the folder of the parameter file, which loads terms only from its own folder or below: write the "
+        f"parameter file into {tmp_path / 'terms'} (or a folder above it), or copy the term file beside it")
+    assert not out.exists() and not (tmp_path / "terms" / "term_ran.txt").exists()

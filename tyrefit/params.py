@@ -51,7 +51,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from ._version import __version__
-from .exceptions import FitSetupError, ModelError, ParamsFileError, UntrustedCodeError
+from .exceptions import FitSetupError, ModelError, OutputError, ParamsFileError, UntrustedCodeError
 from .io.schema import CORNERS
 from .io.yamlfile import check_schema, read_yaml_file, short
 from .model import effects as _effects
@@ -91,10 +91,8 @@ def model_spec(model: ThermalModel | BuiltModel, *, base: str | os.PathLike | No
             attr = src.rpartition(":")[2]
             rel = file
             if base is not None:
-                try:
-                    rel = Path(os.path.relpath(file.resolve(), Path(base).resolve()))
-                except ValueError:  # another drive (Windows)
-                    rel = file.resolve()
+                check_term_file(file, Path(base))
+                rel = Path(os.path.relpath(file.resolve(), Path(base).resolve()))
             entry["source"] = f"{rel.as_posix()}:{attr}"
             entry["sha256"] = getattr(t, "source_sha256", None) or _effects.file_sha256(file)
         extras.append(entry)
@@ -104,6 +102,16 @@ def model_spec(model: ThermalModel | BuiltModel, *, base: str | os.PathLike | No
     if options:
         spec["options"] = options
     return spec
+
+
+def check_term_file(file: str | os.PathLike, folder: str | os.PathLike, option: str = "the user term") -> None:
+    """:class:`OutputError` unless the term file ``file`` lies in ``folder`` (the parameter file's) or below:
+    a parameter file loads terms only from there (:func:`tyrefit.model.userterms.contained`)."""
+    f, root = Path(file).resolve(), Path(folder).resolve()
+    if not f.is_relative_to(root):
+        raise OutputError(f"{option}: the term file {file} is outside {root}, the folder of the parameter file, "
+                          "which loads terms only from its own folder or below: write the parameter file into "
+                          f"{f.parent} (or a folder above it), or copy the term file beside it")
 
 
 class _Flow(dict):

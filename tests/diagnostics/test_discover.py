@@ -8,6 +8,8 @@ tread sensor noise is 0.5 degC; a discovered term that is right brings the held-
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -128,8 +130,9 @@ def test_slip_load_heat_is_discovered_refitted_and_kept(slip_case):
 
 
 def _fit_with_cli(path, d, tmp_path, capsys):
-    """``tyrefit fit PATH --laps 1-3 --add FILE:Discovered -o p.yaml``: must exit 0; the parameter file."""
-    out = tmp_path / "p.yaml"
+    """``tyrefit fit PATH --laps 1-3 --add FILE:Discovered -o p.yaml`` with p.yaml in the folder above the
+    term's (a parameter file loads terms from its folder or below): must exit 0; the parameter file."""
+    out = Path(d.file).parent.parent / f"{tmp_path.name}.yaml"
     try:
         main(["fit", str(path), "--corners", CORNER, "--laps", "1-3", "--add", f"{d.file}:{CLASS_NAME}",
               "-o", str(out)])

@@ -81,6 +81,9 @@ def fit(
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
     guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_},
           {"--plot": (plot, per_corner("fit"))})
+    for spec in add or []:
+        if ":" in spec:
+            P.check_term_file(spec.rpartition(":")[0], out.parent, f"--add {spec}")
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
                          gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))

@@ -48,6 +48,7 @@ from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .baseline import Baseline, baselines
+from .discovered_file import FILE_NAME, term_file
 from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
                                 module_source, term_source)
 from .features import Feature, FeatureSampler, feature_library
@@ -63,8 +64,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["CLASS_NAME", "FILE_NAME", "Discovery", "TermSpec", "class_source", "discover", "discover_corners",
            "expression", "holdout_rmse", "module_source", "term_source"]
 
-#: file name of the discovered term in the output folder
-FILE_NAME = "discovered.py"
 #: a discovered term is kept when it lowers the held-out RMSE by at least this share
 MIN_HOLDOUT_GAIN = 0.05
 #: the regression must explain this share of the missing heat's variance (lap-wise cross-validated)
@@ -118,6 +117,8 @@ class Discovery:
     form_cv_error_C: dict[str, float] = field(default_factory=dict)
     #: what the class is written from (None when nothing was refitted)
     spec: TermSpec | None = field(default=None, repr=False, compare=False)
+    #: when the folder had a ``discovered.py`` already: that it was kept, and where the term went instead
+    file_note: str = ""
 
     def describe(self) -> str:
         """Plain text: the expression, its named coefficients and the held-out verdict."""
@@ -142,7 +143,8 @@ class Discovery:
                 "baseline_holdout_rmse_C": self.baseline_holdout_rmse_C, "noise_floor_C": self.noise_floor_C,
                 "kept": self.kept, "why": self.why, "features": list(self.features),
                 "coefficients": dict(self.coefficients), "fit_laps": list(self.fit_laps),
-                "holdout_laps": list(self.holdout_laps), "form_cv_error_C": dict(self.form_cv_error_C)}
+                "holdout_laps": list(self.holdout_laps), "form_cv_error_C": dict(self.form_cv_error_C),
+                "file_note": self.file_note}
 
 
 def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:
@@ -257,7 +259,7 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
               f"held-out laps {hl}.")
     folder = output_folder(out_dir, "discovery folder") if out_dir is not None else None
     dropped: list[str] = []
-    with _TermFile(folder) as path:
+    with _TermFile(folder) as (path, note):
         bounds = _bounds(chosen, [start[coefficient_name(f)] for f in chosen])
         atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind))
         values, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
@@ -282,7 +284,7 @@ def discover(tel: "Telemetry", params: "ParamsFile | FitResult | Baseline", corn
                      features=tuple(f.name for f in chosen), channels=channels,
                      coefficients={k: values[k] for k in start}, regression_coefficients=regression,
                      refit_rmse_C=refit_rmse, holdout_rmse_C=hold, kept=kept, why=why, dropped=tuple(dropped),
-                     spec=spec, **common)
+                     spec=spec, file_note=note if folder is not None else "", **common)
 
 
 def _propose(tel: "Telemetry", base: Baseline, corner: str, fit_laps: list[int], sampler: FeatureSampler,
@@ -400,19 +402,20 @@ def _with_shape(feature: Feature, shape: dict[str, float]) -> Feature:
 
 
 class _TermFile:
-    """The path of ``discovered.py``: in ``folder``, or in a temporary folder removed afterwards."""
+    """The path of the term file and what was kept (:func:`~.discovered_file.term_file`) in ``folder``, or
+    ``discovered.py`` in a temporary folder removed afterwards."""
 
     def __init__(self, folder: Path | None) -> None:
         self.folder = folder
         self._tmp = None
 
-    def __enter__(self) -> Path:
+    def __enter__(self) -> tuple[Path, str]:
         if self.folder is not None:
-            return self.folder / FILE_NAME
+            return term_file(self.folder)
         import tempfile
 
         self._tmp = tempfile.TemporaryDirectory(prefix="tyrefit-discover-")
-        return Path(self._tmp.name) / FILE_NAME
+        return Path(self._tmp.name) / FILE_NAME, ""
 
     def __exit__(self, *exc) -> None:
         if self._tmp is not None:
@@ -430,7 +433,9 @@ def discover_corners(tel: "Telemetry", params: "ParamsFile | FitResult", corners
     With ``out_dir``, ``DIR/discovered.py`` holds a class ``Discovered<C>`` (``DiscoveredFL``,
     ...; a ``Term`` or a ``Sensor``, see ``kind``) for every corner whose regression found an
     effect, kept or not (``kept`` says which passed the held-out check); each Discovery's
-    ``file`` and ``class_name`` name it.
+    ``file`` and ``class_name`` name it.  An existing ``discovered.py`` is never replaced: the
+    term then goes to the next free ``discovered-N.py`` and ``file_note`` says so
+    (:func:`~.discovered_file.term_file`).
     """
     wanted = [c for c in corners if c in tel.corners]
     if not wanted:
@@ -450,15 +455,15 @@ def discover_corners(tel: "Telemetry", params: "ParamsFile | FitResult", corners
     if out_dir is None:
         return found
     folder = output_folder(out_dir, "discovery folder")
-    path = folder / FILE_NAME
     named = [(c, d, f"{CLASS_NAME}{c}") for c, d in found.items() if d.spec is not None]
     if not named:
         return found
+    path, note = term_file(folder)
     header = (f"Discovered by tyrefit (sparse regressions of the missing tread heat and of the missed reading), "
               f"corners {', '.join(c for c, _, _ in named)}, fit laps {sorted(fit_laps)}, "
               f"held-out laps {sorted(holdout_laps)}.")
     atomic_write_text(path, module_source([(d.spec, name) for _, d, name in named], header))
     for c, d, name in named:
         resolve(f"{path}:{name}")
-        found[c] = replace(d, file=str(path), class_name=name)
+        found[c] = replace(d, file=str(path), class_name=name, file_note=note)
     return found

@@ -209,6 +209,9 @@ def diagnosis(con: Console, diag: dict, file: str) -> None:
             if disc["kept"] and disc["file"]:
                 con.print(f"  → add it: tyrefit fit {file} --add {disc['file']}:{disc['class']}",
                           highlight=False, soft_wrap=True, markup=False)
+    notes = [(cd.get("discovered") or {}).get("file_note") for cd in diag["corners"].values()]
+    for note in dict.fromkeys(n for n in notes if n):
+        con.print(f"discovery: {note}", highlight=False, soft_wrap=True, markup=False)
 
 
 def comparison(con: Console, table: dict) -> None:
