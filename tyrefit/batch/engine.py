@@ -22,7 +22,7 @@ from typing import Callable
 
 from ..io.loader import sha256_of
 from ..outputs import atomic_write_bytes, atomic_write_text, check_outputs, output_folder
-from .cluster import open_client
+from .cluster import TlsFiles, client_security, open_client
 from .inputs import (MANIFEST, expand_inputs, load_manifest, manifest_text, options_key, params_names,
                      reusable)
 from .task import PARAMETERS, TaskOptions, fit_recording
@@ -92,10 +92,11 @@ def write_table(rows: list[dict], folder: Path) -> None:
 
 def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOptions | None = None,
               scheduler: str | None = None, workers: int | None = None, processes: bool = True,
-              progress: Callable[[dict], None] | None = None) -> BatchResult:
+              progress: Callable[[dict], None] | None = None, tls: TlsFiles | None = None) -> BatchResult:
     """Fit every recording of ``inputs`` (files, folders, patterns) into ``folder`` (see the module doc).
 
-    ``scheduler``: a Dask scheduler address (``tcp://host:8786``); None starts a ``LocalCluster`` of
+    ``scheduler``: a Dask scheduler address (``tcp://host:8786``, or ``tls://host:8786`` with the
+    certificates ``tls``: :class:`~tyrefit.batch.cluster.TlsFiles`); None starts a ``LocalCluster`` of
     ``workers`` processes (default one per core; ``processes=False`` keeps them as threads of this
     process; a script that starts worker processes needs the ``if __name__ == "__main__":`` guard, since
     they are spawned).  ``progress`` is called with ``{"done", "failed", "running", "total"}`` as tasks
@@ -103,6 +104,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     """
     t0 = time.perf_counter()
     options = options or TaskOptions()
+    client_security(scheduler, tls)
     files = expand_inputs(inputs)
     out = Path(folder)
     check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out, [*RESULTS, MANIFEST])})
@@ -129,7 +131,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
         progress(dict(counts))
     address, n_workers = scheduler or "local", 0
     if todo:
-        client, cluster = open_client(scheduler, workers, processes)
+        client, cluster = open_client(scheduler, workers, processes, tls)
         try:
             address = client.scheduler.address
             n_workers = len(client.nthreads())

@@ -12,6 +12,7 @@ import typer
 
 from ..report import terminal as show
 from .app import app, console, err_console
+from .common import TLS_HELP, tls_files
 
 
 @app.command()
@@ -26,11 +27,16 @@ def batch(
                                             "tcp://host:8786 (default: a local cluster)."),
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default one "
                                           "per core); with --scheduler, wait until this many have joined."),
+    tls_ca: Optional[str] = typer.Option(None, "--tls-ca", help=TLS_HELP["ca"]),
+    tls_cert: Optional[str] = typer.Option(None, "--tls-cert", help=TLS_HELP["cert"]),
+    tls_key: Optional[str] = typer.Option(None, "--tls-key", help=TLS_HELP["key"]),
 ) -> None:
     """Fit every recording as one Dask task; resumable; one results table for the season."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..batch import TaskOptions, run_batch
+
+    tls = tls_files(tls_ca, tls_cert, tls_key)
 
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TimeElapsedColumn())
@@ -42,7 +48,7 @@ def batch(
                         description=f"{c['done']} done, {c['failed']} failed, {c['running']} running")
 
         result = run_batch(inputs, output, options=TaskOptions(channel_map=map_, diagnose=diagnose, car=car),
-                           scheduler=scheduler, workers=workers, progress=tick)
+                           scheduler=scheduler, workers=workers, progress=tick, tls=tls)
     show.batch(console, result.to_dict())
     if result.failed:
         raise typer.Exit(1)

@@ -11,6 +11,17 @@ from .app import err_console
 #: the most laps a lap range may name (a season of stints, far below what would exhaust memory)
 MAX_LAPS = 10_000
 TRUST_HELP = "Allow the user terms (Python code) that the parameter file names to run."
+#: help of --tls-ca, --tls-cert, --tls-key (batch, strategy)
+TLS_HELP = {"ca": "With --scheduler tls://HOST:PORT: the certificate authority's PEM file (docs/scale.md).",
+            "cert": "With --scheduler tls://…: this client's certificate (PEM).",
+            "key": "With --scheduler tls://…: this client's key (PEM; omit if the certificate file holds it)."}
+
+
+def tls_files(ca: Optional[str], cert: Optional[str], key: Optional[str]):
+    """The certificates of ``--tls-ca/--tls-cert/--tls-key`` (None without them), checked to exist."""
+    from ..batch.cluster import TlsFiles
+
+    return TlsFiles.from_options(ca, cert, key)
 
 
 def parse_laps(text: Optional[str], option: str = "--laps") -> Optional[list[int]]:

@@ -9,7 +9,7 @@ import typer
 
 from ..report import terminal as show
 from .app import app, console, err_console
-from .common import TRUST_HELP, guard, parse_laps
+from .common import TLS_HELP, TRUST_HELP, guard, parse_laps, tls_files
 
 PARAMS_HELP = "Parameter YAML written by tyrefit fit."
 RACE_FILES = ("laps.csv", "traces.csv", "race.yaml")
@@ -78,6 +78,9 @@ def strategy(
     workers: Optional[int] = typer.Option(None, "--workers", min=1, help="Local worker processes (default one "
                                           "per two cores: a solve keeps two busy); with --scheduler, wait until "
                                           "this many have joined."),
+    tls_ca: Optional[str] = typer.Option(None, "--tls-ca", help=TLS_HELP["ca"]),
+    tls_cert: Optional[str] = typer.Option(None, "--tls-cert", help=TLS_HELP["cert"]),
+    tls_key: Optional[str] = typer.Option(None, "--tls-key", help=TLS_HELP["key"]),
     two_compounds: bool = typer.Option(False, "--two-compounds", help="Use at least two compounds (F1 rule)."),
     wear_scale: float = typer.Option(1.0, "--wear-scale", help="Factor on the compounds' wear rates."),
     grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),
@@ -93,6 +96,7 @@ def strategy(
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
     guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
+    tls = tls_files(tls_ca, tls_cert, tls_key)
     pf = P.load(params_, trust_terms=trust_terms)
     opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
     chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")
@@ -109,6 +113,6 @@ def strategy(
         result = run_strategy(pf, race_laps, compound or ["supersoft", "medium"], pit_loss, options=opts,
                               max_stops=max_stops, two_compounds=two_compounds, lengths=chosen,
                               settings=SearchSettings(tolerance=tolerance), scheduler=scheduler, workers=workers,
-                              progress=tick)
+                              progress=tick, tls=tls)
     write_strategy(result, output)
     show.strategy(console, result.to_dict(), output)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Optional, Sequence
+from typing import TYPE_CHECKING, Callable, Optional, Sequence
 
 import numpy as np
 import pandas as pd
@@ -26,6 +26,9 @@ from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
 from .strategy import (Plan, StintCurve, best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity,
                        strategy_figure)
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..batch.cluster import TlsFiles
 
 #: the files :func:`write_strategy` writes
 STRATEGY_FILES = ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png")
@@ -87,16 +90,19 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
                  options: RaceOptions, max_stops: int = 2, two_compounds: bool = False,
                  lengths: Sequence[int] | None = None, settings: SearchSettings = SearchSettings(),
                  scheduler: str | None = None, workers: int | None = None, processes: bool = True,
-                 track: Track | None = None, progress: Optional[Callable[[dict], None]] = None) -> StrategyResult:
+                 track: Track | None = None, progress: Optional[Callable[[dict], None]] = None,
+                 tls: TlsFiles | None = None) -> StrategyResult:
     """Solve the stints as Dask tasks, then find the best plan and its sensitivity to the pit loss.
 
     By default the stint lengths are chosen adaptively (:mod:`.stint_search`); ``lengths`` solves
     exactly those (the others interpolated).  ``scheduler``/``workers``/``processes``: the Dask cluster,
-    as for ``tyrefit batch`` (:func:`tyrefit.batch.cluster.open_client`), but a local cluster has one
+    as for ``tyrefit batch`` (:func:`tyrefit.batch.cluster.open_client`; ``tls``: the certificates of a
+    ``tls://`` scheduler), but a local cluster has one
     worker per ``options.ipopt.threads`` cores by default (a solve keeps that many busy).  ``progress`` is called with
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
-    from ..batch.cluster import open_client
+    from ..batch.cluster import client_security, open_client
 
+    client_security(scheduler, tls)
     checked_lengths(race_laps, [1])
     if not (isinstance(max_stops, int) and max_stops >= 0):
         raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
@@ -107,7 +113,7 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
                            settings=settings)
     if scheduler is None and workers is None:  # each solve already runs its Hessian blocks on this many threads
         workers = max(1, (os.cpu_count() or 1) // max(1, options.ipopt.threads))
-    client, cluster = open_client(scheduler, workers, processes)
+    client, cluster = open_client(scheduler, workers, processes, tls)
     try:
         pool = DaskStintPool(client, pf, comps, options, track)
         found = search(pool, searcher, progress)
