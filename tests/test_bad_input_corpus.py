@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +18,14 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 #: a case still running after this long hangs (a refusal takes about a second; see
 #: benchmarks/bench_bad_inputs.py for the measured times)
-HANG_SECONDS = 120
+HANG_SECONDS = 10
+#: the address space a case may use: more is a failure (MemoryError or a killed child)
+MEMORY_BYTES = 2 * 1024**3
+
+
+def _limit_memory() -> None:
+    """In the child, before it runs: at most MEMORY_BYTES of address space."""
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_BYTES, MEMORY_BYTES))
 
 
 def _corpus_module():
@@ -63,7 +71,7 @@ def _snapshot(root: Path) -> dict[str, tuple]:
 def test_the_corpus_is_large_and_covers_every_kind():
     kinds = {c.kind for c in CASES}
     assert len(CASES) >= 60
-    assert kinds >= {"usage", "output", "params", "plugin", "physics", "csv", "mcap"}
+    assert kinds >= {"usage", "output", "params", "plugin", "physics", "csv", "mcap", "security", "yaml"}
     assert len({c.name for c in CASES}) == len(CASES)
     assert all(c.fragment for c in CASES)
 
@@ -75,8 +83,11 @@ def test_case(name, corpus, tmp_path):
     env = {**os.environ, "TYREFIT_CACHE": os.environ.get("TYREFIT_CACHE", str(tmp_path / "cache")),
            "COLUMNS": "200", **case.env}
     before = _snapshot(root)
-    proc = subprocess.run([str(console_script()), *case.argv(root)], capture_output=True, text=True, env=env,
-                          cwd=tmp_path, timeout=HANG_SECONDS, stdin=subprocess.DEVNULL)
+    try:
+        proc = subprocess.run([str(console_script()), *case.argv(root)], capture_output=True, text=True, env=env,
+                              cwd=tmp_path, timeout=HANG_SECONDS, stdin=subprocess.DEVNULL, preexec_fn=_limit_memory)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"{name} hangs: still running after {HANG_SECONDS} s")
     text = proc.stdout + proc.stderr
     assert "Traceback" not in text, text
     assert proc.returncode == case.code, text

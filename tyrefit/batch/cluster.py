@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..exceptions import TyrefitError
 
-__all__ = ["open_client", "client_security", "CONNECT_TIMEOUT", "TlsFiles", "WAIT_FOR_WORKERS_S"]
+__all__ = ["open_client", "check_tls", "CONNECT_TIMEOUT", "TlsFiles", "WAIT_FOR_WORKERS_S"]
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,8 @@ class TlsFiles:
                         require_encryption=True)
 
 
-def client_security(scheduler: str | None, tls: TlsFiles | None):
-    """The ``security=`` of the client (None: Dask's configuration), after checking that it fits ``scheduler``
-    (commands call it before any work)."""
+def check_tls(scheduler: str | None, tls: TlsFiles | None) -> None:
+    """:class:`TyrefitError` unless the certificates fit ``scheduler`` (commands call it before any work)."""
     if tls is not None and not scheduler:
         raise TyrefitError("--tls-ca/--tls-cert/--tls-key are for a --scheduler tls://HOST:PORT; a local cluster "
                            "listens on this machine only and needs none")
@@ -69,7 +68,6 @@ def client_security(scheduler: str | None, tls: TlsFiles | None):
         if not dask.config.get("distributed.comm.tls.ca-file", None):
             raise TyrefitError(f"--scheduler {scheduler}: a TLS scheduler needs certificates: give --tls-ca, "
                                "--tls-cert and --tls-key (or set distributed.comm.tls in the Dask configuration)")
-    return tls.security() if tls is not None else None
 
 #: how long to try to reach a ``--scheduler``
 CONNECT_TIMEOUT = "10s"
@@ -83,7 +81,8 @@ def open_client(scheduler: str | None, workers: int | None, processes: bool, tls
     ``tls``: the certificates for a ``tls://`` scheduler (without them, Dask's configuration)."""
     from distributed import Client, LocalCluster
 
-    security = client_security(scheduler, tls)
+    check_tls(scheduler, tls)
+    security = tls.security() if tls is not None else None  # None: the Dask configuration's
     if scheduler:
         try:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT, security=security)

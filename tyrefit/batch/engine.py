@@ -22,7 +22,7 @@ from typing import Callable
 
 from ..io.loader import sha256_of
 from ..outputs import atomic_write_bytes, atomic_write_text, check_outputs, output_folder
-from .cluster import TlsFiles, client_security, open_client
+from .cluster import TlsFiles, check_tls, open_client
 from .inputs import (MANIFEST, expand_inputs, load_manifest, manifest_text, options_key, params_names,
                      reusable)
 from .task import PARAMETERS, TaskOptions, fit_recording
@@ -104,7 +104,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     """
     t0 = time.perf_counter()
     options = options or TaskOptions()
-    client_security(scheduler, tls)
+    check_tls(scheduler, tls)
     files = expand_inputs(inputs)
     out = Path(folder)
     check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out, [*RESULTS, MANIFEST])})

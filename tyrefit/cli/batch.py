@@ -34,9 +34,8 @@ def batch(
     """Fit every recording as one Dask task; resumable; one results table for the season."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    tls = tls_files(scheduler, tls_ca, tls_cert, tls_key)
     from ..batch import TaskOptions, run_batch
-
-    tls = tls_files(tls_ca, tls_cert, tls_key)
 
     columns = (TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                TimeElapsedColumn())

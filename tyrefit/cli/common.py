@@ -17,11 +17,14 @@ TLS_HELP = {"ca": "With --scheduler tls://HOST:PORT: the certificate authority's
             "key": "With --scheduler tls://…: this client's key (PEM; omit if the certificate file holds it)."}
 
 
-def tls_files(ca: Optional[str], cert: Optional[str], key: Optional[str]):
-    """The certificates of ``--tls-ca/--tls-cert/--tls-key`` (None without them), checked to exist."""
-    from ..batch.cluster import TlsFiles
+def tls_files(scheduler: Optional[str], ca: Optional[str], cert: Optional[str], key: Optional[str]):
+    """The certificates of ``--tls-ca/--tls-cert/--tls-key`` (None without them), checked to exist and to fit
+    ``--scheduler``."""
+    from ..batch.cluster import TlsFiles, check_tls
 
-    return TlsFiles.from_options(ca, cert, key)
+    tls = TlsFiles.from_options(ca, cert, key)
+    check_tls(scheduler, tls)
+    return tls
 
 
 def parse_laps(text: Optional[str], option: str = "--laps") -> Optional[list[int]]:

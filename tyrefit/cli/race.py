@@ -90,13 +90,13 @@ def strategy(
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
+    tls = tls_files(scheduler, tls_ca, tls_cert, tls_key)
     from .. import params as P
     from ..race import RaceOptions
     from ..race.stint_search import SearchSettings
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
     guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
-    tls = tls_files(tls_ca, tls_cert, tls_key)
     pf = P.load(params_, trust_terms=trust_terms)
     opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
     chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")

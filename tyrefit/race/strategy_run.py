@@ -100,9 +100,9 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     ``tls://`` scheduler), but a local cluster has one
     worker per ``options.ipopt.threads`` cores by default (a solve keeps that many busy).  ``progress`` is called with
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
-    from ..batch.cluster import client_security, open_client
+    from ..batch.cluster import check_tls, open_client
 
-    client_security(scheduler, tls)
+    check_tls(scheduler, tls)
     checked_lengths(race_laps, [1])
     if not (isinstance(max_stops, int) and max_stops >= 0):
         raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
