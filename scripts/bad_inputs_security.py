@@ -19,20 +19,6 @@ pathlib.Path(__file__).with_name("DECOY_RAN").write_text("the decoy ran")
 raise SystemExit("the decoy term file ran")
 '''
 
-#: a term with no side effect (the corpus must not change when it runs)
-QUIET_TERM = '''from tyrefit.model import Parameter, Term
-
-
-class KerbHeat(Term):
-    """Heat from kerb strikes above 6 kN of load."""
-    name = "kerb_heat"
-    into = {"tread": +1}
-    parameters = (Parameter("k_kerb", 0.0, (0.0, 1.0), "m s^-1", "heat per newton of excess load"),)
-
-    def heat(self, x):
-        return x.p("k_kerb") * x.smooth_pos(x.u("fz") - 6000.0, 10.0)
-'''
-
 NO_HASH = "names Python code with no recorded sha256"
 BOMB = "the YAML's aliases (*name) stand for more than 10000 values (an alias bomb?)"
 
@@ -55,6 +41,11 @@ def _with_bomb(text: str, key: str, levels: int = 9) -> str:
 def cases(corpus) -> list:
     """(Case, setup) pairs; corpus is make_bad_inputs (corpus.Case, corpus._text, ...)."""
     Case, text = corpus.Case, corpus._text
+    #: the corpus's term without its side effect (the corpus must not change when it runs)
+    quiet_term = corpus.TERMS_OK.replace('pathlib.Path(__file__).with_name("ran.txt").write_text("the term file ran")\n',
+                                         "")
+    if quiet_term == corpus.TERMS_OK:
+        raise RuntimeError("make_bad_inputs.TERMS_OK changed: update how bad_inputs_security.py quietens it")
 
     def variant(folder, change):
         """``folder/p.yaml``: the corpus's valid parameter file changed by ``change`` (any folder below a case's)."""
@@ -112,7 +103,7 @@ def cases(corpus) -> list:
     def planted_pyc(d, ctx):
         """A trusted, quiet term beside the parameter file, and the decoy as its unchecked-hash .pyc."""
         (d / "sub").mkdir()
-        text(d / "sub", "my_terms.py", QUIET_TERM)
+        text(d / "sub", "my_terms.py", quiet_term)
         text(d, "decoy_src.py", DECOY)
         pyc = importlib.util.cache_from_source(str(d / "sub" / "my_terms.py"))
         py_compile.compile(str(d / "decoy_src.py"), cfile=pyc, doraise=True,
@@ -121,7 +112,7 @@ def cases(corpus) -> list:
         def change(doc):
             doc["model"]["terms"].append("kerb_heat")
             doc["model"]["effects"] = [{"name": "kerb_heat", "source": "my_terms.py:KerbHeat",
-                                        "sha256": hashlib.sha256(QUIET_TERM.encode()).hexdigest()}]
+                                        "sha256": hashlib.sha256(quiet_term.encode()).hexdigest()}]
             for block in doc["corners"].values():
                 block["parameters"]["k_kerb"] = {"value": 0.0, "unit": "m s^-1"}
         variant(d / "sub", change)

@@ -338,16 +338,17 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
 
     # --- plug-ins
     def plugin(name, spec, fragment):
-        add(Case(name, "plugin", ["fit", S, "--corners", "FL", "--add", "{d}/" + spec], 2, fragment),
+        add(Case(name, "plugin", ["fit", S, "--corners", "FL", "--add", "{d}/" + spec, "-o", "{d}/out.yaml"], 2,
+                 fragment),
             lambda d, ctx: _text(d, "terms.py", TERMS_BAD))
 
     plugin("plugin_constructor_raises", "terms.py:Broken", "creating Broken() failed: RuntimeError: needs a config")
     plugin("plugin_heat_raises", "terms.py:Raises", "building the model failed: ZeroDivisionError: oops in heat")
     plugin("plugin_not_finite", "terms.py:NotFinite", "the model gives non-finite temperatures at the starting")
     plugin("plugin_missing_class", "terms.py:Nope", "has no 'Nope'")
-    add(Case("plugin_syntax_error", "plugin", ["fit", S, "--add", "{d}/t.py:X"], 2, "importing"),
+    add(Case("plugin_syntax_error", "plugin", ["fit", S, "--add", "{d}/t.py:X", "-o", "{d}/out.yaml"], 2, "importing"),
         lambda d, ctx: _text(d, "t.py", "def broken(:\n"))
-    add(Case("plugin_missing_file", "plugin", ["fit", S, "--add", "{d}/none.py:X"], 2, "not found"))
+    add(Case("plugin_missing_file", "plugin", ["fit", S, "--add", "{d}/none.py:X", "-o", "{d}/out.yaml"], 2, "not found"))
 
     # --- physically impossible telemetry
     def tel_case(name, change, code, fragment, cmd="fit"):

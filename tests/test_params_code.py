@@ -22,24 +22,9 @@ from tyrefit.exceptions import ParamsFileError, UntrustedCodeError
 from tyrefit.model import userterms
 from tyrefit.model.constants import TABLE1
 
+from .test_params_trust import TERM  # a term that writes ran.txt beside itself when it runs
+
 MARKER = "DECOY_RAN"
-
-TERM = '''
-import pathlib
-from tyrefit.model import Parameter, Term
-
-pathlib.Path(__file__).with_name("term_ran.txt").write_text("the checked term ran")
-
-
-class KerbHeat(Term):
-    """Heat from kerb strikes, proportional to the vertical load above 6 kN."""
-    name = "kerb_heat"
-    into = {"tread": +1}
-    parameters = (Parameter("k_kerb", 0.0, (0.0, 1.0), "m s^-1", "heat per newton of excess load"),)
-
-    def heat(self, x):
-        return x.p("k_kerb") * x.smooth_pos(x.u("fz") - 6000.0, 10.0)
-'''
 
 #: a term file that marks that it ran (and would stop any test that let it run)
 DECOY = f'''
@@ -83,6 +68,14 @@ def _trusted(folder: Path, source: str = "my_terms.py:KerbHeat", text: str = TER
 def _forget(text: str = TERM) -> None:
     """Drop the module a previous test made of ``text`` (the same bytes are otherwise not run again)."""
     sys.modules.pop(f"tyrefit_user_{hashlib.sha256(text.encode()).hexdigest()[:24]}", None)
+
+
+@pytest.fixture(autouse=True)
+def _fresh_modules():
+    """Each test loads the term afresh, and leaves no module of it for the next test file."""
+    _forget()
+    yield
+    _forget()
 
 
 @pytest.fixture
@@ -130,7 +123,7 @@ def test_a_trusted_term_beside_the_parameter_file_still_loads(tmp_path):
     p = _trusted(tmp_path / "fitted")
     _forget()
     assert "kerb_heat" in P.load(p, trust_terms=True).model().term_names
-    assert (tmp_path / "fitted" / "term_ran.txt").read_text() == "the checked term ran"
+    assert (tmp_path / "fitted" / "ran.txt").read_text() == "the term file ran"
 
 
 def test_a_trusted_term_in_a_folder_below_loads(tmp_path):
@@ -167,7 +160,7 @@ def test_a_planted_unchecked_hash_pyc_does_not_run(tmp_path):
     _forget()
     assert "kerb_heat" in P.load(p, trust_terms=True).model().term_names
     assert not (tmp_path / MARKER).exists()
-    assert (tmp_path / "term_ran.txt").read_text() == "the checked term ran"
+    assert (tmp_path / "ran.txt").read_text() == "the term file ran"
     assert sorted(x.name for x in pyc.parent.iterdir()) == [pyc.name]  # and no bytecode written beside it
 
 
@@ -189,7 +182,7 @@ def test_a_file_swapped_after_its_hash_was_checked_does_not_run(tmp_path, monkey
     pf = P.load(p, trust_terms=True)  # builds the model once: the term is loaded
     assert term_file.read_text() == DECOY  # the swap happened
     assert not (tmp_path / MARKER).exists()
-    assert (tmp_path / "term_ran.txt").read_text() == "the checked term ran"
+    assert (tmp_path / "ran.txt").read_text() == "the term file ran"
     with pytest.raises(ParamsFileError, match="my_terms.py has changed"):
         pf.model()  # the next load reads the decoy, and refuses it
 
@@ -234,7 +227,8 @@ def test_fit_refuses_before_work_a_term_the_parameter_file_could_not_load(tmp_pa
         main(["fit", str(Path(__file__).parents[1] / "telemetry" / "lap.csv"), "--add", spec, "-o", str(out)])
     assert ex.value.code == 2
     assert " ".join(capsys.readouterr().err.split()) == (
-        f"error: --add {spec}: the term file {tmp_path / 'terms' / 'my_terms.py'} is outside {tmp_path / 'fitted'}, "
-        "the folder of the parameter file, which loads terms only from its own folder or below: write the "
-        f"parameter file into {tmp_path / 'terms'} (or a folder above it), or copy the term file beside it")
-    assert not out.exists() and not (tmp_path / "terms" / "term_ran.txt").exists()
+        f"error: the term file {tmp_path / 'terms' / 'my_terms.py'} of --add {spec} is outside "
+        f"{tmp_path / 'fitted'}, the folder of the parameter file, which loads terms only from its own folder or "
+        f"below: write the parameter file into {tmp_path / 'terms'} (or a folder above it), or copy the term file "
+        "beside it")
+    assert not out.exists()

@@ -104,14 +104,14 @@ def model_spec(model: ThermalModel | BuiltModel, *, base: str | os.PathLike | No
     return spec
 
 
-def check_term_file(file: str | os.PathLike, folder: str | os.PathLike, option: str = "the user term") -> None:
+def check_term_file(file: str | os.PathLike, folder: str | os.PathLike, option: str = "a user term") -> None:
     """:class:`OutputError` unless the term file ``file`` lies in ``folder`` (the parameter file's) or below:
     a parameter file loads terms only from there (:func:`tyrefit.model.userterms.contained`)."""
     f, root = Path(file).resolve(), Path(folder).resolve()
     if not f.is_relative_to(root):
-        raise OutputError(f"{option}: the term file {file} is outside {root}, the folder of the parameter file, "
-                          "which loads terms only from its own folder or below: write the parameter file into "
-                          f"{f.parent} (or a folder above it), or copy the term file beside it")
+        raise OutputError(f"the term file {file} of {option} is outside {root}, the folder of the parameter "
+                          "file, which loads terms only from its own folder or below: write the parameter file "
+                          f"into {f.parent} (or a folder above it), or copy the term file beside it")
 
 
 class _Flow(dict):

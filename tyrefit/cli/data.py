@@ -81,7 +81,7 @@ def fit(
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
     guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_},
           {"--plot": (plot, per_corner("fit"))})
-    for spec in add or []:
+    for spec in add or []:  # the parameter file must be able to load its terms
         if ":" in spec:
             P.check_term_file(spec.rpartition(":")[0], out.parent, f"--add {spec}")
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),

@@ -27,7 +27,7 @@ import yaml
 from ..exceptions import ParamsFileError, TyrefitError
 
 __all__ = ["MAX_ALIAS_NODES", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "MAX_YAML_BYTES", "check_schema",
-           "parse_yaml", "read_yaml_file", "short"]
+           "parse_yaml", "read_small_file", "read_yaml_file", "short"]
 
 #: the largest YAML data file read (parameter file, car, compound, channel map) [bytes]; real ones are a few kB
 MAX_YAML_BYTES = 1024 * 1024
@@ -99,9 +99,9 @@ def parse_yaml(text: str, where: str, error: type[TyrefitError] = ParamsFileErro
         raise error(f"{where}: the YAML is nested too deeply") from None
 
 
-def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError] = ParamsFileError) -> Any:
-    """Parse a small YAML data file safely (no tags run code): ``error`` for a missing, special,
-    oversized, non-UTF-8 or malformed file."""
+def read_small_file(path: str | os.PathLike, what: str, error: type[TyrefitError], max_bytes: int) -> bytes:
+    """The bytes of a small data file, read once: ``error`` (naming ``what``) for a missing file, a folder,
+    a pipe or device, or one of more than ``max_bytes``."""
     p = Path(path)
     try:
         st = p.stat()
@@ -113,13 +113,21 @@ def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError]
         raise error(f"{what} {str(p)!r} is a folder, not a file")
     if not stat.S_ISREG(st.st_mode):
         raise error(f"{what} {str(p)!r} is not a regular file (a pipe or a device); give a file")
-    if st.st_size > MAX_YAML_BYTES:
+    if st.st_size > max_bytes:
         raise error(f"{what} {str(p)!r} is {st.st_size / 2**20:.1f} MiB; files of more than "
-                    f"{MAX_YAML_BYTES // 2**20} MiB are refused (tyrefit's data files are a few kB)")
+                    f"{max_bytes // 2**20} MiB are refused (tyrefit's data files are a few kB)")
     try:
-        raw = p.read_bytes()
+        with open(p, "rb") as fh:
+            return fh.read(max_bytes + 1)
     except OSError as exc:
         raise error(f"{what} {str(p)!r} cannot be read: {exc.strerror or exc}") from None
+
+
+def read_yaml_file(path: str | os.PathLike, what: str, error: type[TyrefitError] = ParamsFileError) -> Any:
+    """Parse a small YAML data file safely (no tags run code): ``error`` for a missing, special,
+    oversized, non-UTF-8, malformed or unbounded (:func:`parse_yaml`) file."""
+    p = Path(path)
+    raw = read_small_file(p, what, error, MAX_YAML_BYTES)
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

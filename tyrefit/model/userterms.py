@@ -13,12 +13,12 @@ between the check and the import would run the other code), no bytecode written.
 from __future__ import annotations
 
 import hashlib
-import stat
 import sys
 import types
 from pathlib import Path, PurePath
 
 from ..exceptions import ModelError, UntrustedCodeError
+from ..io.yamlfile import read_small_file
 from .sensor import Sensor
 from .terms import Term
 
@@ -59,29 +59,6 @@ def contained(relative: str, base: str | Path, where: str) -> Path:
     return root / pure
 
 
-def _read(file: Path, spec: str) -> bytes:
-    """The file's bytes, read once (a missing, special or oversized file is a ModelError)."""
-    try:
-        st = file.stat()
-    except FileNotFoundError:
-        raise ModelError(f"user term file {str(file)!r} not found (from {spec!r})") from None
-    except OSError as exc:
-        raise ModelError(f"user term file {str(file)!r} cannot be read: {exc.strerror or exc}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise ModelError(f"user term file {str(file)!r} is a folder, not a Python file (from {spec!r})")
-    if not stat.S_ISREG(st.st_mode):
-        raise ModelError(f"user term file {str(file)!r} is not a regular file (a pipe or a device; "
-                         f"from {spec!r})")
-    if st.st_size > MAX_TERM_FILE_BYTES:
-        raise ModelError(f"user term file {str(file)!r} is {st.st_size / 2**20:.0f} MiB; a term file of "
-                         f"more than {MAX_TERM_FILE_BYTES // 2**20} MiB is refused")
-    try:
-        with open(file, "rb") as fh:
-            return fh.read(MAX_TERM_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ModelError(f"user term file {str(file)!r} cannot be read: {exc.strerror or exc}") from None
-
-
 def _module(source: bytes, file: Path, name: str) -> types.ModuleType:
     """A module made by compiling and running ``source`` (the checked bytes) under ``name``."""
     if name in sys.modules:
@@ -89,7 +66,7 @@ def _module(source: bytes, file: Path, name: str) -> types.ModuleType:
     try:
         code = compile(source, str(file), "exec", dont_inherit=True)
     except (SyntaxError, ValueError) as exc:
-        raise ModelError(f"user term file {file} is not valid Python: {exc}") from None
+        raise ModelError(f"importing {file}: {type(exc).__name__}: {exc}") from None
     module = types.ModuleType(name)
     module.__file__ = str(file)
     sys.modules[name] = module
@@ -113,7 +90,7 @@ def resolve(spec: str, *, base: str | Path | None = None, sha256: str | None = N
     if not path or not attr:
         raise ModelError(f"a user term is given as path/to/file.py:Name, got {spec!r}")
     file = Path(path) if base is None or Path(path).is_absolute() else Path(base) / path
-    source = _read(file, spec)
+    source = read_small_file(file, "user term file", ModelError, MAX_TERM_FILE_BYTES)
     digest = hashlib.sha256(source).hexdigest()
     if sha256 is not None and digest != sha256:
         raise ModelError(f"user term file {str(file)} has changed: its sha256 is {digest[:16]}…, the parameter "
