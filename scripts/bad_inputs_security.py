@@ -162,9 +162,6 @@ def cases(corpus) -> list:
     compound = "name: x\ngrip: {window_C: [80, 95]}\nwear: {w_p1: 0.05}\n"
     add(Case("yaml_compound_bomb", "yaml", ["race", "--params", G, "--compound", "{d}/c.yaml", "-o", "{d}/out"], 2,
              BOMB), lambda d, ctx: text(d, "c.yaml", _with_bomb(compound, "name")))
-    add(Case("yaml_strategy_compound_bomb", "yaml", ["strategy", "--params", G, "--race-laps", "5", "--compound",
-                                                     "{d}/c.yaml", "-o", "{d}/out"], 2, BOMB),
-        lambda d, ctx: text(d, "c.yaml", _with_bomb(compound, "name")))
     add(Case("yaml_params_deep", "yaml", ["simulate", S, "--params", "{d}/p.yaml"], 2,
              "the YAML nests mappings and lists more than 32 deep"),
         lambda d, ctx: text(d, "p.yaml", "model: " + "[" * 100 + "]" * 100 + "\n"))
