@@ -2,8 +2,8 @@
 
     python benchmarks/bench_bad_inputs.py [--repeat N] [--kind KIND ...]
 
-Runs every case (or those of the given kinds, e.g. ``--kind security --kind yaml``) through the installed ``tyrefit`` console script, N times (default 1), and prints
-the wall time per case (the fastest of the N runs), with the Python start-up time of
+Runs every case (or those of the given kinds, e.g. ``--kind security --kind yaml``) through the
+installed ``tyrefit`` console script, N times (default 1), and prints the wall time per case (the fastest of the N runs), with the Python start-up time of
 ``tyrefit --help`` for comparison. The goal: every refused case within 5 s on a 2-core machine.
 """
 

@@ -42,8 +42,8 @@ def cases(corpus) -> list:
     """(Case, setup) pairs; corpus is make_bad_inputs (corpus.Case, corpus._text, ...)."""
     Case, text = corpus.Case, corpus._text
     #: the corpus's term without its side effect (the corpus must not change when it runs)
-    quiet_term = corpus.TERMS_OK.replace('pathlib.Path(__file__).with_name("ran.txt").write_text("the term file ran")\n',
-                                         "")
+    side_effect = 'pathlib.Path(__file__).with_name("ran.txt").write_text("the term file ran")\n'
+    quiet_term = corpus.TERMS_OK.replace(side_effect, "")
     if quiet_term == corpus.TERMS_OK:
         raise RuntimeError("make_bad_inputs.TERMS_OK changed: update how bad_inputs_security.py quietens it")
 

@@ -348,7 +348,8 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
     plugin("plugin_missing_class", "terms.py:Nope", "has no 'Nope'")
     add(Case("plugin_syntax_error", "plugin", ["fit", S, "--add", "{d}/t.py:X", "-o", "{d}/out.yaml"], 2, "importing"),
         lambda d, ctx: _text(d, "t.py", "def broken(:\n"))
-    add(Case("plugin_missing_file", "plugin", ["fit", S, "--add", "{d}/none.py:X", "-o", "{d}/out.yaml"], 2, "not found"))
+    add(Case("plugin_missing_file", "plugin", ["fit", S, "--add", "{d}/none.py:X", "-o", "{d}/out.yaml"], 2,
+             "not found"))
 
     # --- physically impossible telemetry
     def tel_case(name, change, code, fragment, cmd="fit"):

@@ -26,7 +26,7 @@ def diagnose(
     report_: Optional[str] = typer.Option(None, "--report", help="Write an HTML report here."),
     no_stability: bool = typer.Option(False, "--no-stability", help="Skip the lap-by-lap refits."),
     discover: Optional[str] = typer.Option(None, "--discover", help="Folder: find the missing term by sparse "
-                                                                      "regression, write DIR/discovered.py."),
+                                  "regression, write DIR/discovered.py (discovered-N.py if that exists)."),
     holdout_laps: Optional[str] = typer.Option(None, "--holdout-laps", help="Laps that judge a discovered term "
                                                                               "(default: the last complete lap)."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
