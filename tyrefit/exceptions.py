@@ -81,6 +81,10 @@ class FitError(TyrefitError):
     """A fit ran but did not converge (exit code 1 from the CLI)."""
 
 
+class ExportError(TyrefitError):
+    """The fitted model cannot be exported as asked (a missing tool, a corner the file lacks, ...)."""
+
+
 class TyrefitWarning(UserWarning):
     """Base class of tyrefit warnings."""
 
