@@ -14,6 +14,8 @@ headers that FMPy ships and packs the FMU.  Before packing, the model descriptio
   the InitialUnknowns. The states are therefore each temperature's change since the start
   (``FL.tread_delta``, exact start 0), and the temperatures are outputs ``FL.tread0 + delta``:
   the initial temperatures are ordinary parameters.
+* CasADi writes start values and bounds with six significant digits (its binary holds the
+  full values); they are written in full, so an importer that applies them runs the fit.
 * Units are declared (``UnitDefinitions``) and the provenance is written into the
   description and an annotation.
 """
@@ -87,9 +89,15 @@ def _fix_description(xml_path: Path, model: ExportModel) -> None:
     tree = ET.parse(xml_path)
     root = tree.getroot()
     variables = root.find("ModelVariables")
+    table = {v.name: v for v in model.inputs + model.parameters}
     for v in list(variables):
         if v.get("name", "").startswith("__assign__"):
             variables.remove(v)
+        elif v.get("name") in table:  # CasADi writes six digits; the binary holds the full values
+            for key in ("start", "min", "max"):
+                value = getattr(table[v.get("name")], key)
+                if value is not None and v.get(key) is not None:
+                    v.set(key, repr(float(value)))
     root.set("description", model.describe())
     root.set("generationTool", f"tyrefit {model.provenance['tyrefit_version']} (CasADi {ca.__version__})")
     root.set("version", model.sha256[:16])
