@@ -1,0 +1,114 @@
+"""tyrefit export: what --help lists, what it writes, and each bad input in one line with exit code 2."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+
+from tyrefit.cli import main
+
+
+def run(args, capsys):
+    try:
+        main([str(a) for a in args])
+        code = 0
+    except SystemExit as exc:
+        code = exc.code if isinstance(exc.code, int) else 1
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def one_line(err: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_help_lists_the_four_exports(capsys):
+    code, out, _ = run(["export", "--help"], capsys)
+    assert code == 0
+    for option in ("--fmu", "--fmi", "--c", "--casadi", "--corner", "--trust-terms"):
+        assert option in out
+
+
+def test_one_corner_to_every_format(tmp_path, fitted, capsys):
+    code, out, err = run(["export", fitted["base"], "--corner", "RL", "--fmu", tmp_path / "rl.fmu", "--c",
+                          tmp_path / "c", "--casadi", tmp_path / "rl.casadi"], capsys)
+    assert code == 0, err
+    assert "FMI 3.0 Model Exchange FMU written to" in out and "C code written to" in out
+    from fmpy import read_model_description
+
+    names = {v.name for v in read_model_description(str(tmp_path / "rl.fmu")).modelVariables}
+    assert "RL.p1" in names and not any(n.startswith("FL.") for n in names)
+    header = (tmp_path / "c" / "tyre.h").read_text()
+    assert "TYRE_P_RL" in header and "TYRE_P_FL" not in header
+    assert (tmp_path / "rl.casadi").stat().st_size > 1000 and (tmp_path / "rl.casadi.json").exists()
+
+
+def test_unknown_corner(tmp_path, fitted, capsys):
+    code, _, err = run(["export", fitted["base"], "--corner", "XX", "--casadi", tmp_path / "x.casadi"], capsys)
+    assert code == 2 and "--corner 'XX': unknown corner; use one of FL, FR, RL, RR" in one_line(err)
+    assert not (tmp_path / "x.casadi").exists()
+
+
+def test_a_corner_the_file_lacks(tmp_path, fitted, capsys):
+    import yaml
+
+    data = yaml.safe_load(fitted["base"].read_text())
+    del data["corners"]["RR"]
+    partial = tmp_path / "front_and_rl.yaml"
+    partial.write_text(yaml.safe_dump(data))
+    code, _, err = run(["export", partial, "--corner", "RR", "--casadi", tmp_path / "x.casadi"], capsys)
+    assert code == 2 and "has no parameters for RR; it has FL, FR, RL" in one_line(err)
+
+
+def test_a_file_that_does_not_load(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("schema: {name: tyrefit.params, version: 1}\nmodel: [\n")
+    code, _, err = run(["export", bad, "--casadi", tmp_path / "x.casadi"], capsys)
+    assert code == 2 and "bad.yaml" in one_line(err) and "YAML" in err
+    code, _, err = run(["export", tmp_path / "missing.yaml", "--casadi", tmp_path / "x.casadi"], capsys)
+    assert code == 2 and "missing.yaml" in one_line(err)
+
+
+def test_a_user_term_without_trust_terms(tmp_path, fitted, capsys):
+    code, _, err = run(["export", fitted["user"], "--fmu", tmp_path / "u.fmu"], capsys)
+    line = one_line(err)
+    assert code == 2 and "brake_duct_heat" in line and "--trust-terms" in line
+    assert not (tmp_path / "u.fmu").exists()
+
+
+@pytest.mark.parametrize("option", ["--fmu", "--casadi"])
+def test_an_output_over_an_input(tmp_path, fitted, capsys, option):
+    copy = tmp_path / "params.yaml"
+    shutil.copy(fitted["base"], copy)
+    before = copy.read_bytes()
+    code, _, err = run(["export", copy, option, copy], capsys)
+    assert code == 2 and "tyrefit never writes over an input" in one_line(err)
+    assert copy.read_bytes() == before
+
+
+def test_nothing_to_export(fitted, capsys):
+    code, _, err = run(["export", fitted["base"]], capsys)
+    assert code == 2 and "nothing to export: give --fmu FILE, --c DIR and/or --casadi FILE" in one_line(err)
+
+
+def test_no_c_compiler_writes_the_other_exports_and_names_what_to_install(tmp_path, fitted, capsys, monkeypatch):
+    from tyrefit import codegen
+
+    monkeypatch.setattr(codegen, "find_compiler", lambda: None)
+    code, out, err = run(["export", fitted["base"], "--fmu", tmp_path / "t.fmu", "--c", tmp_path / "c",
+                          "--casadi", tmp_path / "t.casadi"], capsys)
+    line = one_line(err)
+    assert code == 2 and "the FMU needs a C compiler and none was found" in line and "install gcc" in line
+    assert "--c and --casadi need no compiler" in line
+    assert not (tmp_path / "t.fmu").exists()
+    assert (tmp_path / "c" / "main.c").exists() and (tmp_path / "t.casadi").exists()
+    code, _, err = run(["export", fitted["base"], "--fmu", tmp_path / "t2.fmu", "--fmi", "2"], capsys)
+    assert code == 2 and "install gcc" in one_line(err)
+
+
+def test_an_fmi_version_that_does_not_exist(tmp_path, fitted, capsys):
+    code, _, err = run(["export", fitted["base"], "--fmu", tmp_path / "t.fmu", "--fmi", "1"], capsys)
+    assert code == 2 and "--fmi 1: use 3 (Model Exchange) or 2 (Co-Simulation)" in one_line(err)
