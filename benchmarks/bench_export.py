@@ -27,23 +27,14 @@ from tyrefit.export.replay import input_table, run_fmu
 REPO = Path(__file__).resolve().parents[1]
 
 
-def best(fn, repeat: int) -> float:
-    """The fewest CPU seconds of this process over ``repeat`` runs (the machine may be shared; the
-    compiler runs in a child process, so the exports' times are wall-clock)."""
+def best(fn, repeat: int, clock=time.process_time) -> float:
+    """The fewest seconds of ``clock`` over ``repeat`` runs: CPU time of this process by default (the
+    machine may be shared); the exports are timed by the wall clock (the compiler is a child process)."""
     times = []
     for _ in range(repeat):
-        t0 = time.process_time()
+        t0 = clock()
         fn()
-        times.append(time.process_time() - t0)
-    return min(times)
-
-
-def wall(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return min(times)
 
 
@@ -62,8 +53,9 @@ def main() -> None:
         out = {k: Path(tmp, k) for k in ("c", "f.casadi", "me.fmu", "cs.fmu")}
         print(f"one lap: {lap_s:.1f} s, {rows.size} rows, four corners")
         for what, kw in (("C code", {"c_dir": out["c"]}), ("CasADi function", {"casadi_file": out["f.casadi"]}),
-                         ("FMI 3.0 ME FMU", {"fmu": out["me.fmu"]}), ("FMI 2.0 CS FMU", {"fmu": out["cs.fmu"], "fmi": 2})):
-            print(f"export {what:<16} {wall(lambda: export(params, **kw), args.repeat):7.2f} s wall")
+                         ("FMI 3.0 ME FMU", {"fmu": out["me.fmu"]}),
+                         ("FMI 2.0 CS FMU", {"fmu": out["cs.fmu"], "fmi": 2})):
+            print(f"export {what:<16} {best(lambda: export(params, **kw), args.repeat, time.perf_counter):7.2f} s wall")
         model = fitted_model(params)
         table = input_table(model, tel, rows)
         outs = [f"{c}.tread" for c in model.corners]

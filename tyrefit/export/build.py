@@ -5,6 +5,7 @@ from __future__ import annotations
 import platform
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
@@ -13,13 +14,12 @@ from ..exceptions import ExportError
 from ..extras import require
 from ..outputs import atomic_open
 
-__all__ = ["NEEDS_COMPILER", "compile_shared", "compiler", "fmi_headers", "library_suffix", "pack", "platform_folder"]
+__all__ = ["compile_shared", "compiler", "fmi_headers", "library_suffix", "pack", "platform_folder",
+           "units_element"]
 
 #: what to install when there is no C compiler, by platform
 _INSTALL = {"linux": "gcc (e.g. apt install gcc, dnf install gcc)", "darwin": "the Xcode command line tools "
             "(xcode-select --install)", "win32": "a C compiler (MinGW-w64 gcc or clang) on PATH"}
-#: the exports that need a compiler
-NEEDS_COMPILER = ("--fmu",)
 
 
 def compiler(what: str) -> str:
@@ -75,3 +75,18 @@ def pack(files: dict[Path, str], target: str | Path) -> Path:
         for local, arcname in sorted(files.items(), key=lambda kv: kv[1]):
             z.write(local, arcname)
     return Path(target)
+
+
+def units_element(definitions: list[tuple[str, dict[str, int], float, float]]) -> ET.Element:
+    """The ``UnitDefinitions`` element (FMI 2 and 3 alike) of ``(name, base exponents, factor, offset)``."""
+    units = ET.Element("UnitDefinitions")
+    for name, base, factor, offset in definitions:
+        unit = ET.SubElement(units, "Unit", {"name": name})
+        if base:
+            attrs = {k: str(e) for k, e in base.items()}
+            if factor != 1.0:
+                attrs["factor"] = repr(factor)
+            if offset:
+                attrs["offset"] = repr(offset)
+            ET.SubElement(unit, "BaseUnit", attrs)
+    return units

@@ -28,7 +28,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..exceptions import ExportError
-from .build import compile_shared, compiler, fmi_headers, library_suffix, pack, platform_folder
+from .build import compile_shared, compiler, fmi_headers, library_suffix, pack, platform_folder, units_element
 from .variables import ExportModel, Variable, fmi_unit, unit_definitions
 
 __all__ = ["write_fmi2", "DEFAULT_STEP_S"]
@@ -93,16 +93,7 @@ def _description(model: ExportModel, guid: str, name: str, step: float, sources:
     for s in sources:
         ET.SubElement(files, "File", {"name": s})
     layout = _layout(model)
-    units = ET.SubElement(root, "UnitDefinitions")
-    for uname, base, factor, offset in unit_definitions([v for v, _ in layout]):
-        unit = ET.SubElement(units, "Unit", {"name": uname})
-        if base:
-            attrs = {k: str(e) for k, e in base.items()}
-            if factor != 1.0:
-                attrs["factor"] = repr(factor)
-            if offset:
-                attrs["offset"] = repr(offset)
-            ET.SubElement(unit, "BaseUnit", attrs)
+    root.append(units_element(unit_definitions([v for v, _ in layout])))
     ET.SubElement(root, "DefaultExperiment", {"startTime": "0", "stepSize": repr(step)})
     tool = ET.SubElement(ET.SubElement(root, "VendorAnnotations"), "Tool", {"name": "tyrefit"})
     ET.SubElement(tool, "Provenance", model.provenance)

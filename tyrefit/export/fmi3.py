@@ -30,7 +30,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..exceptions import ExportError
-from .build import compile_shared, compiler, fmi_headers, library_suffix, pack, platform_folder
+from .build import compile_shared, compiler, fmi_headers, library_suffix, pack, platform_folder, units_element
 from .variables import ExportModel, fmi_unit, unit_definitions
 
 __all__ = ["write_fmi3", "check_casadi"]
@@ -106,16 +106,7 @@ def _fix_description(xml_path: Path, model: ExportModel) -> None:
             if u[0] in used]
     if "K" in used and not any(u[0] == "K" for u in defs):
         defs.append(("K", {"K": 1}, 1.0, 0.0))
-    units = ET.Element("UnitDefinitions")
-    for name, base, factor, offset in defs:
-        unit = ET.SubElement(units, "Unit", {"name": name})
-        if base:
-            attrs = {k: str(e) for k, e in base.items()}
-            if factor != 1.0:
-                attrs["factor"] = repr(factor)
-            if offset:
-                attrs["offset"] = repr(offset)
-            ET.SubElement(unit, "BaseUnit", attrs)
+    units = units_element(defs)
     index = list(root).index(variables)
     root.insert(index, ET.Element("DefaultExperiment", {"startTime": "0"}))
     root.insert(index, units)
