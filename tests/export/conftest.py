@@ -54,7 +54,11 @@ def fitted(tmp_path_factory, stint):
     from tyrefit.model.data import DataContext
 
     root = tmp_path_factory.mktemp("fitted")
-    files = {"base": _fit(stint, ThermalModel(), root / "base.yaml")}
+    from tyrefit.model import effects as fx
+
+    files = {"base": _fit(stint, ThermalModel(), root / "base.yaml"),
+             "drift": _fit(stint, ThermalModel().add(fx.get("ambient_drift").configure(DataContext.of(stint))),
+                           root / "drift.yaml")}
     user = root / "user"
     user.mkdir()
     shutil.copy(USER_TERMS, user / "user_terms.py")

@@ -112,3 +112,13 @@ def test_no_c_compiler_writes_the_other_exports_and_names_what_to_install(tmp_pa
 def test_an_fmi_version_that_does_not_exist(tmp_path, fitted, capsys):
     code, _, err = run(["export", fitted["base"], "--fmu", tmp_path / "t.fmu", "--fmi", "1"], capsys)
     assert code == 2 and "--fmi 1: use 3 (Model Exchange) or 2 (Co-Simulation)" in one_line(err)
+
+
+def test_a_casadi_without_the_fmu_export_is_refused_naming_the_version(tmp_path, fitted, capsys, monkeypatch):
+    import casadi as ca
+
+    monkeypatch.delattr(ca.DaeBuilder, "compile_fmu")
+    code, _, err = run(["export", fitted["base"], "--fmu", tmp_path / "t.fmu"], capsys)
+    line = one_line(err)
+    assert code == 2 and "needs casadi 3.8 or newer" in line and f"casadi {ca.__version__} is installed" in line
+    assert not (tmp_path / "t.fmu").exists()

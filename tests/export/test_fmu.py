@@ -129,3 +129,36 @@ def test_fmi3_with_a_user_or_discovered_term(stint, short, fitted, exports, kind
         assert by_name["distance"].causality == "input" and by_name["distance"].unit == "m"
     err = _replay_error(stint, fitted[kind], fmu, short, trust_terms=True)
     assert max(err["tread"], err["carcass"], err["sensor"]) < FMU_TOL_C, err
+
+
+def test_a_term_that_reads_time_gets_the_exports_time(tmp_path, stint, short, fitted):
+    """ambient_drift heats with the time since the start: both FMUs take it from their own clock, the C
+    example from the CSV's time column."""
+    import subprocess
+
+    from tyrefit.codegen import find_compiler
+    from tyrefit.export import export
+    from tyrefit.model.inputs import model_inputs
+
+    model = fitted_model(fitted["drift"], ["FL"])
+    assert "time" in model.built.input_names and "time" not in [v.name for v in model.inputs]
+    assert P.load(fitted["drift"]).parameters("FL")["drift_rate"].value != 0.0
+    export(fitted["drift"], fmu=tmp_path / "d3.fmu", corners=["FL"])
+    export(fitted["drift"], fmu=tmp_path / "d2.fmu", fmi=2, corners=["FL"], c_dir=tmp_path / "c")
+    ref = reference(stint, fitted["drift"], "FL", short)
+    table = input_table(model, stint, short)
+    for fmu, tol in (("d3.fmu", FMU_TOL_C), ("d2.fmu", 1e-9)):
+        assert validate_fmu(str(tmp_path / fmu)) == []
+        got = run_fmu(tmp_path / fmu, table, ["FL.tread", "FL.Q.ambient_drift"])
+        assert np.abs(got["FL.tread"] - ref["tread"]).max() < tol, fmu
+        assert np.abs(got["FL.Q.ambient_drift"] - ref["Q.ambient_drift"]).max() < 1.0, fmu
+    c = tmp_path / "c"
+    assert "#define TYRE_TIME_INDEX 9" in (c / "tyre.h").read_text()
+    subprocess.run([find_compiler(), "-O2", "-o", "tyre", "main.c", "tyre.c", "tyre_model.c", "-lm"], cwd=c,
+                   check=True)
+    U = np.delete(model_inputs(model.built, stint, "FL")[short], model.built.input_names.index("time"), axis=1)
+    np.savetxt(tmp_path / "lap.csv", np.column_stack([stint.time[short], U]), delimiter=",", fmt="%.17g",
+               header="time,...", comments="")
+    run = subprocess.run([str(c / "tyre"), "FL", str(tmp_path / "lap.csv")], capture_output=True, text=True,
+                         check=True)
+    assert np.abs(np.loadtxt(run.stdout.splitlines(), delimiter=",")[:, 1] - ref["tread"]).max() < 1e-6

@@ -33,7 +33,7 @@ _EVAL = {"rhs": "x, u, p, c", "jac_x": "x, u, p, c", "jac_u": "x, u, p, c", "jac
          "output": "x, u, p, c", "flows": "x, u, p, c", "step": "x, u0, u1, p, c, dt"}
 
 _MAIN = r"""/* Integrate one lap of one corner from a CSV: make && ./tyre FL lap.csv > out.csv
-   lap.csv: a header line, then rows "time,<the TYRE_INPUTS in order>" (SI units, degC).
+   lap.csv: a header line, then rows "time,<the TYRE_INPUT_LIST columns>" (SI units, degC).
    out.csv: time, tread, carcass, sensor [degC] per row. */
 #include <stdio.h>
 #include <string.h>

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -31,12 +32,14 @@ import casadi as ca
 
 from ..exceptions import ExportError
 from .build import compile_shared, compiler, fmi_headers, library_suffix, pack, platform_folder, units_element
-from .variables import ExportModel, fmi_unit, unit_definitions
+from .variables import ExportModel, Variable, fmi_unit, unit_definitions
 
 __all__ = ["write_fmi3", "check_casadi"]
 
 #: the tyrefit annotation type in the model description
 ANNOTATION = "org.tyrefit.provenance"
+#: export_fmu writes into the current folder, which is the process's: one export at a time changes it
+_CWD = threading.Lock()
 
 
 def check_casadi() -> None:
@@ -57,12 +60,13 @@ def _opts(v, **extra) -> dict:
 def dae(model: ExportModel, name: str) -> ca.DaeBuilder:
     """The DaeBuilder of the exported model: inputs, parameters, state changes, outputs."""
     d = ca.DaeBuilder(name)
+    time = d.add("time", "independent", "continuous",
+                 {"unit": "s", "description": "time; a term that reads time counts it from the recording's start"})
     u = ca.vertcat(*[d.add(v.name, "input", "continuous", _opts(v, start=v.start)) for v in model.inputs])
     pars = {v.name: d.add(v.name, "parameter", "tunable", _opts(
         v, start=v.start, **({"min": v.min} if v.min is not None else {}),
         **({"max": v.max} if v.max is not None else {}))) for v in model.parameters}
     outputs = {v.name: v for v in model.outputs}
-    time = d.time() if model.reads_time else None
     b = model.built
     for c in model.corners:
         delta = []
@@ -101,12 +105,8 @@ def _fix_description(xml_path: Path, model: ExportModel) -> None:
     root.set("description", model.describe())
     root.set("generationTool", f"tyrefit {model.provenance['tyrefit_version']} (CasADi {ca.__version__})")
     root.set("version", model.sha256[:16])
-    used = {v.get("unit") for v in variables if v.get("unit")}
-    defs = [u for u in unit_definitions(model.inputs + model.parameters + model.states + model.outputs)
-            if u[0] in used]
-    if "K" in used and not any(u[0] == "K" for u in defs):
-        defs.append(("K", {"K": 1}, 1.0, 0.0))
-    units = units_element(defs)
+    used = list(dict.fromkeys(v.get("unit") for v in variables if v.get("unit")))
+    units = units_element(unit_definitions([Variable(u, u, "") for u in used]))
     index = list(root).index(variables)
     root.insert(index, ET.Element("DefaultExperiment", {"startTime": "0"}))
     root.insert(index, units)
@@ -122,13 +122,14 @@ def write_fmi3(model: ExportModel, target: str | Path, *, name: str = "tyrefit_t
     cc = compiler("the FMU")
     headers = fmi_headers()
     d = dae(model, name)
-    here = os.getcwd()
     with tempfile.TemporaryDirectory(prefix="tyrefit-fmu-") as tmp:
-        os.chdir(tmp)  # export_fmu writes into the current folder
-        try:
-            files = d.export_fmu({"no_warning": True, "with_serialization": False})
-        finally:
-            os.chdir(here)
+        with _CWD:
+            here = os.getcwd()
+            os.chdir(tmp)
+            try:
+                files = d.export_fmu({"no_warning": True, "with_serialization": False})
+            finally:
+                os.chdir(here)
         if not isinstance(files, dict):
             check_casadi()
             raise ExportError(f"casadi {ca.__version__}: DaeBuilder.export_fmu did not return its file map; "
