@@ -120,5 +120,5 @@ def test_a_casadi_without_the_fmu_export_is_refused_naming_the_version(tmp_path,
     monkeypatch.delattr(ca.DaeBuilder, "compile_fmu")
     code, _, err = run(["export", fitted["base"], "--fmu", tmp_path / "t.fmu"], capsys)
     line = one_line(err)
-    assert code == 2 and "needs casadi 3.8 or newer" in line and f"casadi {ca.__version__} is installed" in line
+    assert code == 2 and "needs casadi 3.8.0 or newer" in line and f"casadi {ca.__version__} is installed" in line
     assert not (tmp_path / "t.fmu").exists()

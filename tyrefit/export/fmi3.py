@@ -43,10 +43,12 @@ _CWD = threading.Lock()
 
 
 def check_casadi() -> None:
-    """Refuse a CasADi without the FMU export this module uses (the file map of ``export_fmu``)."""
+    """Refuse a CasADi without the FMU export this module uses: 3.8.0 is the first release whose
+    ``DaeBuilder`` has ``compile_fmu`` and ``pack_fmu`` and whose ``export_fmu`` returns the file map
+    (3.7.2 has neither); tyrefit's core still runs on casadi 3.6.7."""
     if not (hasattr(ca.DaeBuilder, "export_fmu") and hasattr(ca.DaeBuilder, "compile_fmu")):
-        raise ExportError(f"the FMI 3 export needs casadi 3.8 or newer (DaeBuilder.export_fmu with its file map; "
-                          f"tested with 3.8.2), but casadi {ca.__version__} is installed; "
+        raise ExportError(f"the FMI 3 export needs casadi 3.8.0 or newer (the first with DaeBuilder.compile_fmu and "
+                          f"pack_fmu, and export_fmu's file map), but casadi {ca.__version__} is installed; "
                           "upgrade it: pip install 'casadi>=3.8,<3.9'")
 
 
@@ -133,7 +135,7 @@ def write_fmi3(model: ExportModel, target: str | Path, *, name: str = "tyrefit_t
         if not isinstance(files, dict):
             check_casadi()
             raise ExportError(f"casadi {ca.__version__}: DaeBuilder.export_fmu did not return its file map; "
-                              "upgrade it: pip install 'casadi>=3.8,<3.9'")
+                              "upgrade it to 3.8.0 or newer: pip install 'casadi>=3.8,<3.9'")
         local = {Path(tmp, f): arc for f, arc in files.items()}
         _fix_description(Path(tmp, "modelDescription.xml"), model)
         binary = Path(tmp, name + library_suffix())
