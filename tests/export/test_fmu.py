@@ -162,3 +162,28 @@ def test_a_term_that_reads_time_gets_the_exports_time(tmp_path, stint, short, fi
     run = subprocess.run([str(c / "tyre"), "FL", str(tmp_path / "lap.csv")], capture_output=True, text=True,
                          check=True)
     assert np.abs(np.loadtxt(run.stdout.splitlines(), delimiter=",")[:, 1] - ref["tread"]).max() < 1e-6
+
+
+def test_fmi2_initial_temperatures_are_set_before_initialization_only(stint, fitted, exports):
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi2 import FMU2Slave
+
+    pf = P.load(fitted["base"])
+    tread0 = pf.initial_state("RL")["tread_temp_C"] + 5.0
+    md = read_model_description(str(exports["fmi2"]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(exports["fmi2"])),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fixed")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.setReal([vr["RL.tread0"]], [tread0])
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        assert fmu.getReal([vr["RL.tread"], vr["RL.state.tread"]]) == [tread0, tread0]
+        fmu.setReal([vr["RL.p1"]], [0.5])                      # tunable: accepted during the run
+        with pytest.raises(FMICallException, match=r"fmi2SetReal failed with status 3 \(error\)"):
+            fmu.setReal([vr["RL.tread0"]], [tread0 + 1.0])     # fixed: refused after initialization
+    finally:
+        fmu.freeInstance()

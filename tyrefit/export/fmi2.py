@@ -70,13 +70,21 @@ def _layout(model: ExportModel) -> list[tuple[Variable, str]]:
             + [(v, "output") for v in model.outputs] + [(v, "local") for v in model.states])
 
 
+def _fixed(v: Variable, causality: str) -> bool:
+    """The initial temperatures: parameters that are set before initialization only."""
+    return causality == "parameter" and v.name.endswith((".tread0", ".carcass0"))
+
+
 def _config(model: ExportModel, guid: str, step: float) -> str:
-    starts = [v.start if v.start is not None else 0.0 for v, _ in _layout(model)]
+    layout = _layout(model)
+    starts = [v.start if v.start is not None else 0.0 for v, _ in layout]
+    fixed = [int(_fixed(v, causality)) for v, causality in layout]
     nx, npc, ny = model.corner_sizes
     n = len(model.corners)
     return (f'#define TF_GUID "{guid}"\n#define TF_NU {len(model.inputs)}\n#define TF_NP {npc * n}\n'
             f"#define TF_NY {ny * n}\n#define TF_NX {nx * n}\n#define TF_STEP {step!r}\n"
-            f"#define TF_START {{{', '.join(repr(float(s)) for s in starts)}}}\n")
+            f"#define TF_START {{{', '.join(repr(float(s)) for s in starts)}}}\n"
+            f"#define TF_FIXED {{{', '.join(map(str, fixed))}}}\n")
 
 
 def _description(model: ExportModel, guid: str, name: str, step: float, sources: list[str]) -> ET.ElementTree:
@@ -100,7 +108,7 @@ def _description(model: ExportModel, guid: str, name: str, step: float, sources:
     variables = ET.SubElement(root, "ModelVariables")
     outputs = []
     for vr, (v, causality) in enumerate(layout):
-        fixed = causality == "parameter" and v.name.endswith(("tread0", "carcass0"))
+        fixed = _fixed(v, causality)
         attrs = {"name": v.name, "valueReference": str(vr), "causality": causality, "description": v.description,
                  "variability": ("fixed" if fixed else "tunable") if causality == "parameter" else "continuous"}
         if causality == "parameter":

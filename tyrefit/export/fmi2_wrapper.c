@@ -29,6 +29,7 @@ typedef struct {
   double v[TF_NV];      /* every variable, by value reference */
   double du[TF_NU];     /* input derivatives for the next communication step */
   double time;
+  int initialized;      /* past fmi2ExitInitializationMode: fixed parameters can no longer be set */
   int dirty;            /* inputs or parameters changed since the outputs were computed */
   const casadi_real** arg;
   casadi_real** res;
@@ -62,6 +63,7 @@ static int tf_outputs(Instance* m, const double* u, double t) {
 }
 
 static const double tf_start[TF_NV] = TF_START;
+static const unsigned char tf_fixed[TF_NV] = TF_FIXED;
 
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String location,
                               const fmi2CallbackFunctions* functions, fmi2Boolean visible, fmi2Boolean logging) {
@@ -108,6 +110,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
   Instance* m = (Instance*) c;
   m->arg[0] = m->v + TF_P; m->res[0] = m->v + TF_X;
   if (tf2_init(m->arg, m->res, m->iw, m->w, 0)) { tf_log(m, fmi2Error, "initial state failed"); return fmi2Error; }
+  m->initialized = 1;
   return tf_outputs(m, m->v, m->time) ? fmi2Error : fmi2OK;
 }
 
@@ -117,7 +120,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
   Instance* m = (Instance*) c;
   memcpy(m->v, tf_start, sizeof(tf_start));
   memset(m->du, 0, sizeof(m->du));
-  m->time = 0.0; m->dirty = 1;
+  m->time = 0.0; m->dirty = 1; m->initialized = 0;
   return fmi2OK;
 }
 
@@ -137,6 +140,10 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
   size_t i;
   for (i = 0; i < n; ++i) {
     if (vr[i] >= TF_Y) { tf_log(m, fmi2Error, "only inputs and parameters can be set"); return fmi2Error; }
+    if (m->initialized && tf_fixed[vr[i]]) {
+      tf_log(m, fmi2Error, "the initial temperatures are fixed after initialization");
+      return fmi2Error;
+    }
     m->v[vr[i]] = value[i];
   }
   m->dirty = 1;
