@@ -122,3 +122,15 @@ def test_a_casadi_without_the_fmu_export_is_refused_naming_the_version(tmp_path,
     line = one_line(err)
     assert code == 2 and "needs casadi 3.8.0 or newer" in line and f"casadi {ca.__version__} is installed" in line
     assert not (tmp_path / "t.fmu").exists()
+
+
+def test_without_fmpy_the_fmu_names_the_extra_and_the_code_exports_still_work(tmp_path, fitted, capsys,
+                                                                              monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "fmpy", None)   # import fmpy now fails as if it were not installed
+    code, out, err = run(["export", fitted["base"], "--casadi", tmp_path / "t.casadi", "--fmu", tmp_path / "t.fmu"],
+                         capsys)
+    line = one_line(err)
+    assert code == 2 and "pip install 'tyrefit[export]'" in line and "t.casadi written" in line
+    assert (tmp_path / "t.casadi").exists() and not (tmp_path / "t.fmu").exists()

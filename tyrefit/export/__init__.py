@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..exceptions import ExportError
+from ..exceptions import ExportError, MissingExtraError
 from .variables import ExportModel, fitted_model
 
 __all__ = ["ExportModel", "export", "fitted_model", "FMI_VERSIONS"]
@@ -28,7 +28,7 @@ def export(params: str | Path, *, fmu: str | Path | None = None, fmi: int = 3, s
     """Write the asked exports of the parameter file ``params``; returns {what: path}.
 
     The exports that need no compiler (``c_dir``, ``casadi_file``) are written first, so that a
-    missing compiler (an :class:`ExportError` naming what to install) stops only the FMU.
+    missing compiler or FMPy (an error naming what to install) stops only the FMU.
     ``step``: FMI 2's longest RK4 sub-step [s], the fit's sample step (default 0.01 s).
     """
     from .c import write_c
@@ -54,8 +54,8 @@ def export(params: str | Path, *, fmu: str | Path | None = None, fmi: int = 3, s
                 from .fmi2 import DEFAULT_STEP_S, write_fmi2
 
                 done["FMI 2.0 Co-Simulation FMU"] = str(write_fmi2(model, fmu, step=step or DEFAULT_STEP_S))
-        except ExportError as exc:
+        except (ExportError, MissingExtraError) as exc:
             if done:
-                raise ExportError(f"{exc} ({' and '.join(done.values())} written)") from None
+                raise type(exc)(f"{exc} ({' and '.join(done.values())} written)") from None
             raise
     return done
