@@ -57,7 +57,7 @@ def main() -> None:
     from tyrefit import params
     from tyrefit.fitting import fit
     from tyrefit.io import load
-    from tyrefit.model.grip import load_compound
+    from tyrefit.race.grip import load_compound
     from tyrefit.race import Grid, IpoptSettings, RaceModel, RaceOptions
     from tyrefit.race.guess import first_guess
     from tyrefit.race.layout import CONTROL

@@ -48,7 +48,7 @@ def main() -> None:
     from tyrefit import params
     from tyrefit.fitting import fit
     from tyrefit.io import load
-    from tyrefit.model.grip import load_compound
+    from tyrefit.race.grip import load_compound
     from tyrefit.race import RaceOptions, solve_race
 
     tmp = Path(tempfile.mkdtemp(prefix="race_window_"))

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race import (NODE_PARAMS, WHEEL_OUTPUTS, Grid, NodeConstraint, RaceError, RaceLayout, RaceModel,
                           RaceOptions, solve_race)
 from tyrefit.vehicle import Track

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race import NODE_PARAMS, Grid, IpoptSettings, RaceError, RaceModel, RaceOptions, ocp
 from tyrefit.race.guess import first_guess
 from tyrefit.race.hessian import ConvexifiedHessian

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import tyrefit.codegen as cg
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race import RaceOptions, solve_race
 from tyrefit.race.model import RaceModel
 

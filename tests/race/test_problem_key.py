@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race import Grid, IpoptSettings, RaceModel
 from tyrefit.race.ocp import problem_key
 from tyrefit.vehicle import Track

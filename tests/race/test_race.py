@@ -126,7 +126,7 @@ def test_bad_options(kw, match):
 
 
 def test_unknown_compound_is_a_clear_error(pf):
-    from tyrefit.model.grip import CompoundError
+    from tyrefit.race.grip import CompoundError
 
     with pytest.raises(CompoundError, match="unknown compound"):
         solve_race(pf, RaceOptions(laps=1, ds=GRID), compound="hypersoft")

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from tyrefit import params
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race import RaceError, RaceModel
 
 USER_TERM = '''

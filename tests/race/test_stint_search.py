@@ -13,7 +13,7 @@ import pytest
 
 from tyrefit.race import RaceError
 from tyrefit.race import strategy as S
-from tyrefit.race.stint_plan import StintTable, best_split
+from tyrefit.race.stint_plan import StintCurve, best_split
 from tyrefit.race.stint_search import SearchSettings, StintSearch, StintSolve, initial_lengths, search
 
 
@@ -61,7 +61,7 @@ def test_convexity_bounds_bracket_the_true_curve():
     R = 66
     true = _dense(R)["soft"]
     solved = {L: true[L] for L in (1, 2, 3, 6, 11, 22, 30)}
-    est, lo, hi = StintTable(R, solved).arrays()
+    est, lo, hi = StintCurve("soft", solved).bounds(R)
     inside = np.arange(R + 1) <= 30
     inside[0] = False
     assert np.all(lo[inside] <= true[inside] + 1e-9) and np.all(true[inside] <= hi[inside] + 1e-9)
@@ -82,7 +82,7 @@ def test_sparse_plan_is_the_dense_plan(R, max_stops, loss, two):
     res = search(pool, searcher)
     got = res.status["best"]
     assert res.status["settled"]
-    assert got.time == pytest.approx(want.time, abs=1e-9)
+    assert got.race_time == pytest.approx(want.race_time, abs=1e-9)
     assert sorted(got.stints) == sorted(want.stints)
     # the plan is made of solved stints, and far fewer stints were solved than the dense 2 x R
     assert all(L in searcher.solved[c] for c, L in got.stints)
@@ -102,7 +102,7 @@ def test_a_failed_stint_is_not_used_and_the_search_goes_on():
     want = best_split(dense, R, loss, max_stops=2)
     assert used in {(c, L) for c in searcher.failed for L in searcher.failed[c]}
     assert used not in res.status["best"].stints
-    assert res.status["best"].time == pytest.approx(want.time, abs=1e-9)
+    assert res.status["best"].race_time == pytest.approx(want.race_time, abs=1e-9)
 
 
 def test_budget_stops_the_search_unsettled():
@@ -130,12 +130,10 @@ def test_dynamic_programme_matches_enumeration():
         curves = {c: dict(base=80 + rng.uniform(0, 1), deg=rng.uniform(0.01, 0.2), cliff=int(rng.integers(4, 18)))
                   for c in ("soft", "medium", "hard")}
         tabs = _dense(R, curves)
-        sc = {c: S.StintCurve(c, np.arange(1, R + 1, dtype=float), t[1:], [None] * R) for c, t in tabs.items()}
+        sc = {c: StintCurve(c, {L: float(t[L]) for L in range(1, R + 1)}) for c, t in tabs.items()}
         loss, two = float(rng.uniform(0, 40)), bool(rng.integers(2))
+        every = S.plans(sc, R, loss, max_stops=2, two_compounds=two)
         for k in range(3):
-            try:
-                want = S.best_plan(sc, R, loss, max_stops=2, two_compounds=two, stops=k).race_time
-            except RaceError:
-                want = None
+            want = min((p.race_time for p in every if p.stops == k), default=None)
             got = best_split(tabs, R, loss, max_stops=2, two_compounds=two, stops=k)
-            assert (want is None and got is None) or got.time == pytest.approx(want, abs=1e-9)
+            assert (want is None and got is None) or got.race_time == pytest.approx(want, abs=1e-9)

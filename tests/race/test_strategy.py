@@ -7,6 +7,7 @@ import pytest
 
 from tyrefit.race import RaceError, RaceOptions
 from tyrefit.race import strategy as S
+from tyrefit.race.stint_plan import StintCurve
 
 from .conftest import FAST
 
@@ -15,7 +16,7 @@ def _curve(name, base, deg):
     L = np.arange(1, 21)
     # first lap slow (cold tyres), then degradation growing quadratically with the stint length
     times = np.array([1.0 + base * n + deg * n * n for n in L])
-    return S.StintCurve(name, L.astype(float), times, [np.diff(times)] * len(L))
+    return StintCurve(name, dict(zip(L.tolist(), times)), {int(n): np.diff(times) for n in L})
 
 
 def test_plans_pick_the_fastest_split():

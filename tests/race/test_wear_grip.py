@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from tyrefit.model.grip import CompoundError, GripModel, compound_figure, compound_names, load_compound
-from tyrefit.model.wear import TABLE_A3, WearModel
+from tyrefit.race.grip import CompoundError, GripModel, compound_figure, compound_names, load_compound
+from tyrefit.race.wear import TABLE_A3, WearModel
 
 
 def test_wear_rate_hand_computed():

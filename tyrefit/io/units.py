@@ -123,12 +123,6 @@ def _dim_name(dim: str) -> str:
     return _dimension_names().get(dim, dim)
 
 
-def describe_dimension(unit: str) -> str:
-    """Human name of a unit's dimension ("a temperature", "a velocity", ...)."""
-    dim = _dimension(normalise(unit))
-    return _dim_name(dim)
-
-
 def same_unit(a: str | None, b: str | None) -> bool:
     """True when two spellings name the same unit (no conversion needed)."""
     ka, kb = _canonical_key(a or ""), _canonical_key(b or "")

@@ -107,13 +107,6 @@ class Parameters(Mapping[str, Parameter]):
     def vector(self) -> np.ndarray:
         return np.array([p.value for p in self._p.values()], dtype=float)
 
-    def updated(self, values: Mapping[str, float]) -> "Parameters":
-        """A copy with new values (names must exist)."""
-        out = self.copy()
-        for k, v in values.items():
-            out.set(k, value=float(v))
-        return out
-
     @property
     def free(self) -> list[str]:
         return [n for n, p in self._p.items() if p.vary]

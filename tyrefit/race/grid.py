@@ -77,6 +77,3 @@ class Grid:
 
     def refined(self, factor: int) -> "Grid":
         return Grid(self.track, self.n * int(factor), self.laps)
-
-    def with_laps(self, laps: int) -> "Grid":
-        return Grid(self.track, self.n, int(laps))

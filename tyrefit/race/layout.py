@@ -187,10 +187,6 @@ class RaceLayout:
         """The node parameters (a vector, or the rows of an array) by name."""
         return {n: q[i] for i, n in enumerate(NODE_PARAMS)}
 
-    @staticmethod
-    def param_row(name: str) -> int:
-        return NODE_PARAMS.index(name)
-
     # ------------------------------------------------------------------ per-wheel outputs
     def wheel_rows(self, name: str) -> slice:
         """Rows of the per-wheel output ``name`` in the stacked diagnostics."""

@@ -49,12 +49,12 @@ import numpy as np
 
 from .. import codegen
 from ..io.schema import CORNERS
-from ..model.grip import Compound
 from ..params import ParamsFile
 from ..vehicle import Car
 from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack_constraints
 from .compiled import FLAGS
 from .errors import RaceError
+from .grip import Compound
 from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
 from .vehicle import SmoothCar
 

@@ -24,12 +24,12 @@ from typing import Callable, Mapping, Optional
 import numpy as np
 
 from ..io.schema import CORNERS
-from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Car, Track
 from .constraints import NodeConstraint
 from .errors import RaceError
 from .grid import Grid
+from .grip import Compound, load_compound
 from .guess import first_guess, interpolate, simulated_guess, stretched_guess, tiled_guess
 from .ipopt import IpoptSettings
 from .layout import CONTROL

@@ -1,7 +1,7 @@
 """Race plans from stint times known at some lengths: estimates, bounds and the best split.
 
 A compound's stint time ``T(L)`` (the optimal ``L``-lap stint on new tyres) is known exactly at the
-solved lengths.  In between and beyond, :class:`StintTable` gives
+solved lengths.  In between and beyond, :class:`StintCurve` gives
 
 * an **estimate**: the shape-preserving cubic (PCHIP) through the solved points, and beyond the
   longest solved stint the straight line through its last two points;
@@ -19,40 +19,50 @@ so any number of stops costs ``O(R^2 * stops * compounds)``, not the number of s
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Mapping
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-__all__ = ["StintTable", "Split", "best_split"]
+__all__ = ["StintCurve", "Plan", "best_split"]
 
 
 @dataclass(frozen=True)
-class StintTable:
-    """Stint times of one compound for lengths ``1..race_laps``: solved ones, and what follows from them."""
+class StintCurve:
+    """One compound's stint times: the lengths solved, and what follows from them for any length."""
 
-    race_laps: int
-    solved: Mapping[int, float]        #: stint length -> driving time [s]
-    failed: frozenset = frozenset()    #: lengths whose solve failed (no plan uses them)
+    compound: str
+    solved: Mapping[int, float]                       #: stint length -> driving time [s]
+    lap_times: Mapping[int, np.ndarray] = field(default_factory=dict)  #: stint length -> its lap times [s]
+    failed: frozenset = frozenset()                    #: lengths whose solve failed (no plan uses them)
 
-    def _points(self) -> tuple[np.ndarray, np.ndarray]:
-        L = np.array(sorted(self.solved), float)
-        return L, np.array([self.solved[int(v)] for v in L], float)
+    @property
+    def lengths(self) -> np.ndarray:
+        """The solved lengths, shortest first [laps]."""
+        return np.array(sorted(self.solved), float)
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    @property
+    def times(self) -> np.ndarray:
+        """The driving time of each solved length, in the order of :attr:`lengths` [s]."""
+        return np.array([self.solved[int(v)] for v in self.lengths], float)
+
+    def mean_lap(self) -> np.ndarray:
+        return self.times / self.lengths
+
+    def bounds(self, race_laps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(estimate, lower, upper)``, each of length ``race_laps + 1`` indexed by the stint length
-        (index 0 unused, inf); lengths below the shortest solved one and failed lengths are inf."""
-        R = self.race_laps
+        (index 0 unused, inf); beyond the longest solved stint the last chord extended is both the
+        estimate and the lower bound; lengths below the shortest solved one and failed lengths are inf."""
+        R = race_laps
         est, lo, hi = (np.full(R + 1, math.inf) for _ in range(3))
-        L, T = self._points()
+        L, T = self.lengths, self.times
         if L.size == 0:
             return est, lo, hi
         Ls = np.arange(R + 1, dtype=float)
         inside = (Ls >= L[0]) & (Ls <= L[-1])
-        if L.size == 1:
-            est[int(L[0])] = lo[int(L[0])] = hi[int(L[0])] = T[0]
-        else:
+        if L.size > 1:
             est[inside] = PchipInterpolator(L, T)(Ls[inside])
             hi[inside] = np.interp(Ls[inside], L, T)
             slope = np.diff(T) / np.diff(L)
@@ -67,29 +77,58 @@ class StintTable:
             beyond = Ls > L[-1]
             est[beyond] = lo[beyond] = T[-1] + slope[-1] * (Ls[beyond] - L[-1])
         for i, t in zip(L.astype(int), T):
-            est[i] = lo[i] = hi[i] = t
+            if i <= R:
+                est[i] = lo[i] = hi[i] = t
         for f in self.failed:
             if 1 <= f <= R:
                 est[f] = lo[f] = hi[f] = math.inf
         est[0] = lo[0] = hi[0] = math.inf
         return est, lo, hi
 
+    def array(self, race_laps: int) -> np.ndarray:
+        """Stint time for ``0..race_laps`` laps: the solved ones and the shape-preserving cubic through
+        them in between; inf outside the solved range (no plan leans on an extrapolation)."""
+        out = np.full(race_laps + 1, math.inf)
+        est = self._within
+        n = min(race_laps + 1, est.size)
+        out[:n] = est[:n]
+        return out
+
+    def time(self, laps: int) -> float:
+        """Stint time for ``laps`` laps (interpolated between the solved lengths; inf beyond them)."""
+        est = self._within
+        return float(est[int(laps)]) if 0 <= laps < est.size else math.inf
+
+    @cached_property
+    def _within(self) -> np.ndarray:
+        return self.bounds(int(self.lengths[-1]))[0] if self.solved else np.full(1, math.inf)
+
 
 @dataclass(frozen=True)
-class Split:
-    """A plan from :func:`best_split`: stints ``(compound, laps)`` and their summed time plus stops."""
+class Plan:
+    """A race plan: stints (compound, laps) in order, the pit laps, and the race time (stints plus stops)."""
 
     stints: tuple[tuple[str, int], ...]
-    time: float
+    race_time: float
+    pit_loss: float
 
     @property
     def stops(self) -> int:
         return len(self.stints) - 1
 
+    @property
+    def pit_laps(self) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.cumsum([n for _, n in self.stints])[:-1])
+
+    def describe(self) -> str:
+        parts = " + ".join(f"{n} {c}" for c, n in self.stints)
+        pits = ", ".join(str(p) for p in self.pit_laps) or "none"
+        return f"{parts} (pit after lap {pits}): {self.race_time:.3f} s"
+
 
 def best_split(times: Mapping[str, np.ndarray], race_laps: int, pit_loss: float, *, max_stops: int,
                two_compounds: bool = False, stops: int | None = None,
-               open_: Mapping[str, np.ndarray] | None = None) -> Split | None:
+               open_: Mapping[str, np.ndarray] | None = None) -> Plan | None:
     """The fastest split of ``race_laps`` laps into stints with up to ``max_stops`` stops (exactly
     ``stops`` if given), ``times[c][L]`` the time of an ``L``-lap stint on compound ``c`` (inf: not
     possible).  ``two_compounds``: use at least two compounds.  ``open_[c][L]`` (booleans): only
@@ -153,15 +192,4 @@ def best_split(times: Mapping[str, np.ndarray], race_laps: int, pit_loss: float,
         n, m, f = n - int(L), int(pm) // flag, int(pm) % flag
     order = {c: i for i, c in enumerate(names)}
     stints.sort(key=lambda s: (order[s[0]], -s[1]))
-    return Split(tuple(stints), float(total))
-
-
-def split_for_each_stops(times: Mapping[str, np.ndarray], race_laps: int, pit_loss: float, *, max_stops: int,
-                         two_compounds: bool = False) -> dict[int, Split | None]:
-    """The best split with exactly ``k`` stops, for ``k = 0..max_stops``."""
-    return {k: best_split(times, race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds, stops=k)
-            for k in range(max_stops + 1)}
-
-
-def lengths_of(splits: Sequence[Split | None]) -> set[tuple[str, int]]:
-    return {s for sp in splits if sp is not None for s in sp.stints}
+    return Plan(tuple(stints), float(total), float(pit_loss))

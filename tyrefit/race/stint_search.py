@@ -2,7 +2,7 @@
 
 :class:`StintSearch` holds the decision and no solver.  It asks first for a sparse set of lengths
 per compound (:func:`initial_lengths`); with every result it rebuilds each compound's
-:class:`~tyrefit.race.stint_plan.StintTable` and asks for
+:class:`~tyrefit.race.stint_plan.StintCurve` and asks for
 
 1. the unsolved stints of the fastest plan by the estimates (so the chosen plan is made of solved
    stints), then
@@ -27,12 +27,12 @@ from typing import Callable, Mapping, Optional, Protocol, Sequence
 
 import numpy as np
 
-from ..model.grip import Compound
 from ..params import ParamsFile
 from ..vehicle import Track
 from .errors import RaceError
+from .grip import Compound
 from .solve import RaceOptions, WarmStart, solve_race
-from .stint_plan import Split, StintTable, best_split
+from .stint_plan import Plan, StintCurve, best_split
 
 __all__ = ["SearchSettings", "StintSolve", "StintSearch", "StintPool", "DaskStintPool", "initial_lengths",
            "search", "solve_stint"]
@@ -129,8 +129,8 @@ class StintSearch:
         else:
             self.solved[result.compound][result.laps] = float(result.time)
 
-    def tables(self) -> dict[str, StintTable]:
-        return {c: StintTable(self.R, dict(self.solved[c]), frozenset(self.failed[c])) for c in self.compounds}
+    def curves(self) -> dict[str, StintCurve]:
+        return {c: StintCurve(c, dict(self.solved[c]), failed=frozenset(self.failed[c])) for c in self.compounds}
 
     def _known(self, c: str, L: int) -> bool:
         return L in self.solved[c] or L in self.failed[c]
@@ -142,16 +142,16 @@ class StintSearch:
 
     def _arrays(self):
         est, lo, hi = {}, {}, {}
-        for c, tab in self.tables().items():
-            est[c], lo[c], hi[c] = tab.arrays()
+        for c, curve in self.curves().items():
+            est[c], lo[c], hi[c] = curve.bounds(self.R)
         return est, lo, hi
 
-    def best(self) -> Split | None:
+    def best(self) -> Plan | None:
         """The fastest plan by the estimates."""
         est, _, _ = self._arrays()
         return best_split(est, self.R, self.pit_loss, max_stops=self.max_stops, two_compounds=self.two)
 
-    def _threat(self, lo, excluded: set) -> Split | None:
+    def _threat(self, lo, excluded: set) -> Plan | None:
         """The fastest plan by the lower bounds among those with a stint neither solved nor in ``excluded``."""
         open_ = {c: np.array([L >= 1 and not self._known(c, L) and (c, L) not in excluded for L in range(self.R + 1)])
                  for c in self.compounds}
@@ -159,8 +159,8 @@ class StintSearch:
             return None
         return best_split(lo, self.R, self.pit_loss, max_stops=self.max_stops, two_compounds=self.two, open_=open_)
 
-    def _upper(self, hi, split: Split) -> float:
-        return sum(hi[c][L] for c, L in split.stints) + split.stops * self.pit_loss
+    def _upper(self, hi, plan: Plan) -> float:
+        return sum(hi[c][L] for c, L in plan.stints) + plan.stops * self.pit_loss
 
     def status(self) -> dict:
         """The best plan's time, the lowest bound of any plan with an unsolved stint, and whether the
@@ -171,7 +171,7 @@ class StintSearch:
             return {"best": None, "best_upper_s": math.inf, "threat_lower_s": None, "settled": False}
         upper = self._upper(hi, best)
         threat = self._threat(lo, set())
-        t = None if threat is None else threat.time
+        t = None if threat is None else threat.race_time
         solved = all(L in self.solved[c] for c, L in best.stints)
         settled = solved and (t is None or t >= upper - self.settings.tolerance)
         return {"best": best, "best_upper_s": upper, "threat_lower_s": t, "settled": settled}
@@ -211,7 +211,7 @@ class StintSearch:
         upper = self._upper(hi, best)
         while len(out) < cap:
             threat = self._threat(lo, busy)
-            if threat is None or threat.time >= upper - self.settings.tolerance:
+            if threat is None or threat.race_time >= upper - self.settings.tolerance:
                 break
             before = len(out)
             take(threat.stints)

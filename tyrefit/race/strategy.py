@@ -25,76 +25,20 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, replace
-from functools import cached_property
+from dataclasses import replace
 from typing import Callable, Optional, Sequence
 
-import numpy as np
 import pandas as pd
 
-from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Track
 from .errors import RaceError
+from .grip import Compound, load_compound
 from .solve import RaceOptions, WarmStart, solve_race
-from .stint_plan import Split, StintTable, best_split
+from .stint_plan import Plan, StintCurve, best_split
 
-__all__ = ["StintCurve", "Plan", "stint_curves", "plans", "best_plan", "best_by_stops", "nearby_plans",
+__all__ = ["stint_curves", "plans", "best_plan", "best_by_stops", "nearby_plans",
            "pit_loss_sensitivity", "brute_force_pit_lap", "strategy_figure"]
-
-
-@dataclass(frozen=True)
-class StintCurve:
-    """Driving time of an optimal stint versus its length, for one compound."""
-
-    compound: str
-    lengths: np.ndarray        #: stint lengths solved [laps]
-    times: np.ndarray          #: driving time of each [s]
-    lap_times: list            #: per-length arrays of lap times [s]
-
-    def time(self, laps: int) -> float:
-        """Stint time for ``laps`` laps (interpolated between the solved lengths; inf beyond them)."""
-        est = self._estimate
-        return float(est[int(laps)]) if 0 <= laps < est.size else math.inf
-
-    def array(self, race_laps: int) -> np.ndarray:
-        """Stint time for ``0..race_laps`` laps: the solved ones, the shape-preserving cubic through them
-        in between (:class:`~tyrefit.race.stint_plan.StintTable`), inf outside the solved range."""
-        out = np.full(race_laps + 1, math.inf)
-        n = min(race_laps + 1, self._estimate.size)
-        out[:n] = self._estimate[:n]
-        return out
-
-    @cached_property
-    def _estimate(self) -> np.ndarray:
-        top = int(self.lengths.max())
-        est, _, _ = StintTable(top, dict(zip(self.lengths.astype(int), self.times))).arrays()
-        return est
-
-    def mean_lap(self) -> np.ndarray:
-        return self.times / self.lengths
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A race plan: stints (compound, laps) in order, the pit laps, and the race time."""
-
-    stints: tuple[tuple[str, int], ...]
-    race_time: float
-    pit_loss: float
-
-    @property
-    def stops(self) -> int:
-        return len(self.stints) - 1
-
-    @property
-    def pit_laps(self) -> tuple[int, ...]:
-        return tuple(int(v) for v in np.cumsum([n for _, n in self.stints])[:-1])
-
-    def describe(self) -> str:
-        parts = " + ".join(f"{n} {c}" for c, n in self.stints)
-        pits = ", ".join(str(p) for p in self.pit_laps) or "none"
-        return f"{parts} (pit after lap {pits}): {self.race_time:.3f} s"
 
 
 def checked_lengths(race_laps: int, lengths: Sequence[int]) -> list[int]:
@@ -115,7 +59,7 @@ def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     out: dict[str, StintCurve] = {}
     for comp in compounds:
         c = load_compound(comp) if isinstance(comp, str) else comp
-        times, laps_t = [], []
+        times, laps_t = {}, {}
         warm: WarmStart | None = None
         for L in Ls:
             if progress:
@@ -123,9 +67,9 @@ def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
             sol = solve_race(pf, replace(options, laps=L, wear=True, periodic=False, pit_laps=()), compound=c,
                              track=track, warm=warm)
             warm = warm or sol.warm_start()
-            times.append(sol.total_time)
-            laps_t.append(sol.lap_times)
-        out[c.name] = StintCurve(c.name, np.array(Ls, float), np.array(times), laps_t)
+            times[L] = float(sol.total_time)
+            laps_t[L] = sol.lap_times
+        out[c.name] = StintCurve(c.name, times, laps_t)
     return out
 
 
@@ -157,30 +101,26 @@ def plans(curves: dict[str, StintCurve], race_laps: int, pit_loss: float, *, max
     return sorted(out, key=lambda p: p.race_time)
 
 
-def _split_plan(split: Split | None, pit_loss: float) -> Plan | None:
-    return None if split is None else Plan(split.stints, split.time, pit_loss)
-
-
 def best_plan(curves, race_laps, pit_loss, *, max_stops: int = 2, two_compounds: bool = False,
               stops: int | None = None) -> Plan:
     """The fastest plan (with exactly ``stops`` stops if given), by dynamic programming over the stints."""
     if pit_loss < 0 or not math.isfinite(pit_loss):
         raise RaceError(f"the pit loss must be a number of seconds >= 0, got {pit_loss!r}")
     times = {name: c.array(race_laps) for name, c in curves.items()}
-    split = best_split(times, race_laps, pit_loss, max_stops=max_stops if stops is None else stops,
-                       two_compounds=two_compounds, stops=stops)
-    if split is None:
+    plan = best_split(times, race_laps, pit_loss, max_stops=max_stops if stops is None else stops,
+                      two_compounds=two_compounds, stops=stops)
+    if plan is None:
         raise RaceError(f"no plan with {stops} stop(s)" if stops is not None else
                         "no plan is possible with these stint lengths (solve longer stints or allow more stops)")
-    return _split_plan(split, pit_loss)
+    return plan
 
 
 def best_by_stops(curves, race_laps: int, pit_loss: float, *, max_stops: int = 2,
                   two_compounds: bool = False) -> dict[int, Plan | None]:
     """The fastest plan with exactly ``k`` stops, for ``k = 0..max_stops`` (None: not possible)."""
     times = {name: c.array(race_laps) for name, c in curves.items()}
-    return {k: _split_plan(best_split(times, race_laps, pit_loss, max_stops=k, two_compounds=two_compounds,
-                                      stops=k), pit_loss) for k in range(max_stops + 1)}
+    return {k: best_split(times, race_laps, pit_loss, max_stops=k, two_compounds=two_compounds, stops=k)
+            for k in range(max_stops + 1)}
 
 
 def nearby_plans(curves, race_laps: int, plan: Plan, *, reach: int = 3) -> list[Plan]:

@@ -12,20 +12,19 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional, Sequence
 
-import numpy as np
 import pandas as pd
 import yaml
 
-from ..model.grip import Compound, load_compound
 from ..outputs import atomic_write_text, output_folder
 from ..params import ParamsFile
 from ..vehicle import Track
 from .errors import RaceError
+from .grip import Compound, load_compound
 from .results import csv_text
 from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
-from .strategy import (Plan, StintCurve, best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity,
-                       strategy_figure)
+from .stint_plan import Plan, StintCurve
+from .strategy import best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity, strategy_figure
 
 #: the files :func:`write_strategy` writes
 STRATEGY_FILES = ("stints.csv", "plans.csv", "sensitivity.csv", "strategy.yaml", "strategy.png")
@@ -121,8 +120,7 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
         if not recs:
             why = next((r.error for r in found.records if r.compound == name), "no stint was solved")
             raise RaceError(f"no stint on {name} could be solved: {why}")
-        curves[name] = StintCurve(name, np.array([r.laps for r in recs], float), np.array([r.time for r in recs]),
-                                  [r.lap_times for r in recs])
+        curves[name] = StintCurve(name, {r.laps: float(r.time) for r in recs}, {r.laps: r.lap_times for r in recs})
     by = best_by_stops(curves, race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds)
     found_plans = [p for p in by.values() if p is not None]
     if not found_plans:

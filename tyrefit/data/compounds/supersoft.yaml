@@ -1,5 +1,5 @@
 # Supersoft compound: the reference paper's compound (West & Limebeer 2020).
-# grip: see tyrefit/model/grip.py for the formulas; wear: Table A.3, see tyrefit/model/wear.py.
+# grip: see tyrefit/race/grip.py for the formulas; wear: Table A.3, see tyrefit/race/wear.py.
 name: supersoft
 description: Softest compound; grip window 90-105 degC (paper, section 2.3), Table A.3 wear constants.
 grip:

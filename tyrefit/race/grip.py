@@ -28,7 +28,7 @@ computed once when the compound is made) and bounded below by ``wear_floor``
 (a worn-out tyre keeps some grip; ``smax(a, b) = (a + b + sqrt((a - b)^2 +
 0.01^2)) / 2``, so the grip never turns negative however far the optimiser's
 iterates wear the tyre).  Wear ``w`` is in mm of tread lost
-(see :mod:`tyrefit.model.wear`); negative wear is clamped smoothly to 0 in the
+(see :mod:`tyrefit.race.wear`); negative wear is clamped smoothly to 0 in the
 power term.
 
 The surface (Fig. 5) is the product: slices at constant wear are Fig. 3 scaled,
@@ -37,7 +37,7 @@ slices at constant temperature Fig. 4 scaled.
 Compounds
 ---------
 A :class:`Compound` bundles a :class:`GripModel` and a
-:class:`~tyrefit.model.wear.WearModel`.  Bundled compounds live in
+:class:`~tyrefit.race.wear.WearModel`.  Bundled compounds live in
 ``tyrefit/data/compounds/<name>.yaml`` (``supersoft``, ``medium``);
 :func:`load_compound` takes a bundled name or a path to a YAML file of the same
 layout (see the bundled files).  :func:`compound_figure` draws Figs. 3-5 for a
@@ -173,13 +173,6 @@ class GripModel:
         """The grip factor ``peak * f_T(T) * f_w(w)`` (Fig. 5); floats, arrays or CasADi symbols."""
         return self.peak * self.temperature_factor(t_tread) * self.wear_factor(wear)
 
-    def wear_for_drop(self, drop: float) -> float:
-        """Wear [mm] past the peak at which the wear factor has fallen by ``drop`` (e.g. 0.05)."""
-        w = np.linspace(self.wear_at_peak, 4.0 * self.life_mm, 40001)
-        f = self.wear_factor(w)
-        below = np.nonzero(f <= 1.0 - drop)[0]
-        return float(w[below[0]]) if below.size else math.inf
-
     def as_dict(self) -> dict[str, float]:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
 
@@ -193,9 +186,6 @@ class Compound:
     wear: WearModel
     description: str = ""
     source: str = field(default="", compare=False)
-
-    def with_wear_scale(self, scale: float) -> "Compound":
-        return Compound(self.name, self.grip, self.wear.scaled(scale), self.description, self.source)
 
     def as_dict(self) -> dict:
         return {"name": self.name, "description": self.description, "grip": self.grip.as_dict(),
