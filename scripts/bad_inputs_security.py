@@ -86,6 +86,8 @@ def cases(corpus) -> list:
                                                           "--trust-terms"], 2, NO_HASH), code_name("sensors"))
     add(Case("sec_model_terms_code_report", "security", ["report", S, "--params", P, "-o", "{d}/r.html"], 2, NO_HASH),
         code_name("terms"))
+    add(Case("sec_model_terms_code_export", "security", ["export", P, "--casadi", "{d}/m.casadi", "--trust-terms"],
+             2, NO_HASH), code_name("terms"))
     add(Case("sec_term_dotdot", "security", ["simulate", S, "--params", P, "--trust-terms"], 2,
              "leaves the parameter file's folder (it has '..')"),
         lambda d, ctx: user_term(d, "../evil_terms.py:KerbHeat"))

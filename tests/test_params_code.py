@@ -108,6 +108,7 @@ def test_a_code_name_in_model_terms_or_sensors_is_refused_before_it_runs(decoys,
     ["simulate", "{d}/missing.csv", "--params", "{p}", "--trust-terms"],
     ["race", "--params", "{p}", "--laps", "2", "-o", "{d}/race"],
     ["race", "--params", "{p}", "--laps", "2", "-o", "{d}/race", "--trust-terms"],
+    ["export", "{p}", "--casadi", "{d}/model.casadi", "--trust-terms"],
 ])
 def test_the_cli_refuses_code_in_model_terms_with_exit_2(decoys, command, capsys):
     p = _write(decoys / "sub" / "p.yaml", _doc(sensors=["evil_terms.py:KerbHeat"]))

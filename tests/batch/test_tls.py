@@ -133,7 +133,7 @@ def test_a_real_tls_scheduler_runs_a_task(certs):
                 tls_worker_key=str(certs["key"]), tls_client_cert=str(certs["cert"]),
                 tls_client_key=str(certs["key"]), require_encryption=True)
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tls://", host="127.0.0.1",
-                      security=Security(**node), dashboard_address=None) as cluster:
+                      security=Security(**node), dashboard_address=":0") as cluster:
         assert cluster.scheduler_address.startswith("tls://127.0.0.1:")
         client, own = open_client(cluster.scheduler_address, None, True,
                                   TlsFiles(str(certs["ca"]), str(certs["cert"]), str(certs["key"])))

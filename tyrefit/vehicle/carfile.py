@@ -24,7 +24,7 @@ Schema ``tyrefit.car`` version 1 (see ``docs/car.md`` for filling one in from a 
 
 Every quantity is a number in the canonical unit (the unit shown above) or a string
 ``"<number> <unit>"`` in any unit of the same dimension (``"1630 lb"``, ``"300 mm"``,
-``"46 %"``).  Reading uses ``yaml.safe_load`` only: loading a car file never runs code.
+``"46 %"``).  Reading uses the bounded safe loader of :mod:`tyrefit.io.yamlfile`: loading a car file never runs code.
 Every error is a :class:`~tyrefit.exceptions.CarFileError` naming the file, the key and
 what to write instead.
 """
