@@ -157,7 +157,7 @@ def test_a_sticky_shared_cache_root_is_accepted(monkeypatch, tmp_path):
     assert _sq_library(monkeypatch, tmp_path / "shared").is_file()
 
 
-@pytest.mark.skipif(os.geteuid() != 0,
+@pytest.mark.skipif(getattr(os, "geteuid", lambda: -1)() != 0,
                     reason="giving a file to another user needs root")
 def test_a_library_of_another_user_is_refused(monkeypatch, tmp_path):
     lib = _sq_library(monkeypatch, tmp_path)
@@ -167,3 +167,17 @@ def test_a_library_of_another_user_is_refused(monkeypatch, tmp_path):
     assert str(err.value) == (f"the kernel cache: the cached library {lib} belongs to user 65534, not to you "
                               f"({os.getuid()}); tyrefit runs the code of cached libraries, so it uses only your "
                               "own: delete it")
+
+
+def test_a_linked_library_is_refused_and_a_linked_cache_folder_is_checked_through(monkeypatch, tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "link").symlink_to(real, target_is_directory=True)
+    lib = _sq_library(monkeypatch, tmp_path / "link")  # the cache root is a link to a private folder: accepted
+    moved = lib.with_name("moved.so")
+    lib.rename(moved)
+    lib.symlink_to(moved)
+    with pytest.raises(OutputError) as err:
+        codegen.cached_library("sq", _writer([]), codegen.find_compiler(), ["-O0", "-fPIC", "-shared"], what="sq")
+    assert str(err.value) == (f"the kernel cache: the cached library {lib} is a symbolic link; tyrefit runs the "
+                              "code of cached libraries and loads only the files it compiled: delete the link")

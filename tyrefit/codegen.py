@@ -70,14 +70,18 @@ def check_private(path: Path, what: str = "the kernel cache") -> None:
     writable by no one else: tyrefit runs the code of the libraries it finds there."""
     try:
         st = path.lstat()
+        if stat.S_ISLNK(st.st_mode) and path.is_dir():  # a linked folder: its target is checked
+            st = path.stat()
     except OSError as exc:
         raise OutputError(f"{what}: {path} cannot be read ({exc.strerror or exc})") from None
     kind = "folder" if stat.S_ISDIR(st.st_mode) else "library"
     fix = ("delete it (tyrefit compiles the library again)" if kind == "library" else
            f"run chmod go-w {path}")
     if stat.S_ISLNK(st.st_mode):
-        raise OutputError(f"{what}: {path} is a symbolic link; tyrefit runs the code of cached libraries and "
-                          "loads only files of its own cache: delete the link")
+        raise OutputError(f"{what}: the cached library {path} is a symbolic link; tyrefit runs the code of cached "
+                          "libraries and loads only the files it compiled: delete the link")
+    if not hasattr(os, "getuid"):  # no POSIX owners and modes (Windows): nothing to check
+        return
     if st.st_uid != os.getuid():
         raise OutputError(f"{what}: the cached {kind} {path} belongs to user {st.st_uid}, not to you "
                           f"({os.getuid()}); tyrefit runs the code of cached libraries, so it uses only your own: "
