@@ -26,12 +26,11 @@ import yaml
 
 from ..exceptions import ParamsFileError, TyrefitError
 
-__all__ = ["MAX_ALIAS_NODES", "MAX_DEPTH", "MAX_FILE_BYTES", "MAX_NODES", "MAX_YAML_BYTES", "check_schema",
+__all__ = ["MAX_ALIAS_NODES", "MAX_DEPTH", "MAX_NODES", "MAX_YAML_BYTES", "check_schema",
            "parse_yaml", "read_small_file", "read_yaml_file", "short"]
 
 #: the largest YAML data file read (parameter file, car, compound, channel map) [bytes]; real ones are a few kB
 MAX_YAML_BYTES = 1024 * 1024
-MAX_FILE_BYTES = MAX_YAML_BYTES
 #: the deepest nesting of mappings and sequences (a parameter file nests six deep)
 MAX_DEPTH = 32
 #: the most values (scalars, mappings, sequences) a document may hold, its aliases expanded
