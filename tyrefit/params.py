@@ -48,7 +48,7 @@ from pathlib import Path
 from .fitting import FitResult, FittedModel
 from .fitting.fitted import SCHEMA_NAME, SCHEMA_VERSION
 from .io.yamlfile import read_yaml_file
-from .model.spec import model_options_from_spec, model_spec, thermal_model_from_spec, user_terms
+from .model.spec import check_term_file, model_options_from_spec, model_spec, thermal_model_from_spec, user_terms
 from .outputs import atomic_write_text
 
 
@@ -75,5 +75,5 @@ def load(path: str | os.PathLike, *, trust_terms: bool = False) -> FittedModel:
                                  trust_terms=trust_terms)
 
 
-__all__ = ["write", "load", "SCHEMA_NAME", "SCHEMA_VERSION", "model_spec", "model_options_from_spec",
-           "thermal_model_from_spec", "user_terms"]
+__all__ = ["write", "load", "SCHEMA_NAME", "SCHEMA_VERSION", "check_term_file", "model_spec",
+           "model_options_from_spec", "thermal_model_from_spec", "user_terms"]

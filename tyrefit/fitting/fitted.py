@@ -225,9 +225,13 @@ class FittedModel:
     def loads(cls, text: str, *, base: str | os.PathLike | None = None, trust_terms: bool = False,
               where: str = "parameter file") -> "FittedModel":
         """:meth:`from_dict` of YAML text (parsed safely: no tag runs code)."""
-        from ..io.yamlfile import parse_yaml_text
+        from ..io.yamlfile import parse_yaml
 
-        return cls.from_dict(parse_yaml_text(text, where), where=where, base=base, trust_terms=trust_terms)
+        try:
+            data = parse_yaml(text, where, ParamsFileError)
+        except yaml.YAMLError as exc:
+            raise ParamsFileError(f"{where}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        return cls.from_dict(data, where=where, base=base, trust_terms=trust_terms)
 
     @classmethod
     def from_fit(cls, result: "FitResult", *, command: str | None = None) -> "FittedModel":

@@ -49,13 +49,13 @@ import numpy as np
 
 from .. import codegen
 from ..io.schema import CORNERS
-from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
-from ..model.grip import Compound
 from ..fitting import FittedModel
+from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
 from ..vehicle import Car
 from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack_constraints
 from .compiled import FLAGS
 from .errors import RaceError
+from .grip import Compound
 from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
 from .vehicle import SmoothCar
 

@@ -54,7 +54,7 @@ from typing import Any, Mapping
 
 
 from ..exceptions import ModelError
-from .terms import smooth_pos
+from ..model.terms import smooth_pos
 
 __all__ = ["WearModel", "TABLE_A3"]
 
