@@ -70,7 +70,6 @@ def fit(
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     from .. import params as P
-    from ..derived_fit import fit_recordings, format_input_uncertainty
     from ..fitting import FitOptions
     from ..model.options import ModelOptions
     from ..model.simulator import GapPolicy
@@ -87,14 +86,17 @@ def fit(
                          gaps=GapPolicy(integrate_up_to_tau=integrate_gaps, tread_after_gap=tread_after_gap))
     if input_uncertainty and car is None:
         raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
+    model_options = ModelOptions.parse(model_option) if model_option else None
     recorded = load_all(files, map_, derived=car is not None)
     wanted = parse_corners(corners)
+    from ..derived_fit import fit_recordings, format_input_uncertainty
+
     n = len(wanted or recorded[0].corners)
     with progress(n, "fitting") as prog:
         task = prog.add_task("fitting corners" + (", then under perturbed car parameters" if input_uncertainty
                                                   else ""), total=n)
         run = fit_recordings(recorded, car=car, add=add or (), corners=wanted, laps=parse_laps(laps),
-                             model_options=ModelOptions.parse(model_option) if model_option else None,
+                             model_options=model_options,
                              options=options, uncertainty=input_uncertainty, progress=lambda c: prog.advance(task))
     result = run.result
     show.fit(console, result.to_dict())
