@@ -247,7 +247,7 @@ def cases() -> list[tuple[Case, Callable[[Path, dict], None] | None]]:
     add(Case("lengths_text", "usage", ["strategy", "--params", G, "--race-laps", "3", "--lengths", "abc", "-o",
                                        "{d}/out"], 2, "--lengths 'abc': use lap numbers"))
     add(Case("strategy_no_laps", "usage", ["strategy", "--params", G, "--race-laps", "0", "-o", "{d}/out"], 2,
-             "the race needs a whole number of laps >= 1, got 0"))
+             "the race needs a whole number of laps from 1 to 200, got 0"))
     add(Case("race_track_too_short", "usage", ["race", "--params", G, "--track", "{d}/t.csv", "-o", "{d}/out"], 2,
              "1 distinct points; a closed track needs at least 8"), lambda d, ctx: _text(d, "t.csv", "x_m,y_m\n1,2\n"))
     add(Case("race_compound_not_yaml", "usage", ["race", "--params", G, "--compound", "{d}/c.yaml", "-o",

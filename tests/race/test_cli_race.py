@@ -48,9 +48,9 @@ def test_strategy_command(fitted_params, tmp_path, capsys):
 
 @pytest.mark.parametrize("extra, message", [
     (["--lengths", "0-3"], "laps are numbered from 1"),
-    (["--lengths", "2,9"], "stint lengths must be within 1..4"),
+    (["--lengths", "2,9"], "stint lengths must be from 1 to 4 (the race's laps), got 9"),
     (["--tolerance", "-1"], "tolerance must be a number of seconds >= 0"),
-    (["--max-stops", "-1"], "largest number of stops must be a whole number >= 0"),
+    (["--max-stops", "-1"], "largest number of stops must be a whole number from 0 to 3, got -1"),
     (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
 ])
 def test_strategy_bad_input(fitted_params, tmp_path, capsys, extra, message):

@@ -32,22 +32,44 @@ def record(
     kind: str = typer.Argument(..., help="What to record: f1 (the F1 game's UDP telemetry, port 20777) or forza "
                                          "(Forza Data Out, 'Dash' format, port 5300)."),
     output: str = typer.Option(..., "-o", "--output", help="Capture file to write (a new file)."),
-    port: Optional[int] = typer.Option(None, "--port", help="UDP port the game sends to (default: the game's)."),
-    host: str = typer.Option("0.0.0.0", "--host", help="Address to listen on."),
+    port: Optional[int] = typer.Option(None, "--port", help="UDP port the game sends to, 1-65535 (default: the "
+                                                            "game's)."),
+    host: str = typer.Option("0.0.0.0", "--host", help="Address to listen on (0.0.0.0: every interface)."),
+    from_: Optional[str] = typer.Option(None, "--from", help="Accept datagrams from this address only (the game's "
+                                                             "machine); others are dropped and counted."),
+    seconds: Optional[float] = typer.Option(None, "--seconds", help="Stop after this many seconds (default: at "
+                                                                    "Ctrl-C)."),
 ) -> None:
     """Capture live UDP telemetry into MCAP until Ctrl-C; a crash loses at most the last second."""
+    import math
+    import time
+
     from ..exceptions import TyrefitError
     from ..io import f1_capture, forza
+    from ..io.capture import check_port, ipv4_address
     from ..io.capture import record as run
     from .app import err_console
 
     formats = {"f1": (f1_capture.F1, f1_capture.PORT), "forza": (forza.FORMAT, forza.PORT)}
     if kind not in formats:
         raise TyrefitError(f"tyrefit record {kind!r}: unknown kind; tyrefit records: {', '.join(formats)}")
+    if seconds is not None and not (math.isfinite(seconds) and seconds > 0):
+        raise TyrefitError(f"--seconds {seconds:g}: give a duration above 0 s, or leave it out to stop at Ctrl-C")
     fmt, default_port = formats[kind]
-    port = default_port if port is None else port
+    port = check_port(default_port if port is None else port)
+    address = ipv4_address(host, "--host")
+    source = None if from_ is None else ipv4_address(from_, "--from")
     guard([], {"-o": output})
+    senders = f"from {source} only" if source else "from any sender (--from ADDRESS accepts the game's machine only)"
+    end = None if seconds is None else time.monotonic() + seconds
     with err_console.status(f"recording UDP {host}:{port} into {output} (Ctrl-C to stop)…") as status:
-        n = run(output, fmt, port, host, on_packet=lambda k: status.update(
-            f"recording UDP {host}:{port} into {output}: {k} packet(s) (Ctrl-C to stop)") if k % 100 == 0 else None)
-    console.print(f"{n} packet(s) written to {output}", highlight=False)
+        res = run(output, fmt, port, address, allow_from=source, timeout=0.5 if end is None else min(0.5, seconds),
+                  on_listening=lambda where: console.print(f"listening on UDP port {port} on {where}, {senders}",
+                                                           highlight=False, soft_wrap=True),
+                  stop=None if end is None else lambda: time.monotonic() >= end,
+                  on_packet=lambda k: status.update(f"recording UDP {host}:{port} into {output}: {k} packet(s) "
+                                                    "(Ctrl-C to stop)") if k % 100 == 0 else None)
+    if res.dropped:
+        print_warnings([f"{res.dropped} datagram(s) from other senders than {source} dropped (from "
+                        f"{', '.join(res.dropped_from[:5])}{', …' if len(res.dropped_from) > 5 else ''})"])
+    console.print(f"{res.written} packet(s) written to {output}", highlight=False)

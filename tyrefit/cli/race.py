@@ -38,20 +38,22 @@ def race(
     carcass0: float = typer.Option(60.0, "--carcass0", help="Initial carcass temperature [°C]."),
     wear0: float = typer.Option(0.0, "--wear0", help="Initial wear [mm]."),
     track: Optional[str] = typer.Option(None, "--track", help="Track CSV (x_m,y_m rows); default Catalunya."),
-    check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer (0: skip)."),
+    check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer, 1-20 (0: skip)."),
     output: str = typer.Option(..., "-o", "--output", help="Output folder."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
     """Minimum race time over N laps with tyre temperatures (and wear) managed by the optimiser."""
     from .. import params as P
-    from ..race import RaceOptions, resimulate, solve_race, write_results
+    from ..race import RaceOptions, limits, resimulate, solve_race, write_results
     from ..vehicle import Track
 
+    opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,
+                       wear_scale=wear_scale)
+    if check:
+        limits.check_factor(check)
     guard([params_, track, compound], folders={"-o": (output, RACE_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
     trk = Track.from_csv(track) if track else None
-    opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,
-                       wear_scale=wear_scale)
     with err_console.status("building the race problem…") as status:
         sol = solve_race(pf, opts, compound=compound, track=trk, progress=_solver_status(status))
         chk = resimulate(sol, check) if check else None
@@ -67,7 +69,8 @@ def strategy(
     pit_loss: float = typer.Option(20.0, "--pit-loss", help="Time lost by a pit stop [s]."),
     compound: Optional[list[str]] = typer.Option(None, "--compound", help="Compound(s) to choose from "
                                                                           "(repeatable; default supersoft, medium)."),
-    max_stops: int = typer.Option(2, "--max-stops", help="Largest number of stops considered."),
+    max_stops: Optional[int] = typer.Option(None, "--max-stops", help="Largest number of stops considered, up to "
+                                            "10 and fewer than the laps (default 2, or fewer on a short race)."),
     lengths: Optional[str] = typer.Option(None, "--lengths", help="Solve exactly these stint lengths, e.g. 1-10, "
                                           "2,4,6,8 or all (others interpolated); default: chosen adaptively, "
                                           "only those that can change the plan."),
@@ -88,14 +91,17 @@ def strategy(
 ) -> None:
     """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
     from .. import params as P
-    from ..race import RaceOptions
+    from ..race import RaceOptions, limits
     from ..race.stint_search import SearchSettings
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
+    max_stops = limits.max_stops(max_stops, limits.race_laps(race_laps))
+    chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")
+    if chosen is not None:
+        limits.stint_lengths(race_laps, chosen)
+    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
     guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
-    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
-    chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")
     t0 = time.perf_counter()
     with err_console.status("starting the workers…") as status:
         def tick(p: dict) -> None:

@@ -13,6 +13,8 @@ Otherwise the messages go in zstd chunks of :data:`CHUNK_BYTES` (small files to 
 
 from __future__ import annotations
 
+import errno
+import ipaddress
 import os
 import socket
 import time
@@ -20,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, Callable, Iterable, Mapping
 
-from ..exceptions import OutputError
+from ..exceptions import OutputError, TyrefitError
 from .mcap_scan import RecordScanner
 
 #: chunk size of a capture written whole [bytes]
@@ -29,6 +31,10 @@ CHUNK_BYTES = 64 * 1024
 FLUSH_SECONDS = 1.0
 #: the largest UDP datagram read
 MAX_DATAGRAM = 2048
+
+
+class RecorderError(TyrefitError):
+    """A recorder setting that cannot work: a port outside 1-65535, an address that is none."""
 
 
 @dataclass(frozen=True)
@@ -103,30 +109,90 @@ def write_capture(path: str | Path, datagrams: Iterable[tuple[int, bytes]], fmt:
     return Path(path)
 
 
-def record(path: str | Path, fmt: CaptureFormat, port: int, host: str = "0.0.0.0", *,
+@dataclass(frozen=True)
+class RecordResult:
+    """What a live recording kept and dropped: datagrams written, and those from other senders (by address)."""
+
+    written: int
+    dropped: int = 0
+    dropped_from: tuple[str, ...] = ()
+
+
+def check_port(port, option: str = "--port") -> int:
+    """``port`` if it is a UDP port a game can send to (1-65535; 0 would bind a random port the game cannot know)."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise RecorderError(f"{option} {port!r}: give the UDP port the game sends to, from 1 to 65535 (0 would listen "
+                         "on a random port the game does not know)")
+    return port
+
+
+def ipv4_address(host: str, option: str) -> str:
+    """The IPv4 address ``host`` names (an address or a host name); RecorderError when it names none."""
+    try:
+        return str(ipaddress.IPv4Address(host))
+    except ValueError:
+        pass
+    try:
+        infos = socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError):
+        infos = []
+    if not infos:
+        raise RecorderError(f"{option} {host!r} is not a valid IPv4 address (four numbers from 0 to 255, e.g. "
+                         "192.168.1.20) nor a known host name")
+    return infos[0][4][0]
+
+
+def interfaces(host: str) -> str:
+    """The interfaces a socket bound to ``host`` receives on, e.g. ``every interface (lo 127.0.0.1, eth0 10.0.0.5)``."""
+    import psutil
+
+    found = [(name, a.address) for name, addrs in psutil.net_if_addrs().items() for a in addrs
+             if a.family == socket.AF_INET]
+    if host == "0.0.0.0":
+        listed = ", ".join(f"{n} {a}" for n, a in found)
+        return f"every interface ({listed})" if listed else "every interface"
+    names = [n for n, a in found if a == host]
+    return f"{host} ({', '.join(names)})" if names else host
+
+
+def record(path: str | Path, fmt: CaptureFormat, port: int, host: str = "0.0.0.0", *, allow_from: str | None = None,
            stop: Callable[[], bool] | None = None, on_packet: Callable[[int], None] | None = None,
-           timeout: float = 0.5) -> int:
+           on_listening: Callable[[str], None] | None = None, timeout: float = 0.5) -> RecordResult:
     """Capture UDP datagrams on ``host:port`` into ``path`` until ``stop()`` is true or Ctrl-C.
 
-    Returns the number of datagrams written.  The file is complete after an interrupt and, after a
-    crash, holds everything up to the last flush (at most :data:`FLUSH_SECONDS` ago).
+    ``allow_from``: the address (or host name) of the game's machine; datagrams from any other
+    sender are dropped and counted.  ``on_listening`` is called once the socket is bound, with the
+    interfaces it receives on (:func:`interfaces`).  The file is complete after an interrupt and, after a crash,
+    holds everything up to the last flush (at most :data:`FLUSH_SECONDS` ago).
     """
+    check_port(port)
+    host = ipv4_address(host, "--host")
+    source = None if allow_from is None else ipv4_address(allow_from, "--from")
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((host, int(port)))
     except OSError as exc:
         sock.close()
+        if exc.errno == errno.EADDRNOTAVAIL:
+            raise OutputError(f"cannot listen on UDP {host}:{port}: {host} is not an address of this machine; give "
+                              "one of its interfaces' addresses, or 0.0.0.0 for every interface") from None
         raise OutputError(f"cannot listen on UDP {host}:{port} ({exc.strerror or exc}); is another recorder "
                           "running? choose another --port and set the game's UDP port to it") from None
     sock.settimeout(timeout)
-    writer = CaptureWriter(path, {"port": str(port)}, live=True, fmt=fmt)
+    if on_listening:
+        on_listening(interfaces(host))
+    writer = CaptureWriter(path, {"port": str(port), **({"from": source} if source else {})}, live=True, fmt=fmt)
+    dropped: dict[str, int] = {}
     try:
         while not (stop and stop()):
             try:
-                data = sock.recv(MAX_DATAGRAM)
+                data, (sender, _) = sock.recvfrom(MAX_DATAGRAM)
             except socket.timeout:
                 if writer.count:
                     writer.flush()
+                continue
+            if source is not None and sender != source:
+                dropped[sender] = dropped.get(sender, 0) + 1
                 continue
             writer.add(data, time.time_ns())
             if on_packet:
@@ -136,7 +202,7 @@ def record(path: str | Path, fmt: CaptureFormat, port: int, host: str = "0.0.0.0
     finally:
         sock.close()
         writer.close()
-    return writer.count
+    return RecordResult(writer.count, sum(dropped.values()), tuple(sorted(dropped)))
 
 
 class PacketScanner(RecordScanner):
@@ -159,5 +225,6 @@ class PacketScanner(RecordScanner):
                 self.log_times.extend(int(t) for t in times)
 
 
-__all__ = ["CaptureFormat", "CaptureWriter", "PacketScanner", "write_capture", "record", "CHUNK_BYTES",
+__all__ = ["CaptureFormat", "CaptureWriter", "PacketScanner", "RecordResult", "RecorderError", "write_capture", "record", "check_port",
+           "ipv4_address", "interfaces", "CHUNK_BYTES",
            "FLUSH_SECONDS"]

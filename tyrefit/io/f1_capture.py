@@ -33,11 +33,12 @@ def write_capture(path: str | Path, datagrams: Iterable[tuple[int, bytes]],
     return capture.write_capture(path, datagrams, F1, metadata)
 
 
-def record(path: str | Path, port: int = PORT, host: str = "0.0.0.0", *,
+def record(path: str | Path, port: int = PORT, host: str = "0.0.0.0", *, allow_from: str | None = None,
            stop: Callable[[], bool] | None = None, on_packet: Callable[[int], None] | None = None,
-           timeout: float = 0.5) -> int:
+           timeout: float = 0.5) -> capture.RecordResult:
     """Capture the F1 game's UDP packets into ``path`` until ``stop()`` or Ctrl-C (:func:`.capture.record`)."""
-    return capture.record(path, F1, port, host, stop=stop, on_packet=on_packet, timeout=timeout)
+    return capture.record(path, F1, port, host, allow_from=allow_from, stop=stop, on_packet=on_packet,
+                          timeout=timeout)
 
 
 __all__ = ["F1", "PORT", "CaptureWriter", "write_capture", "record", "CHUNK_BYTES", "FLUSH_SECONDS"]

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from . import limits
 from .grid import Grid
 
 __all__ = ["CheckResult", "resimulate"]
@@ -97,6 +98,7 @@ def simulate_controls(model, grid: Grid, x_start: np.ndarray, force: np.ndarray,
 def resimulate(solution, factor: int = 5) -> CheckResult:
     """Re-simulate ``solution`` (a :class:`~tyrefit.race.solve.RaceSolution`) on a grid ``factor`` x finer,
     with its pit stops."""
+    limits.check_factor(factor)
     model, grid = solution.model, solution.grid
     fine = grid.refined(factor)
     F_fine = np.interp(fine.s, grid.s, solution.force)

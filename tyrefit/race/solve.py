@@ -27,6 +27,7 @@ from ..io.schema import CORNERS
 from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Car, Track
+from . import limits
 from .constraints import NodeConstraint
 from .errors import RaceError
 from .grid import Grid
@@ -75,10 +76,10 @@ class RaceOptions:
     constraints: tuple[NodeConstraint, ...] = ()
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.laps, int) and 1 <= self.laps <= 200):
-            raise RaceError(f"laps must be a whole number from 1 to 200, got {self.laps!r}")
-        if not (np.isfinite(self.ds) and 0.5 <= self.ds <= 50.0):
-            raise RaceError(f"the grid step must be between 0.5 and 50 m, got {self.ds!r}")
+        limits.race_laps(self.laps)
+        lo, hi = limits.GRID_RANGE_M
+        if not (np.isfinite(self.ds) and lo <= self.ds <= hi):
+            raise RaceError(f"the grid step must be between {lo:g} and {hi:g} m, got {self.ds!r}")
         if not (np.isfinite(self.wear_scale) and self.wear_scale >= 0):
             raise RaceError(f"the wear scale must be a number >= 0, got {self.wear_scale!r}")
         if not (isinstance(self.coarse, int) and self.coarse >= 1):

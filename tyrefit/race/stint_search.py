@@ -30,6 +30,7 @@ import numpy as np
 from ..model.grip import Compound
 from ..params import ParamsFile
 from ..vehicle import Track
+from . import limits
 from .errors import RaceError
 from .solve import RaceOptions, WarmStart, solve_race
 from .stint_plan import Split, StintTable, best_split
@@ -100,8 +101,7 @@ class StintSearch:
 
     def __init__(self, compounds: Sequence[str], race_laps: int, pit_loss: float, *, max_stops: int,
                  two_compounds: bool = False, settings: SearchSettings = SearchSettings()) -> None:
-        if not (isinstance(race_laps, int) and race_laps >= 1):
-            raise RaceError(f"the race needs a whole number of laps >= 1, got {race_laps!r}")
+        limits.race_laps(race_laps)
         if not (math.isfinite(pit_loss) and pit_loss >= 0):
             raise RaceError(f"the pit loss must be a number of seconds >= 0, got {pit_loss!r}")
         self.compounds = list(compounds)

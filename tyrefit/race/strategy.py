@@ -36,6 +36,7 @@ from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Track
 from .errors import RaceError
+from .limits import stint_lengths
 from .solve import RaceOptions, WarmStart, solve_race
 from .stint_plan import Split, StintTable, best_split
 
@@ -97,21 +98,11 @@ class Plan:
         return f"{parts} (pit after lap {pits}): {self.race_time:.3f} s"
 
 
-def checked_lengths(race_laps: int, lengths: Sequence[int]) -> list[int]:
-    """The distinct stint lengths of ``lengths``, sorted, each within ``1..race_laps`` (else :class:`RaceError`)."""
-    if not (isinstance(race_laps, int) and race_laps >= 1):
-        raise RaceError(f"the race needs a whole number of laps >= 1, got {race_laps!r}")
-    Ls = sorted({int(v) for v in lengths})
-    if not Ls or Ls[0] < 1 or Ls[-1] > race_laps:
-        raise RaceError(f"stint lengths must be within 1..{race_laps}, got {list(lengths)}")
-    return Ls
-
-
 def stint_curves(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound] = ("supersoft", "medium"),
                  *, options: RaceOptions = RaceOptions(), lengths: Sequence[int] | None = None,
                  track: Track | None = None, progress: Optional[Callable[[str], None]] = None) -> dict[str, StintCurve]:
     """Solve the optimal stint for each length and compound (wear on; the other options from ``options``)."""
-    Ls = checked_lengths(race_laps, lengths if lengths is not None else range(1, race_laps + 1))
+    Ls = stint_lengths(race_laps, lengths if lengths is not None else range(1, race_laps + 1))
     out: dict[str, StintCurve] = {}
     for comp in compounds:
         c = load_compound(comp) if isinstance(comp, str) else comp

@@ -20,11 +20,12 @@ from ..model.grip import Compound, load_compound
 from ..outputs import atomic_write_text, output_folder
 from ..params import ParamsFile
 from ..vehicle import Track
+from . import limits
 from .errors import RaceError
 from .results import csv_text
 from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
-from .strategy import (Plan, StintCurve, best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity,
+from .strategy import (Plan, StintCurve, best_by_stops, nearby_plans, pit_loss_sensitivity,
                        strategy_figure)
 
 #: the files :func:`write_strategy` writes
@@ -84,7 +85,7 @@ class StrategyResult:
 
 
 def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
-                 options: RaceOptions, max_stops: int = 2, two_compounds: bool = False,
+                 options: RaceOptions, max_stops: int | None = None, two_compounds: bool = False,
                  lengths: Sequence[int] | None = None, settings: SearchSettings = SearchSettings(),
                  scheduler: str | None = None, workers: int | None = None, processes: bool = True,
                  track: Track | None = None, progress: Optional[Callable[[dict], None]] = None) -> StrategyResult:
@@ -97,12 +98,10 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
     from ..batch.cluster import open_client
 
-    checked_lengths(race_laps, [1])
-    if not (isinstance(max_stops, int) and max_stops >= 0):
-        raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
+    max_stops = limits.max_stops(max_stops, limits.race_laps(race_laps))
     comps = {c.name: c for c in (load_compound(x) if isinstance(x, str) else x for x in compounds)}
     if lengths is not None:
-        settings = replace(settings, initial=tuple(checked_lengths(race_laps, lengths)), fixed=True)
+        settings = replace(settings, initial=tuple(limits.stint_lengths(race_laps, lengths)), fixed=True)
     searcher = StintSearch(list(comps), race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds,
                            settings=settings)
     if scheduler is None and workers is None:  # each solve already runs its Hessian blocks on this many threads
