@@ -76,10 +76,21 @@ class _Packets(PacketScanner):
     encoding = ENCODING
 
 
+#: the packet formats of the F1 games (one per year; 2023 on, the header also names the game year, which is the
+#: format's last two digits or a year or two before: F1 25 sends format 2026)
+FORMATS = range(2018, 2100)
+_YEAR_LAG = 2
+#: the packet ids of every year's format are below this
+MAX_PACKET_ID = 16
+
+
 def _header(buf: bytes):
+    """(format, game year, packet id, session time, player index) of an F1 packet header; None for any other datagram."""
     if len(buf) < _HEADER.size:
         return None
     fmt, year, _maj, _min, _ver, pid, _uid, t, _frame, _overall, player, _second = _HEADER.unpack_from(buf)
+    if fmt not in FORMATS or pid >= MAX_PACKET_ID or (fmt >= 2023 and not 0 <= fmt % 100 - year <= _YEAR_LAG):
+        return None
     return fmt, year, pid, t, player
 
 
@@ -89,13 +100,19 @@ def _decoded(payloads: list[bytes], path: Path, diag: Diagnostics) -> dict[int, 
 
     heads = [h for h in map(_header, payloads) if h is not None]
     if not heads:
-        raise FileFormatError(f"{path}: the capture holds no F1 UDP packet")
+        raise FileFormatError(f"{path}: not an F1 capture: none of its {len(payloads)} datagram(s) has an F1 packet "
+                              f"header (packet format {FORMATS[0]}-{FORMATS[-1]}); record the F1 game's UDP "
+                              "telemetry with `tyrefit record f1`")
+    if len(heads) < len(payloads):
+        diag.warn(f"{len(payloads) - len(heads)} of {len(payloads)} datagram(s) are not F1 packets (no F1 packet "
+                  "header) and were skipped")
     formats = sorted({h[0] for h in heads})
     if formats != [PACKET_FORMAT]:
         other = [f for f in formats if f != PACKET_FORMAT]
         release = ", ".join(f"packet format {f}: f1-packets {RELEASES.get(f, '(no release known)')}" for f in other)
-        raise FileFormatError(f"{path}: the capture is in the F1 game's packet format {other[0]} (game year "
-                              f"{next(h[1] for h in heads if h[0] == other[0])}); this tyrefit reads format "
+        year = f" (game year {next(h[1] for h in heads if h[0] == other[0])})" if other[0] >= 2023 else ""
+        raise FileFormatError(f"{path}: the capture is in the F1 game's packet format {other[0]}{year}; this tyrefit "
+                              "reads format "
                               f"{PACKET_FORMAT} with f1-packets {RELEASES[PACKET_FORMAT]}. The release that reads "
                               f"it: {release}")
     out: dict[int, list] = {MOTION_EX: [], CAR_TELEMETRY: [], LAP_DATA: [], SESSION: []}

@@ -164,6 +164,24 @@ def is_csv(path: Path, head: bytes) -> bool:
 
 
 # ----------------------------------------------------------------------------- reading
+#: the plausible range of the fields a packet is checked on (a datagram outside them is no Data Out packet)
+PLAUSIBLE = {"VelocityZ": (-200.0, 200.0), **{f"TireTemp{w}": (-100.0, 1000.0) for w in WHEELS}}
+NOT_PLAUSIBLE = ("IsRaceOn 0 or 1, finite numbers, a forward speed within 200 m/s and tyre temperatures "
+                 "from -100 to 1000 degF expected")
+
+
+def _plausible(f: dict[str, np.ndarray]) -> np.ndarray:
+    """Samples whose :data:`PLAUSIBLE` fields (those present) are missing or in range."""
+    n = len(next(iter(f.values())))
+    ok = np.ones(n, dtype=bool)
+    for name, (lo, hi) in PLAUSIBLE.items():
+        v = f.get(name)
+        if v is not None:
+            with np.errstate(invalid="ignore"):
+                ok &= np.isnan(v) | ((v >= lo) & (v <= hi))
+    return ok
+
+
 class _Packets(PacketScanner):
     encoding = ENCODING
 
@@ -179,14 +197,25 @@ def decode(payloads: list[bytes], path: Path, diag: Diagnostics) -> dict[str, np
             raise FileFormatError(f"{path}: the capture holds only 'Sled' packets (232 bytes), which carry no tyre "
                                   "temperatures; set the game's Data Out Packet Format to 'Dash' (Car Dash)")
         seen = ", ".join(f"{n} bytes" for n in sorted(sizes)) or "none"
-        raise FileFormatError(f"{path}: no Forza Data Out packet in the capture (lengths seen: {seen}; a Dash "
-                              f"packet has {', '.join(str(n) for n in LAYOUTS if n != 232)} bytes)")
+        raise FileFormatError(f"{path}: not a Forza capture: no Forza Data Out packet in it (lengths seen: {seen}; "
+                              f"a Dash packet has {', '.join(str(n) for n in LAYOUTS if n != 232)} bytes)")
     size = max(dash, key=dash.get)
     other = sum(sizes.values()) - sizes[size]
     if other:
         diag.warn(f"{other} datagram(s) of another length than the {size}-byte {LAYOUTS[size][0]} packets "
                   f"(lengths {', '.join(str(n) for n in sorted(sizes) if n != size)}) skipped")
     arr = np.frombuffer(b"".join(p for p in payloads if len(p) == size), dtype=LAYOUTS[size][1])
+    with np.errstate(invalid="ignore"):
+        ok = np.isin(arr["IsRaceOn"], (0, 1)) & np.logical_and.reduce(
+            [np.isfinite(arr[n]) for n in arr.dtype.names if arr.dtype[n].kind == "f"])
+        ok &= _plausible({n: arr[n].astype(float) for n in PLAUSIBLE})
+    if not ok.any():
+        raise FileFormatError(f"{path}: not a Forza capture: none of its {ok.size} {size}-byte datagram(s) parses as "
+                              f"a Forza Data Out packet ({NOT_PLAUSIBLE}); record with `tyrefit record forza`")
+    if not ok.all():
+        diag.warn(f"{int((~ok).sum())} of {ok.size} {size}-byte datagram(s) do not parse as Forza Data Out packets "
+                  f"({NOT_PLAUSIBLE}) and were skipped")
+        arr = arr[ok]
     out = {name: arr[name].astype(float) for name in arr.dtype.names}
     out["_layout"] = np.array([LAYOUTS[size][0]])
     return out
@@ -239,6 +268,11 @@ def read_csv(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
                                       "number") from None
     if "IsRaceOn" not in values:
         values["IsRaceOn"] = np.ones(len(rows))
+    ok = _plausible(values) & np.isin(values["IsRaceOn"], (0, 1)) if rows else np.ones(0, dtype=bool)
+    if not ok.all():
+        diag.warn(f"{int((~ok).sum())} of {ok.size} row(s) hold values no Forza Data Out packet has ({NOT_PLAUSIBLE}) "
+                  "and were dropped")
+        values = {k: v[ok] for k, v in values.items()}
     return _recording(values, path, "forza-csv", "Forza Data Out CSV (one row per packet)", diag)
 
 

@@ -70,6 +70,8 @@ WHEELS = {"LF": "FL", "RF": "FR", "LR": "RL", "RR": "RR"}
 #: header offset, buffer count, row length (then two pad ints and the buffers' tick count and offset)
 HEADER = struct.Struct("<10i")
 VAR_HEADER_BYTES = 144
+#: irsdk_VarType (char, bool, int, bitfield, float, double) -> bytes per value
+TYPE_BYTES = {0: 1, 1: 1, 2: 4, 3: 4, 4: 4, 5: 8}
 DISK_HEADER_OFFSET, DISK_HEADER = 112, struct.Struct("<Qddii")
 SCALARS = {
     "speed": ("Speed", "m/s"), "accel_x": ("LongAccel", "m/s^2"), "accel_y": ("LatAccel", "m/s^2"),
@@ -107,6 +109,7 @@ def _open(path: Path):
         n_rec = ibt._disk_header.session_record_count
         start, row, tick = ibt._header.var_buf[0].buf_offset, ibt._header.buf_len, ibt._header.tick_rate
         headers = {h.name: (h.type, h.unit or "") for h in ibt._var_headers}  # read now: the map closes
+        layout = [(h.name, h.type, h.offset, h.count) for h in ibt._var_headers]
     except (struct.error, KeyError, ValueError, OSError, IndexError) as exc:
         # pyirsdk raises struct.error past the end of the data and ValueError for an empty map
         ibt.close()
@@ -115,6 +118,12 @@ def _open(path: Path):
     if not names:
         ibt.close()
         raise FileFormatError(f"{path}: the iRacing file declares no telemetry variable")
+    for name, typ, offset, count in layout:
+        width = TYPE_BYTES.get(typ)
+        if width is None or count < 1 or offset < 0 or offset + count * width > row:
+            ibt.close()
+            raise FileFormatError(f"{path}: the iRacing file is damaged: variable {name!r} declares {count} value(s) of "
+                                  f"type {typ} at byte {offset} of a {row}-byte row, which do not fit in it")
     size = path.stat().st_size
     whole = max(0, (size - start) // row) if row > 0 and start > 0 else 0
     return ibt, headers, n_rec, whole, float(tick or 60)
