@@ -138,12 +138,40 @@ def _peaks_from_mf(b_lat: float, b_long: float, c: float, e: float, where: str) 
     ``F = D sin(C atan(B x - E (B x - atan(B x))))`` peaks where the argument is ``tan(pi / (2 C))``;
     with ``u = B x`` that is the root ``u_p`` of ``u - E (u - atan u) = tan(pi / (2 C))``, the same
     for both directions (one C and E).  Peak slips ``x_p = u_p / B`` (lateral: of ``tan(alpha)``)
-    and the stiffness ratio ``k = u_p C``.
+    and the stiffness ratio ``k = u_p C``.  Coefficients whose peak falls outside the tyre model's
+    ranges are refused under the file's own keys, with the values that would do.
     """
     target = math.tan(math.pi / (2.0 * c))
-    u_p = brentq(lambda u: u - e * (u - math.atan(u)) - target, 0.0, 1e6 * (1.0 + target))
-    return {"peak_slip_angle": math.atan(u_p / b_lat), "peak_slip_ratio": u_p / b_long, "shape": c,
-            "stiffness_ratio": u_p * c}
+    # the left side, (1 - E) u + E atan(u), exceeds (1 - E) u - |E| pi / 2, so the root lies below half of
+    # ``top`` (the factor 2 keeps the sign at ``top`` clear of round-off when 1 - E is tiny)
+    top = 2.0 * (target + abs(e) * math.pi / 2.0) / (1.0 - e) + 1.0
+    u_p = brentq(lambda u: (1.0 - e) * u + e * math.atan(u) - target, 0.0, top)
+    k_lo, k_hi = _range("stiffness_ratio", TYRE_PEAK_KEYS)
+    k = u_p * c
+    if not k_lo <= k <= k_hi:
+        e_at = [(u - target) / (u - math.atan(u)) for u in (k_lo / c, k_hi / c)]
+        e_lo, e_hi = e_at[0], min(e_at[1], 1.0)
+        lo, hi = _range("E", TYRE_MF_KEYS)
+        hint = (f"with C={c!r}, give E from {e_lo:.4g} to {e_hi:.4g}" if e_hi > lo and e_lo < hi else
+                f"no E from {lo:g} to {hi:g} does with C={c!r}: give a C further from 1")
+        raise CarFileError(f"{where}: tyre.E: E={e!r} with C={c!r} puts the force peak at B*slip = {u_p:.4g}, "
+                           f"a stiffness ratio B*C of {k:.4g}, which must be from {k_lo:g} to {k_hi:g}; {hint}")
+    out = {"peak_slip_angle": math.atan(u_p / b_lat), "peak_slip_ratio": u_p / b_long, "shape": c,
+           "stiffness_ratio": k}
+    for key, attr, need, unit in (("B_lateral", "peak_slip_angle", u_p / math.tan(_range(
+            "peak_slip_angle", TYRE_PEAK_KEYS)[1]), " 1/rad"), ("B_longitudinal", "peak_slip_ratio",
+                                                              u_p / _range("peak_slip_ratio", TYRE_PEAK_KEYS)[1], "")):
+        lo, hi = _range(attr, TYRE_PEAK_KEYS)
+        if not lo < out[attr] < hi:
+            raise CarFileError(f"{where}: tyre.{key}: {b_lat if key == 'B_lateral' else b_long:g}{unit} with C={c!r} "
+                               f"and E={e!r} puts the force peak at {attr.replace('_', ' ')} {out[attr]:.4g}, "
+                               f"which must be below {hi:g}: give {key} above {need:.4g}{unit}")
+    return out
+
+
+def _range(key: str, table) -> tuple[float, float]:
+    """The (lo, hi) a key table gives ``key``."""
+    return next((lo, hi) for k, _u, lo, hi, _t in table if k == key)
 
 
 def _block(data: dict, key: str, where: str) -> dict:

@@ -35,7 +35,8 @@ CAR_KEYS = (
     ("roll_balance", "roll_balance", "", True, 0.0, 1.0, "a front share between 0 and 1"),
     ("brake_bias", "brake_bias", "", True, 0.0, 1.0, "a front share between 0 and 1"),
     ("diff_lock", "diff_lock", "", False, -1e-12, 1.0 + 1e-12, "a number from 0 (open) to 1 (locked), inclusive"),
-    ("power", "power", "W", False, 0.0, 1e8, "a positive power"),
+    ("power", "power", "W", False, 1e3, 1e7, "a power at the wheels from 1 kW to 10 MW (a number without a unit "
+     "is read in W: write e.g. `power: 700 kW`)"),
     ("steering_ratio", "steering_ratio", "", False, 0.0, 100.0, "a positive ratio"),
     ("gravity", "gravity", "m/s^2", False, 0.0, 100.0, "a positive acceleration"),
 )
