@@ -9,7 +9,8 @@ expansion and the resume manifest, :mod:`.engine` the Dask driver and the result
 from .engine import RESULTS, BatchResult, run_batch, write_table
 from .inputs import expand_inputs
 from .task import TaskOptions, fit_recording, recording_metadata
-from .trend import Trend, read_table, trend
+from .table import read_table
+from .trend import Trend, trend
 
 __all__ = ["BatchResult", "RESULTS", "TaskOptions", "Trend", "expand_inputs", "fit_recording", "read_table",
            "recording_metadata", "run_batch", "trend", "write_table"]

@@ -28,6 +28,7 @@ import pandas as pd
 from scipy import stats
 
 from ..exceptions import TyrefitError
+from .table import check_table, parse_dates
 from .task import PARAMETERS
 
 UNKNOWN = "(unknown)"
@@ -43,6 +44,8 @@ class Trend:
     time_axis: str
     series: list[dict]
     groups: list[dict]
+    #: what the table's check left out or counted once (:func:`~tyrefit.batch.table.check_table`)
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         outliers = [dict(p, corner=s["corner"], parameter=s["parameter"]) for s in self.series
@@ -51,22 +54,8 @@ class Trend:
                   for s in self.series for d in (s["drift"], s.get("drift_by")) if d and d["flagged"]]
         return {"source": self.source, "by": self.by, "alpha": self.alpha, "time_axis": self.time_axis,
                 "recordings": len({p["path"] for s in self.series for p in s["points"]}),
-                "series": list(self.series), "groups": list(self.groups), "outliers": outliers, "drifts": drifts}
-
-
-def read_table(path: str | Path) -> pd.DataFrame:
-    """A batch results table (``results.parquet`` or ``results.csv``); TyrefitError when it is not one."""
-    p = Path(path)
-    if not p.is_file():
-        raise TyrefitError(f"{str(p)!r} does not exist (give the results.parquet that tyrefit batch wrote)")
-    try:
-        df = pd.read_csv(p) if p.suffix.lower() == ".csv" else pd.read_parquet(p, engine="pyarrow")
-    except (OSError, ValueError) as exc:  # pyarrow's errors are ValueError/OSError subclasses
-        raise TyrefitError(f"{str(p)!r} cannot be read as a results table: {exc}") from None
-    missing = [c for c in ("path", "corner", "status", *PARAMETERS) if c not in df.columns]
-    if missing:
-        raise TyrefitError(f"{str(p)!r} is not a tyrefit batch results table (no column {', '.join(missing)})")
-    return df
+                "series": list(self.series), "groups": list(self.groups), "outliers": outliers, "drifts": drifts,
+                "warnings": list(self.warnings)}
 
 
 def _weighted_mean(x: np.ndarray, w: np.ndarray) -> tuple[float, float, float]:
@@ -115,11 +104,11 @@ def _time_axis(df: pd.DataFrame) -> tuple[np.ndarray, str]:
     """Days since the first recording's date, or the recording's position in the table."""
     order = {p: i for i, p in enumerate(dict.fromkeys(df["path"]))}
     if "date" in df.columns and df["date"].notna().all():
-        when = pd.to_datetime(df["date"].astype(str), errors="coerce", utc=True)
+        when = parse_dates(df["date"])
         if when.notna().all():
             days = (when - when.min()).dt.total_seconds().to_numpy() / 86400.0
             return days, "days since the first recording"
-    return df["path"].map(order).to_numpy(dtype=float), "recording order (the table has no dates)"
+    return df["path"].map(order).to_numpy(dtype=float), "recording order (the table has no dates, or not for every recording)"
 
 
 def _by_axis(df: pd.DataFrame, by: str) -> np.ndarray:
@@ -161,7 +150,7 @@ def trend(table: pd.DataFrame, *, by: str | None = None, alpha: float = 0.01, so
     for col in ("track", "compound", "date"):
         if col not in df.columns:
             df[col] = None
-    ok = df[(df["status"] == "ok") & df["corner"].notna()].reset_index(drop=True)
+    ok, warnings = check_table(df)
     if ok.empty:
         raise TyrefitError("the results table holds no fitted recording (every row failed or was skipped)")
     t_all, time_axis = _time_axis(ok)
@@ -190,4 +179,7 @@ def trend(table: pd.DataFrame, *, by: str | None = None, alpha: float = 0.01, so
                 "birge_ratio": q / (n - 1) if n > 1 else None, "points": points,
                 "drift": drift_test(t, x, s, alpha, "time"),
                 "drift_by": None if xb is None else drift_test(xb, x, s, alpha, by)})
-    return Trend(source, by, alpha, time_axis, series, _groups(ok))
+    if not series:
+        raise TyrefitError("no fitted parameter in the results table has a standard error, so no series can be "
+                           "tested (rerun tyrefit batch: it writes p1_stderr ... beside each parameter)")
+    return Trend(source, by, alpha, time_axis, series, _groups(ok), tuple(warnings))

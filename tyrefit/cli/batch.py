@@ -11,7 +11,7 @@ from typing import Optional
 import typer
 
 from ..report import terminal as show
-from .app import app, console, err_console
+from .app import app, console, err_console, print_warnings
 
 
 @app.command()
@@ -65,6 +65,7 @@ def trend(
     df = read_table(table)
     column = f"{by}_C" if by in ("track_temp", "ambient_temp") else by
     doc = run_trend(df, by=column, alpha=alpha, source=table).to_dict()
+    print_warnings([f"{table}: {w}" for w in doc["warnings"]])
     show.trend(console, doc)
     if report_:
         from ..report.trend import trend_report_html
