@@ -76,7 +76,8 @@ def check_file_output(path: PathLike, option: str = "output") -> Path:
     if str(path) == "" or p.name in ("", ".", ".."):
         raise OutputError(f"{option} {str(path)!r}: give a file name")
     if p.is_dir():
-        raise OutputError(f"{option} {str(p)!r} is a folder; give a file name, e.g. {p / 'out'}")
+        raise OutputError(f"{option} {str(p)!r} is a folder; give a file name that is not a folder, or move the "
+                          "folder away")
     why = _parent_problem(p)
     if why:
         raise OutputError(f"{option} {str(p)!r} cannot be written: {why}")
@@ -132,8 +133,15 @@ def check_outputs(inputs: Iterable[PathLike | None], files: dict[str, PathLike |
         if folder is None:
             continue
         f = Path(folder)
+        if f.is_symlink() and not f.exists():
+            raise OutputError(f"{option} {str(f)!r} is a symbolic link that leads to no folder (a loop or a dangling "
+                              "link); give a real folder")
         if f.exists() and not f.is_dir():
             raise OutputError(f"{option} {str(f)!r} is a file, not a folder; give a folder name")
+        for n in names:
+            if (f / n).is_dir():
+                raise OutputError(f"{option} {str(f)!r}: {str(f / n)!r} is a folder where tyrefit writes its file "
+                                  f"{n}; move that folder away, or give another {option} folder")
         targets.extend((option, f / n) for n in names)
     for option, target in targets:
         real, ident = _identity(target)

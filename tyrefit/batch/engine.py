@@ -23,8 +23,7 @@ from typing import Callable
 from ..io.loader import sha256_of
 from ..outputs import atomic_write_bytes, atomic_write_text, check_outputs, output_folder
 from .cluster import open_client
-from .inputs import (MANIFEST, expand_inputs, load_manifest, manifest_text, options_key, params_names,
-                     reusable)
+from .inputs import MANIFEST, collect_inputs, load_manifest, manifest_text, options_key, params_names, reusable
 from .task import PARAMETERS, TaskOptions, fit_recording
 
 RESULTS = ("results.parquet", "results.csv")
@@ -53,6 +52,8 @@ class BatchResult:
     workers: int
     #: per worker process (pid): the peak resident memory its tasks reported [MB]
     peak_rss_mb: dict[int, float] = field(default_factory=dict)
+    #: the entries of the inputs not read, each ``{"path", "why"}`` (:func:`~tyrefit.batch.inputs.collect_inputs`)
+    skipped: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         failed = sorted({r["path"]: r["error"] for r in self.rows if r.get("status") == "failed"}.items())
@@ -62,6 +63,7 @@ class BatchResult:
                 "peak_rss_mb": {str(k): v for k, v in self.peak_rss_mb.items()},
                 "results": [str(Path(self.folder) / n) for n in RESULTS],
                 "failures": [{"path": p, "error": e} for p, e in failed],
+                "skipped": [dict(s) for s in self.skipped],
                 "rows": list(self.rows)}
 
 
@@ -103,8 +105,8 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     """
     t0 = time.perf_counter()
     options = options or TaskOptions()
-    files = expand_inputs(inputs)
     out = Path(folder)
+    files, skipped = collect_inputs(inputs, own=[out / name for name in RESULTS])
     check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out, [*RESULTS, MANIFEST])})
     if options.car is not None:  # checked once here (a bad car file is one clear error, not a failed row each)
         from dataclasses import replace
@@ -113,6 +115,10 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
 
         load_car(options.car)
         options = replace(options, car=str(Path(options.car).resolve()), car_sha256=sha256_of(Path(options.car)))
+    if options.channel_map is not None:  # a map that does not load is one clear error, before any worker starts
+        from ..io.channel_map import resolve_channel_map
+
+        resolve_channel_map(options.channel_map)
     out = output_folder(out, "-o")
     shas = [sha256_of(f) for f in files]
     names = params_names(files, shas)
@@ -121,7 +127,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     key = options_key(options)
     manifest = load_manifest(out)
     paths = [str(f.resolve()) for f in files]
-    todo = [i for i, p in enumerate(paths) if not reusable(manifest.get(p), shas[i], key)]
+    todo = [i for i, p in enumerate(paths) if not reusable(manifest.get(p), shas[i], key, params_dir / names[i])]
     resumed = len(files) - len(todo)
     peaks: dict[int, float] = {}
     counts = {"done": resumed, "failed": 0, "running": 0, "total": len(files)}
@@ -147,7 +153,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     write_table(rows, out)
     failed = sum(1 for p in paths if manifest[p]["status"] == "failed")
     return BatchResult(str(out), rows, len(files), len(todo), resumed, failed, time.perf_counter() - t0,
-                       address, n_workers, peaks)
+                       address, n_workers, peaks, skipped)
 
 
 def _gather(client, futures: dict, paths, shas, names, key, manifest, out: Path, params_dir: Path, counts: dict,

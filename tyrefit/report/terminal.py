@@ -318,10 +318,13 @@ def batch(con: Console, doc: dict) -> None:
         con.print(f"  … and {len(by_path) - BATCH_LIST} more recordings in the results table", highlight=False)
     for f in doc["failures"]:
         con.print(f"[red]failed:[/red] {f['path']}: {f['error']}", highlight=False, soft_wrap=True)
+    skipped = doc.get("skipped", [])
+    for s in skipped[:BATCH_LIST]:
+        con.print(f"[yellow]skipped:[/yellow] {s['path']}: {s['why']}", highlight=False, soft_wrap=True)
     peaks = doc["peak_rss_mb"]
     memory = f"; peak memory per worker {max(peaks.values()):.0f} MB" if peaks else ""
     con.print(f"{doc['recordings']} recordings: {doc['fitted']} fitted, {doc['resumed']} unchanged since the last run "
-              f"(kept), {doc['failed']} failed; {doc['seconds']:.1f} s on {doc['workers'] or 'no'} worker(s) at "
+              f"(kept), {doc['failed']} failed{f', {len(skipped)} skipped' if skipped else ''}; {doc['seconds']:.1f} s on {doc['workers'] or 'no'} worker(s) at "
               f"{doc['scheduler']}{memory}", highlight=False)
     con.print(f"results written to {', '.join(doc['results'])}", highlight=False)
 
