@@ -95,6 +95,9 @@ def compare(files: Sequence["ParamsFile"], tel: "Telemetry", *, holdout: Sequenc
     missing = [lp for lp in holdout if lp not in tel.lap_numbers]
     if missing:
         raise TyrefitError(f"held-out lap(s) {missing} are not in {tel.meta.source}; laps: {tel.lap_numbers}")
+    if holdout and not [lp for lp in tel.lap_numbers if lp not in set(holdout)]:
+        raise TyrefitError(f"--holdout-laps holds out every lap of {tel.meta.source} ({', '.join(map(str, holdout))}): "
+                           "no lap is left to fit; hold out fewer laps, e.g. the last one")
     common = set.intersection(*[set(f.corners) for f in files]) & set(tel.corners)
     wanted = [c for c in (corners or CORNERS) if c in common]
     if not wanted:

@@ -40,6 +40,10 @@ def diagnose(
     held = parse_laps(holdout_laps, "--holdout-laps")
     pf = P.load(params_, trust_terms=trust_terms)
     tel = load_all([file], map_)[0]
+    if discover:  # the laps are known now: say before the diagnosis when none is left to fit
+        from ..diagnostics.diagnose import discovery_laps
+
+        discovery_laps(tel, held)
     wanted = parse_corners(corners)
     n = len(wanted or [c for c in pf.corners if c in tel.corners])
     with progress(n, "diagnosing") as prog:

@@ -424,9 +424,14 @@ def discovery_laps(tel: "Telemetry", holdout_laps: Sequence[int] | None = None) 
         fit_laps = [lap for lap in complete if lap not in held and lap < max(held)]
     else:
         held, fit_laps = complete[-1:], complete[:-1]
+    laps = ", ".join(map(str, complete)) or "none"
+    if holdout_laps and not fit_laps and len(complete) >= 2:
+        raise TyrefitError(f"--holdout-laps {', '.join(map(str, held))}: no lap is left to fit (discovery fits the "
+                           f"complete laps before the first held-out one; the recording's complete laps: {laps}); "
+                           f"hold out fewer or later laps, e.g. --holdout-laps {complete[-1]}")
     if not fit_laps or not held:
         raise TyrefitError(f"discovery needs at least two complete laps, one fitted and one held out; the "
-                           f"recording has {len(complete)} ({', '.join(map(str, complete)) or 'none'})")
+                           f"recording has {len(complete)} ({laps})")
     return fit_laps, held
 
 

@@ -40,6 +40,7 @@ reads it back, and the parameter file records it per input (``provenance.inputs`
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import replace
 from pathlib import Path
@@ -51,6 +52,7 @@ from ..exceptions import ChannelMissingError
 from ..io.schema import CORNERS, DERIVE_INPUTS, MODEL_INPUTS
 from ..io.telemetry import Telemetry, derived_to_provenance
 from .car import FRONT, Car
+from .errors import VehicleError
 
 __all__ = ["IMU_CUTOFF_HZ", "V_MIN", "derive", "derive_file", "lowpass"]
 
@@ -130,8 +132,18 @@ def _static_loads(car: Car) -> np.ndarray:
     return np.array([0.5 * car.weight_front * w] * 2 + [0.5 * (1.0 - car.weight_front) * w] * 2)
 
 
+def check_cutoff(cutoff_hz: float) -> float:
+    """``cutoff_hz`` if it is a low-pass cut-off: a finite frequency above 0 Hz."""
+    if not (isinstance(cutoff_hz, (int, float)) and math.isfinite(cutoff_hz) and cutoff_hz > 0):
+        raise VehicleError(f"--imu-cutoff {cutoff_hz!r}: give the low-pass cut-off of the IMU channels as a frequency "
+                           f"above 0 Hz, e.g. {IMU_CUTOFF_HZ:g} (a cut-off at or above half the sample rate leaves "
+                           "them unfiltered)")
+    return float(cutoff_hz)
+
+
 def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Telemetry:
     """A copy of ``tel`` with the wheel inputs it lacks estimated from its motion (module docstring)."""
+    check_cutoff(cutoff_hz)
     m, how = _motion(tel, cutoff_hz)
     v, ax, ay, r = m["speed"], m["accel_x"], m["accel_y"], m["yaw_rate"]
     ws = car.wheel_states_from_motion(v, ax, ay, r)
@@ -206,6 +218,7 @@ def derive_file(path: str | os.PathLike, car_path: str | os.PathLike, out_path: 
     from ..outputs import check_outputs
     from .carfile import load_car
 
+    check_cutoff(cutoff_hz)
     check_outputs([path, car_path], {"output": out_path})
     car = load_car(car_path)
     tel = derive(load(path, channel_map, inputs=DERIVE_INPUTS), car, cutoff_hz=cutoff_hz)
