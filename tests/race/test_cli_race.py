@@ -51,6 +51,9 @@ def test_strategy_command(fitted_params, tmp_path, capsys):
     (["--lengths", "2,9"], "stint lengths must be from 1 to 4 (the race's laps), got 9"),
     (["--tolerance", "-1"], "tolerance must be a number of seconds >= 0"),
     (["--max-stops", "-1"], "largest number of stops must be a whole number from 0 to 3, got -1"),
+    (["--max-stops", "4"], "from 0 to 3, got 4: a 4-lap race has at most 3 (each stint runs a lap or more)"),
+    (["--race-laps", "1000000000"], "got 1000000000 (a race of more laps is not a race"),
+    (["--lengths", "1-5000"], "got 5, 6, 7, 8, 9, … (4996 in all)"),
     (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler"),
 ])
 def test_strategy_bad_input(fitted_params, tmp_path, capsys, extra, message):
@@ -62,7 +65,9 @@ def test_strategy_bad_input(fitted_params, tmp_path, capsys, extra, message):
 
 @pytest.mark.parametrize("extra, message", [
     (["--compound", "hypersoft"], "unknown compound 'hypersoft'"),
-    (["--laps", "0"], "laps must be"),
+    (["--laps", "0"], "the race needs a whole number of laps from 1 to 200, got 0"),
+    (["--laps", "100000"], "got 100000 (a race of more laps is not a race"),
+    (["--check", "-1"], "--check -1: give 0 (no check) or a refinement from 1 to 20"),
     (["--grid", "0.01"], "grid step"),
     (["--wear-scale", "-2"], "wear scale"),
 ])

@@ -120,12 +120,12 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
 
         resolve_channel_map(options.channel_map)
     out = output_folder(out, "-o")
+    manifest = load_manifest(out)
     shas = [sha256_of(f) for f in files]
     names = params_names(files, shas)
     check_outputs([*map(str, files), options.channel_map, options.car], folders={"-o": (out / PARAMS_DIR, names)})
     params_dir = output_folder(out / PARAMS_DIR, "-o")
     key = options_key(options)
-    manifest = load_manifest(out)
     paths = [str(f.resolve()) for f in files]
     todo = [i for i, p in enumerate(paths) if not reusable(manifest.get(p), shas[i], key, params_dir / names[i])]
     resumed = len(files) - len(todo)
