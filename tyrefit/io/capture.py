@@ -132,10 +132,13 @@ def ipv4_address(host: str, option: str) -> str:
         return str(ipaddress.IPv4Address(host))
     except ValueError:
         pass
-    try:
-        infos = socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
-    except (socket.gaierror, UnicodeError):
-        infos = []
+    infos = []
+    # a name of digits and dots is a mistyped address ("1.2.3" would resolve to 1.2.0.3), not a host name
+    if host.strip() and not set(host) <= set("0123456789."):
+        try:
+            infos = socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)
+        except (socket.gaierror, UnicodeError):
+            pass
     if not infos:
         raise RecorderError(f"{option} {host!r} is not a valid IPv4 address (four numbers from 0 to 255, e.g. "
                          "192.168.1.20) nor a known host name")
