@@ -150,6 +150,8 @@ def trend(table: pd.DataFrame, *, by: str | None = None, alpha: float = 0.01, so
     for col in ("track", "compound", "date"):
         if col not in df.columns:
             df[col] = None
+    if "recording" not in df.columns:
+        df["recording"] = [Path(str(p)).name for p in df["path"]] if "path" in df.columns else None
     ok, warnings = check_table(df)
     if ok.empty:
         raise TyrefitError("the results table holds no fitted recording (every row failed or was skipped)")
