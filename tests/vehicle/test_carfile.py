@@ -152,3 +152,46 @@ def test_car_from_dict_rejects_what_the_car_rejects():
     data = _sample()
     assert car_from_dict(data) == Car()
     assert np.isclose(car_from_dict(data, where="x").mass, 740.0)
+
+
+def _mf_car(tmp_path, c, e, b_lat=10, b_long=12):
+    text = sample_car_path().read_text().split("\ntyre:")[0]
+    path = tmp_path / "mf.yaml"
+    path.write_text(text + f"\ntyre:\n  B_lateral: {b_lat} 1/rad\n  B_longitudinal: {b_long}\n  C: {c}\n  E: {e}\n")
+    return path
+
+
+def test_mf_coefficients_with_e_zero_peak_where_the_arctangent_is_pi_over_2c(tmp_path):
+    # with E = 0 the argument is B x, so the peak is at B x = tan(pi / (2 C)) exactly
+    car = load_car(_mf_car(tmp_path, 1.3, 0))
+    u = math.tan(math.pi / 2.6)
+    assert car.tyre.stiffness_ratio == pytest.approx(1.3 * u, rel=1e-12)
+    assert car.tyre.peak_slip_angle == pytest.approx(math.atan(u / 10), rel=1e-12)
+    assert car.tyre.peak_slip_ratio == pytest.approx(u / 12, rel=1e-12)
+    assert car.tyre.curvature_e == pytest.approx(0.0, abs=1e-12)
+
+
+def test_mf_edge_values_inside_their_ranges_load_or_are_refused_under_the_files_keys(tmp_path):
+    assert load_car(_mf_car(tmp_path, "1.9999999", "0.9999999999")).tyre.shape == pytest.approx(1.9999999)
+    with pytest.raises(CarFileError, match=r"tyre\.E: E=0\.9999999999 with C=1\.0000000001 puts the force peak .* no E "
+                                           r"from -50 to 1 does with C=1\.0000000001: give a C further from 1"):
+        load_car(_mf_car(tmp_path, "1.0000000001", "0.9999999999"))
+    with pytest.raises(CarFileError, match=r"tyre\.E: E=-49\.0 with C=1\.3 .* give E from -16\.45 to 0\.8088"):
+        load_car(_mf_car(tmp_path, 1.3, -49))
+    load_car(_mf_car(tmp_path, 1.3, -16.4))
+    with pytest.raises(CarFileError, match=r"tyre\.B_lateral: 0\.5 1/rad with C=1\.3 and E=0\.0 puts the force peak at "
+                                           r"peak slip angle 1\.383, which must be below 0\.5: give B_lateral above 4\.827 1/rad"):
+        load_car(_mf_car(tmp_path, 1.3, 0, b_lat=0.5))
+
+
+@pytest.mark.parametrize("power, ok", [("700", False), ("999 W", False), ("1.5 kW", True), ("700 kW", True),
+                                       ("9.9 MW", True), ("20 MW", False)])
+def test_power_is_a_cars_power(tmp_path, power, ok):
+    path = tmp_path / "car.yaml"
+    path.write_text(sample_car_path().read_text().replace("power: 700 kW", f"power: {power}"))
+    if ok:
+        assert load_car(path).power > 1e3
+    else:
+        with pytest.raises(CarFileError, match=r"power: .* is out of range; it must be a power at the wheels from 1 kW "
+                                               r"to 10 MW \(a number without a unit is read in W"):
+            load_car(path)
