@@ -99,3 +99,20 @@ def test_groups_per_track_and_compound_and_the_report(tmp_path):
         trend(table, by="track")
     with pytest.raises(TyrefitError, match="no fitted recording"):
         trend(table[table["status"] == "failed"])
+
+
+def test_repeated_rows_count_once_and_bad_dates_fall_back_to_the_recording_order():
+    rng = np.random.default_rng(5)
+    table = _table(0.73 + rng.normal(0, 1e-3, 4), 1e-3)
+    once = trend(table).to_dict()
+    thrice = trend(pd.concat([table] * 3)).to_dict()
+    assert [s["n"] for s in thrice["series"]] == [s["n"] for s in once["series"]] == [4] * 12
+    assert thrice["recordings"] == 4 and thrice["series"][0]["weighted_mean"] == once["series"][0]["weighted_mean"]
+    assert thrice["warnings"] == ["32 row(s) repeat a recording and corner already in the table (e.g. "
+                                  "/season/r00.mcap FL); each recording is counted once (its last row)"]
+    dated = table.copy()
+    dated.loc[dated["recording"] == "r01.mcap", "date"] = "not-a-date"
+    doc = trend(dated).to_dict()
+    assert doc["time_axis"].startswith("recording order")
+    assert doc["warnings"] == ["4 row(s) have a date that is not a date ('not-a-date'); the drift is tested against "
+                               "the recording order"]

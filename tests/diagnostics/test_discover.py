@@ -372,3 +372,18 @@ def test_diagnose_discover_writes_the_term_json_and_report(synth_cache, tmp_path
     assert resolve(f"{disc['file']}:{disc['class']}").name == f"discovered_{CORNER}"
     assert f"--add {disc['file']}:{disc['class']}" in " ".join(out.split())
     assert "<b>Discovery</b>" in (tmp_path / "r.html").read_text()
+
+
+def test_held_out_laps_that_leave_none_to_fit_are_named():
+    from types import SimpleNamespace
+
+    from tyrefit.diagnostics.diagnose import discovery_laps
+
+    tel = SimpleNamespace(meta=SimpleNamespace(laps=[SimpleNamespace(lap=k, complete=True) for k in (1, 2, 3)]),
+                          lap_numbers=[1, 2, 3])
+    assert discovery_laps(tel, [3]) == ([1, 2], [3])
+    assert discovery_laps(tel) == ([1, 2], [3])
+    with pytest.raises(TyrefitError, match=r"--holdout-laps 1, 2, 3: no lap is left to fit \(discovery fits the "
+                                           r"complete laps before the first held-out one; the recording's complete "
+                                           r"laps: 1, 2, 3\); hold out fewer or later laps, e\.g\. --holdout-laps 3"):
+        discovery_laps(tel, [1, 2, 3])

@@ -75,7 +75,7 @@ def mutated(draw: st.DrawFn, packets: list[bytes]) -> list[bytes]:
 def _read(datagrams: list[bytes], fmt, reader) -> None:
     """Read the datagrams as a capture: a recording of increasing times, or a TyrefitError."""
     try:
-        rec = _read_strict(datagrams, fmt, reader)
+        rec, _ = _read_strict(datagrams, fmt, reader)
     except TyrefitError:
         return
     for ch in rec.channels.values():
@@ -108,9 +108,24 @@ def test_random_datagrams_are_not_a_capture(reader, fmt):
 
 
 def _read_strict(datagrams, fmt, reader):
+    """(the recording the reader makes of the datagrams written as a capture, its warnings)."""
+    diag = Diagnostics()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "c.mcap"
         write_capture(path, [(i * 50_000_000, d) for i, d in enumerate(datagrams)], fmt)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TyrefitWarning)
-            return reader(path, None, Diagnostics())
+            return reader(path, None, diag), diag.warnings
+
+
+def test_foreign_datagrams_among_a_games_packets_are_skipped_and_counted():
+    junk = [bytes(range(60)) * 5, b"\xff" * 331, b"hello"]
+    rec, said = _read_strict(F1_PACKETS + junk, f1_capture.F1, f1.read_capture)
+    assert "3 of 63 datagram(s) are not F1 packets (no F1 packet header) and were skipped" in said
+    assert "tread_temp_FL" in rec.channels
+    real = [_forza_packet(331, k) for k in range(20)]
+    bad = bytearray(real[3])
+    bad[0:4] = (7).to_bytes(4, "little")  # IsRaceOn 7: no Data Out packet
+    rec, said = _read_strict(real[:3] + [bytes(bad)] + real[4:], forza.FORMAT, forza.read_capture)
+    assert any(w.startswith("1 of 20 331-byte datagram(s) do not parse as Forza Data Out packets") for w in said)
+    assert rec.channels["speed"].t.size == 19

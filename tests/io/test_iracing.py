@@ -197,3 +197,13 @@ def test_a_file_cut_in_its_headers_and_a_wrong_file_are_refused(tmp_path):
         assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
         assert not (tmp_path / "o.mcap").exists()
     assert "not a iracing capture (iRacing disk telemetry" in proc.stderr
+
+
+def test_a_variable_whose_values_do_not_fit_its_row_is_a_damaged_file(tmp_path):
+    path = write_ibt(tmp_path / "run.ibt", n=20)
+    data = bytearray(path.read_bytes())
+    struct.pack_into("<i", data, 144 + 3 * 144 + 8, 2 ** 28)  # Speed, the fourth variable header: its count
+    path.write_bytes(bytes(data))
+    with pytest.raises(FileFormatError, match=r"the iRacing file is damaged: variable 'Speed' declares 268435456 "
+                                              r"value\(s\) of type 4 at byte 16 of a \d+-byte row"):
+        tio.load(path, inputs=DERIVE_INPUTS)

@@ -184,3 +184,14 @@ def test_derive_file_writes_mcap_with_the_derived_channels_in_its_provenance(tmp
     with pytest.raises(OutputError, match="is the input file"):
         derive_file(src, sample_car_path(), src)
     assert load_car(sample_car_path()) == Car()
+
+
+@pytest.mark.parametrize("cutoff", [0.0, -5.0, float("nan"), float("inf")])
+def test_the_imu_cutoff_is_a_frequency_above_zero(cutoff):
+    from tyrefit.exceptions import TyrefitError
+    from tyrefit.vehicle.derive import check_cutoff
+
+    with pytest.raises(TyrefitError, match=r"--imu-cutoff .*: give the low-pass cut-off of the IMU channels as a "
+                                           r"frequency above 0 Hz, e\.g\. 5"):
+        check_cutoff(cutoff)
+    assert check_cutoff(2) == 2.0
