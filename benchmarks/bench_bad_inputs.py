@@ -1,9 +1,9 @@
 """How long the CLI takes to refuse each case of the bad-input corpus (scripts/make_bad_inputs.py).
 
-    python benchmarks/bench_bad_inputs.py [--repeat N]
+    python benchmarks/bench_bad_inputs.py [--repeat N] [--kind KIND ...]
 
 Runs every case through the installed ``tyrefit`` console script, N times (default 1), and prints
-the wall time per case (the fastest of the N runs), with the Python start-up time of
+the wall time per case (the fastest of the N runs; ``--kind``: only the cases of those kinds), with the Python start-up time of
 ``tyrefit --help`` for comparison. The goal: every refused case within 5 s on a 2-core machine.
 """
 
@@ -38,11 +38,12 @@ def _run(argv: list[str], env: dict, cwd: str) -> tuple[float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--kind", nargs="*", default=None, help="only the cases of these kinds (e.g. race games car)")
     args = ap.parse_args()
     script = str(Path(sys.executable).with_name("tyrefit"))
     with tempfile.TemporaryDirectory(prefix="tyrefit-corpus-") as tmp:
         root = Path(tmp) / "corpus"
-        cases = _corpus().build(root)
+        cases = [c for c in _corpus().build(root) if args.kind is None or c.kind in args.kind]
         env = {**os.environ, "TYREFIT_CACHE": os.environ.get("TYREFIT_CACHE", str(Path(tmp) / "cache"))}
         startup = min(_run([script, "--help"], env, tmp)[0] for _ in range(3))
         print(f"python start-up (tyrefit --help): {startup:.2f} s")
