@@ -4,19 +4,27 @@
 result's sources say which channels were estimated, so the parameter file records them
 (``provenance.inputs[].derived``).
 
-:func:`input_uncertainty` refits under perturbed car parameters, one at a time, each to both ends of
-its range (:data:`PERTURBATIONS`: mass +-2 %, CoG height +-10 %, aero (ClA and CdA together)
-+-10 %, roll-stiffness distribution +-10 %), and reports per corner and parameter:
+:func:`input_uncertainty` refits under perturbed car and tyre parameters, one at a time, each to
+both ends of its range (:data:`~tyrefit.vehicle.uncertainty.PERTURBATIONS`: mass +-2 %, CoG height
++-10 %, aero (ClA and CdA together) +-10 %, roll-stiffness distribution +-10 %, peak slip angle +-15 %,
+peak slip ratio +-20 %, slip-curve stiffness ratio +-15 %), and once with each other combined-slip
+law, and reports per corner and parameter:
 
 ``value``, ``stderr``
     the fit with the car as described, and its statistical standard error;
 ``by_input``
-    the value at the low and the high end of each perturbation;
+    the value at the low and the high end of each perturbation, and ``combined_slip``: the value
+    with each other law;
+``half_ranges``
+    per source, ``|high - low| / 2``; for the combined-slip law the largest change from the
+    described law (a choice between laws has no centre: the band has to reach every law);
 ``input_spread``
-    the root sum of squares of the half-ranges ``|high - low| / 2`` (each range read as one standard
-    deviation, the perturbations independent);
+    the root sum of squares of the half-ranges (each range read as one standard deviation, the
+    sources independent);
 ``input_worst``
-    the sum of the half-ranges (every car parameter at the end of its range, to first order).
+    the sum of the half-ranges (every source at the end of its range, to first order);
+``input_dominant``
+    the source with the largest half-range.
 
 The result is a plain dict (numbers, strings, lists), ready for a fit report or a YAML/JSON file.
 """
@@ -25,78 +33,98 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Iterable, Mapping
 
 from .fitting import FitResult, fit
 from .io.schema import DERIVE_INPUTS, MODEL_INPUTS, split_column
 from .io.telemetry import Telemetry
 from .vehicle.car import Car
-from .vehicle.carfile import perturbed
 from .vehicle.derive import derive
+from .vehicle.record import car_record
+from .vehicle.uncertainty import LAW_KEY, PERTURBATIONS, other_laws, perturbed_car, with_law
 
 __all__ = ["PERTURBATIONS", "compare_fits", "fit_derived", "format_input_uncertainty", "input_uncertainty",
            "motion_only", "with_derived_sources"]
 
-#: car parameter (``aero``: ClA and CdA together) -> relative half-range of the perturbation
-PERTURBATIONS: dict[str, float] = {"mass": 0.02, "cog_height": 0.10, "aero": 0.10, "roll_balance": 0.10}
-
-
-def with_derived_sources(result: FitResult, tels: Telemetry | Iterable[Telemetry]) -> FitResult:
-    """``result`` whose ``sources`` also list each input's derived channels (``meta.derived``)."""
+def with_derived_sources(result: FitResult, tels: Telemetry | Iterable[Telemetry], car: Car | None = None,
+                         car_path: str | os.PathLike | None = None) -> FitResult:
+    """``result`` whose ``sources`` also list each input's derived channels (``meta.derived``) and, with
+    ``car``, the car description that derived them (:func:`tyrefit.vehicle.record.car_record`)."""
     tels = [tels] if isinstance(tels, Telemetry) else list(tels)
-    sources = [{**s, "derived": dict(t.meta.derived)} if t.meta.derived else dict(s)
-               for s, t in zip(result.sources, tels)]
+    record = car_record(car, car_path) if car is not None else None
+    sources = []
+    for s, t in zip(result.sources, tels):
+        entry = {**s, "derived": dict(t.meta.derived)} if t.meta.derived else dict(s)
+        if record is not None and t.meta.derived:
+            entry["car"] = record
+        sources.append(entry)
     return dataclasses.replace(result, sources=sources)
 
 
-def fit_derived(tel: Telemetry, car: Car, **fit_kwargs) -> FitResult:
-    """Derive the wheel inputs ``tel`` lacks with ``car`` and fit (keyword arguments as :func:`tyrefit.fitting.fit`)."""
+def fit_derived(tel: Telemetry, car: Car, *, car_path: str | os.PathLike | None = None, **fit_kwargs) -> FitResult:
+    """Derive the wheel inputs ``tel`` lacks with ``car`` and fit (keyword arguments as :func:`tyrefit.fitting.fit`);
+    the result's sources record the car (``car_path``: the file it was read from)."""
     derived = derive(tel, car)
-    return with_derived_sources(fit(derived, **fit_kwargs), derived)
+    return with_derived_sources(fit(derived, **fit_kwargs), derived, car, car_path)
 
 
 def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1", "p2", "p3"),
-                      perturbations: Mapping[str, float] | None = None, **fit_kwargs) -> dict:
-    """Spread of the fitted parameters under perturbed car parameters (module docstring).
+                      perturbations: Mapping[str, float] | None = None, laws: bool = True, **fit_kwargs) -> dict:
+    """Spread of the fitted parameters under perturbed car and tyre parameters (module docstring).
 
     ``tel``: telemetry whose wheel inputs are (or are to be) derived; ``fit_kwargs`` go to every fit
-    (``laps=``, ``corners=``, ``model=``, ...).
+    (``laps=``, ``corners=``, ``model=``, ...); ``laws``: also refit with the other combined-slip laws.
     """
     names = list(names)
     perturbations = dict(PERTURBATIONS if perturbations is None else perturbations)
     base = fit_derived(tel, car, **fit_kwargs)
-    ends: dict[str, tuple[FitResult, FitResult]] = {}
+    ends: dict[str, tuple[FitResult, ...]] = {}
     for key, rel in perturbations.items():
-        ends[key] = tuple(fit_derived(tel, perturbed(car, **{key: 1.0 + sign * rel}), **fit_kwargs)
+        ends[key] = tuple(fit_derived(tel, perturbed_car(car, key, 1.0 + sign * rel), **fit_kwargs)
                           for sign in (-1.0, 1.0))
+    alternatives = other_laws(car) if laws else []
+    by_law = {law: fit_derived(tel, with_law(car, law), **fit_kwargs) for law in alternatives}
     corners: dict[str, dict] = {}
     for c, f in base.corners.items():
         block: dict[str, dict] = {}
         for n in names:
             est = f.params[n]
-            by_input = {key: [float(lo[c].params[n].value), float(hi[c].params[n].value)]
-                        for key, (lo, hi) in ends.items()}
-            halves = [abs(h - lo) / 2.0 for lo, h in by_input.values()]
+            by_input: dict = {key: [float(r[c].params[n].value) for r in rs] for key, rs in ends.items()}
+            halves = {key: abs(hi - lo) / 2.0 for key, (lo, hi) in by_input.items()}
+            if by_law:
+                by_input[LAW_KEY] = {law: float(r[c].params[n].value) for law, r in by_law.items()}
+                halves[LAW_KEY] = max(abs(v - float(est.value)) for v in by_input[LAW_KEY].values())
             block[n] = {"value": float(est.value),
                         "stderr": None if est.stderr is None or not math.isfinite(est.stderr) else float(est.stderr),
-                        "input_spread": math.sqrt(sum(x * x for x in halves)), "input_worst": sum(halves),
-                        "by_input": by_input}
-        corners[c] = {"parameters": block, "rmse_C": float(f.rmse),
-                      "rmse_by_input_C": {key: [float(lo[c].rmse), float(hi[c].rmse)]
-                                          for key, (lo, hi) in ends.items()}}
+                        "input_spread": math.sqrt(sum(x * x for x in halves.values())),
+                        "input_worst": sum(halves.values()),
+                        "input_dominant": max(halves, key=halves.get) if halves else None,
+                        "half_ranges": halves, "by_input": by_input}
+        rmse_by = {key: [float(r[c].rmse) for r in rs] for key, rs in ends.items()}
+        rmse_by.update({f"{LAW_KEY}={law}": [float(r[c].rmse)] for law, r in by_law.items()})
+        corners[c] = {"parameters": block, "rmse_C": float(f.rmse), "rmse_by_input_C": rmse_by}
     return {"perturbations": {k: float(v) for k, v in perturbations.items()},
+            "combined_slip": {"described": car.tyre.combined_slip, "others": alternatives},
+            "refits": 1 + 2 * len(ends) + len(by_law),
             "derived_channels": sorted(base.sources[0].get("derived", {})), "corners": corners}
 
 
 def format_input_uncertainty(report: dict) -> str:
     """The report of :func:`input_uncertainty` as text lines for a fit report."""
     ranges = ", ".join(f"{k} +-{100 * v:g} %" for k, v in report["perturbations"].items())
-    lines = [f"[[Input uncertainty]] refits under perturbed car parameters ({ranges})"]
+    laws = report.get("combined_slip", {})
+    if laws.get("others"):
+        ranges += f"; combined slip {laws['described']} against {', '.join(laws['others'])}"
+    lines = [f"[[Input uncertainty]] {report.get('refits', '')} refits under perturbed car and tyre parameters "
+             f"({ranges})"]
     for c, block in report["corners"].items():
         for n, e in block["parameters"].items():
             se = f"{e['stderr']:.4g}" if e["stderr"] is not None else "n/a"
+            dom = e.get("input_dominant")
+            share = f", dominant {dom} +/- {e['half_ranges'][dom]:.4g}" if dom else ""
             lines.append(f"    {c} {n:<4s} {e['value']:12.6g}  stat +/- {se:<10s} input +/- {e['input_spread']:.4g} "
-                         f"(worst {e['input_worst']:.4g})")
+                         f"(worst {e['input_worst']:.4g}{share})")
     return "\n".join(lines)
 
 

@@ -62,6 +62,7 @@ from .model.parameters import Parameters
 from .model.simulator import GapPolicy
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .outputs import atomic_write_text
+from .vehicle.record import annotate_parameters, params_car_block, recorded_car
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fitting import FitResult
@@ -149,6 +150,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
         "model": model_spec(result.model, base=base),
         "corners": corners,
         "skipped": dict(result.skipped),
+        **({"car": car} if (car := params_car_block(result.sources)) else {}),
         "provenance": {
             "inputs": [{"path": s["path"], "sha256": s["sha256"], **({"derived": dict(s["derived"])}
                                                                     if s.get("derived") else {})}
@@ -166,9 +168,15 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
     }
 
 
-def write(result: "FitResult", path: str | os.PathLike, *, command: str | None = None) -> Path:
-    """Write a fit result as parameter YAML, atomically."""
-    text = yaml.dump(result_to_dict(result, command=command, base=Path(path).parent), Dumper=_Dumper, sort_keys=False,
+def write(result: "FitResult", path: str | os.PathLike, *, command: str | None = None,
+          input_uncertainty: dict | None = None) -> Path:
+    """Write a fit result as parameter YAML, atomically; with the report of
+    :func:`tyrefit.derived_fit.input_uncertainty`, each parameter's ``input_spread``, ``input_worst``
+    and ``input_dominant`` (:mod:`tyrefit.vehicle.record`)."""
+    data = result_to_dict(result, command=command, base=Path(path).parent)
+    if input_uncertainty is not None:
+        data = annotate_parameters(data, input_uncertainty)
+    text = yaml.dump(data, Dumper=_Dumper, sort_keys=False,
                      default_flow_style=None, width=120)
     atomic_write_text(path, text)
     return Path(path)
@@ -204,6 +212,10 @@ class ParamsFile:
 
     def build(self) -> BuiltModel:
         return self.model().build()
+
+    def car(self):
+        """The car description the inputs were derived with (``car.description``; None if not recorded)."""
+        return recorded_car(self.raw, self.path)
 
     def parameters(self, corner: str) -> Parameters:
         """The model's parameters for one corner, with the file's values and standard errors (a copy)."""

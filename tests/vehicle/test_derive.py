@@ -16,7 +16,7 @@ from tyrefit.io.schema import CORNERS, DERIVE_INPUTS, MODEL_INPUTS
 from tyrefit.io.telemetry import Telemetry
 from tyrefit.synth.generator import ImuSpec, generate
 from tyrefit.synth.lapsim import LapVariation
-from tyrefit.vehicle import Car, load_car, sample_car_path
+from tyrefit.vehicle import Car, Tyre, load_car, sample_car_path
 from tyrefit.vehicle.derive import IMU_CUTOFF_HZ, derive, derive_file, lowpass
 
 RATE = 100.0
@@ -150,13 +150,11 @@ def test_measured_channels_are_kept_and_derived_ones_listed(tmp_path):
 
 def test_exact_car_and_clean_sensors_reproduce_the_generators_inputs(tmp_path):
     """With the generating car, no sensor noise and no filter, every derivation path is exact."""
-    syn = generate(1, seed=2, imu=ImuSpec(0, 0, 0, 0, 0), variation=LapVariation.none())
-    path = tmp_path / "z.mcap"
-    syn.write(path, truth_file=False, quantize=False)
-    tel = load(path)
-    sensors = {"accel only": ("yaw_rate", "steering", "wheel_speed", "damper"),
-               "yaw and steering": ("wheel_speed", "damper"), "wheel speeds": ("yaw_rate", "steering", "damper"),
-               "dampers": ("yaw_rate", "steering", "wheel_speed")}
+    tel = _clean_stint(tmp_path)
+    sensors = {"accel only": ("yaw_rate", "steering", "wheel_speed", "damper", "body_slip"),
+               "yaw and steering": ("wheel_speed", "damper", "body_slip"),
+               "wheel speeds": ("yaw_rate", "steering", "damper", "body_slip"),
+               "dampers": ("yaw_rate", "steering", "wheel_speed", "body_slip")}
     for what, absent in sensors.items():
         drop = [c for c in tel.data.columns if c.rsplit("_", 1)[0] in MODEL_INPUTS + absent or c in absent]
         der = derive(Telemetry(tel.data.drop(columns=drop), tel.measured, tel.flags, tel.meta), Car(), cutoff_hz=1e9)
@@ -164,6 +162,56 @@ def test_exact_car_and_clean_sensors_reproduce_the_generators_inputs(tmp_path):
             for b in MODEL_INPUTS:
                 np.testing.assert_allclose(der.channel(b, c), tel.channel(b, c), rtol=1e-9, atol=1e-9,
                                            err_msg=f"{what}: {b}_{c}")
+
+
+def _clean_stint(tmp_path):
+    syn = generate(1, seed=2, imu=ImuSpec(0, 0, 0, 0, 0, 0), variation=LapVariation.none())
+    path = tmp_path / "z.mcap"
+    syn.write(path, truth_file=False, quantize=False)
+    return load(path)
+
+
+def test_body_slip_gives_kinematic_slip_angles_on_every_wheel(tmp_path):
+    """With body slip, yaw rate and steering, the slip angles are the rigid body's: each axle's mean equals
+    the generator's (whose wheels share an axle's lateral velocity), whatever tyre the car description has;
+    the generator's left/right difference (from its tyre model) is what the kinematics cannot see."""
+    tel = _clean_stint(tmp_path)
+    drop = [c for c in tel.data.columns if c.rsplit("_", 1)[0] in MODEL_INPUTS + ("wheel_speed", "damper")]
+    bare = Telemetry(tel.data.drop(columns=drop), tel.measured, tel.flags, tel.meta)
+    wrong_tyre = Car(tyre=Tyre(peak_slip_angle=0.10, stiffness_ratio=2.5))
+    der = derive(bare, wrong_tyre, cutoff_hz=1e9)
+    assert der.meta.derived["slip_angle_RL"].startswith("kinematic from body_slip")
+    for axle in (("FL", "FR"), ("RL", "RR")):
+        mean = sum(der.channel("slip_angle", c) for c in axle) / 2
+        truth = sum(tel.channel("slip_angle", c) for c in axle) / 2
+        np.testing.assert_allclose(mean, truth, atol=2e-4)
+    tyre_model = derive(Telemetry(bare.data.drop(columns=["body_slip"]), tel.measured, tel.flags, tel.meta),
+                        wrong_tyre, cutoff_hz=1e9)
+    assert np.abs(tyre_model.channel("slip_angle", "RL") - tel.channel("slip_angle", "RL")).max() > 0.01
+
+
+def test_wheel_speed_in_km_h_is_a_road_speed_divided_by_the_wheel_radius(tmp_path):
+    """A wheel speed column in km/h loads as wheel_road_speed_C [m/s] (the load says so) and gives the same
+    slip ratio as omega in rad/s."""
+    frame = _frame(ax=3.0)
+    omega = frame["speed"].to_numpy() * 1.02 / Car().tyre.radius
+    radians = frame.assign(**{f"wheel_speed_{c}": omega for c in CORNERS})
+    road = frame.assign(**{f"wheel_speed_{c}": omega * Car().tyre.radius * 3.6 for c in CORNERS})
+    path = tmp_path / "road.csv"
+    road.to_csv(path, index=False)
+    cmap = tmp_path / "map.yaml"
+    cmap.write_text("channels:\n" + "".join(f"  wheel_speed_{c}: {{column: wheel_speed_{c}, unit: km/h}}\n"
+                                             for c in CORNERS))
+    tel = load(path, str(cmap), inputs=DERIVE_INPUTS)
+    assert "wheel_road_speed_FL" in tel.data.columns and "wheel_speed_FL" not in tel.data.columns
+    assert any("wheel_speed_FL (wheel_speed_FL) is logged in km/h, a road speed: converted to m/s as "
+               "wheel_road_speed_FL" in note for note in tel.meta.info)
+    np.testing.assert_allclose(tel.channel("wheel_road_speed", "FL"), omega * Car().tyre.radius, rtol=1e-9)
+    der_road = derive(tel, Car())
+    der_rad = derive(_load(tmp_path, radians), Car())
+    for c in CORNERS:
+        np.testing.assert_allclose(der_road.channel("slip_ratio", c), der_rad.channel("slip_ratio", c), atol=1e-9)
+    assert der_road.meta.derived["slip_ratio_FL"].startswith("wheel_road_speed_FL (a road speed")
 
 
 def test_derive_file_writes_mcap_with_the_derived_channels_in_its_provenance(tmp_path):

@@ -12,7 +12,7 @@ from ..exceptions import TyrefitError
 from ..report import terminal as show
 from .app import app, console, err_console
 from .common import (TRUST_HELP, build_model, code_files, guard, load_all, parse_assignments, parse_corners,
-                     parse_laps, per_corner, progress, save_plots)
+                     parse_laps, per_corner, progress, save_plots, write_json)
 
 MAP_HELP = "Channel map (YAML file or preset name)."
 
@@ -66,7 +66,10 @@ def fit(
     car: Optional[str] = typer.Option(None, "--car", help="Car description YAML: derive the wheel inputs the "
                                                           "logger lacks from speed and accelerations (docs/car.md)."),
     input_uncertainty: bool = typer.Option(False, "--input-uncertainty", help="With --car: refit under perturbed "
-                                           "car parameters and report the spread of p1-p3 beside the stderr."),
+                                           "car and tyre parameters and other combined-slip laws; report the "
+                                           "spread of p1-p3 beside the stderr and record it in the parameter file."),
+    json_out: Optional[str] = typer.Option(None, "--json", help="Write the fit (and its input uncertainty) as "
+                                           "JSON here."),
 ) -> None:
     """Fit p1-p3 (and any added effect) per corner; write an importable parameter YAML."""
     from .. import params as P
@@ -79,7 +82,7 @@ def fit(
     if input_uncertainty and car is None:
         raise TyrefitError("--input-uncertainty needs --car: it refits under perturbed car parameters")
     out = Path(output) if output else Path(Path(files[0]).stem + ".params.yaml")
-    guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_},
+    guard([*files, map_, car, *code_files(add)], {"-o": out, "--report": report_, "--json": json_out},
           {"--plot": (plot, per_corner("fit"))})
     options = FitOptions(fix=parse_assignments(fix, "--fix"), start=parse_assignments(start, "--start"),
                          loss=loss, estimate_tread0=estimate_tread0, max_nfev=max_evals,
@@ -96,12 +99,17 @@ def fit(
         task = prog.add_task("fitting corners", total=n)
         result = run_fit(tels, model=model, corners=wanted, laps=parse_laps(laps), options=options,
                          progress=lambda c: prog.advance(task))
+    if car_desc is not None:
+        from ..derived_fit import with_derived_sources
+
+        result = with_derived_sources(result, tels, car_desc, car)
     show.fit(console, result.to_dict())
+    report = None
     if input_uncertainty:
         from ..derived_fit import format_input_uncertainty
         from ..derived_fit import input_uncertainty as spread
 
-        with err_console.status("refitting under perturbed car parameters…"):
+        with err_console.status("refitting under perturbed car and tyre parameters…"):
             report = spread(recorded[0], car_desc, corners=wanted, laps=parse_laps(laps), model=model,
                             options=options)
         console.print(format_input_uncertainty(report), highlight=False, markup=False)
@@ -112,8 +120,10 @@ def fit(
         console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
     if not force:
         result.require_converged()
-    P.write(result, out)
+    P.write(result, out, input_uncertainty=report)
     console.print(f"parameters written to {out} ({time.perf_counter() - t0:.1f} s)", highlight=False)
+    if json_out:
+        write_json(json_out, {**result.to_dict(), "input_uncertainty": report}, "fit")
     if report_:
         from ..report.html import fit_report_html
 

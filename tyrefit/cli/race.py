@@ -12,6 +12,24 @@ from .app import app, console, err_console
 from .common import TRUST_HELP, guard, parse_laps
 
 PARAMS_HELP = "Parameter YAML written by tyrefit fit."
+CAR_HELP = ("Car description YAML to race (default: the car the parameter file was fitted with, else the sample "
+            "car); a different car is warned about, naming the keys that differ.")
+
+
+def _race_car(pf, path: Optional[str]):
+    """The car to race and where it came from; the mismatch warning printed once."""
+    import warnings
+
+    from ..race.car_choice import CarMismatchWarning, race_car
+    from ..vehicle.carfile import load_car
+    from .app import print_warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CarMismatchWarning)
+        car, info = race_car(pf, load_car(path) if path else None, source=path)
+    print_warnings([str(w.message) for w in caught])
+    console.print(f"car: {info['source']} (combined slip {info['combined_slip']})", highlight=False)
+    return car
 RACE_FILES = ("laps.csv", "traces.csv", "race.yaml")
 
 
@@ -39,6 +57,7 @@ def race(
     wear0: float = typer.Option(0.0, "--wear0", help="Initial wear [mm]."),
     track: Optional[str] = typer.Option(None, "--track", help="Track CSV (x_m,y_m rows); default Catalunya."),
     check: int = typer.Option(5, "--check", help="Re-simulate on a grid this many times finer (0: skip)."),
+    car: Optional[str] = typer.Option(None, "--car", help=CAR_HELP),
     output: str = typer.Option(..., "-o", "--output", help="Output folder."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
@@ -47,11 +66,11 @@ def race(
     from ..race import RaceOptions, resimulate, solve_race, write_results
     from ..vehicle import Track
 
-    guard([params_, track, compound], folders={"-o": (output, RACE_FILES)})
+    guard([params_, track, compound, car], folders={"-o": (output, RACE_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
     trk = Track.from_csv(track) if track else None
     opts = RaceOptions(laps=laps, ds=grid, tread0=tread0, carcass0=carcass0, wear0=wear0, wear=not no_wear,
-                       wear_scale=wear_scale)
+                       wear_scale=wear_scale, car=_race_car(pf, car))
     with err_console.status("building the race problem…") as status:
         sol = solve_race(pf, opts, compound=compound, track=trk, progress=_solver_status(status))
         chk = resimulate(sol, check) if check else None
@@ -83,6 +102,7 @@ def strategy(
     grid: float = typer.Option(10.0, "--grid", help="Grid step along the race line [m]."),
     tread0: float = typer.Option(60.0, "--tread0", help="Tread temperature of new tyres [°C]."),
     carcass0: float = typer.Option(60.0, "--carcass0", help="Carcass temperature of new tyres [°C]."),
+    car: Optional[str] = typer.Option(None, "--car", help=CAR_HELP),
     output: str = typer.Option(..., "-o", "--output", help="Output folder."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:
@@ -92,9 +112,10 @@ def strategy(
     from ..race.stint_search import SearchSettings
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
-    guard([params_, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
+    guard([params_, car, *(compound or [])], folders={"-o": (output, STRATEGY_FILES)})
     pf = P.load(params_, trust_terms=trust_terms)
-    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale)
+    opts = RaceOptions(laps=1, ds=grid, tread0=tread0, carcass0=carcass0, wear=True, wear_scale=wear_scale,
+                       car=_race_car(pf, car))
     chosen = list(range(1, race_laps + 1)) if lengths == "all" else parse_laps(lengths, "--lengths")
     t0 = time.perf_counter()
     with err_console.status("starting the workers…") as status:

@@ -69,7 +69,7 @@ from .plausibility import (check_grid_size, check_lap_durations, check_sample_in
 from .raw import Diagnostics, RawChannel, RawRecording, median_rate
 from .schema import CHANNELS, CORNERS, MODEL_INPUTS, canonical_columns, interpolation_of, split_column, unit_of
 from .telemetry import ChannelInfo, GapInfo, LapInfo, Telemetry, TelemetryMeta
-from .units import convert
+from .units import convert, road_speeds_apart
 
 #: longest gap [s] in an input channel that is interpolated; longer gaps are cut out
 MAX_INTERP_GAP = 0.2
@@ -87,8 +87,10 @@ _EPS = 1e-9
 
 
 # ----------------------------------------------------------------------------- units
-def convert_units(rec: RawRecording) -> None:
-    """Convert every raw channel to its canonical unit, in place; check temperatures."""
+def convert_units(rec: RawRecording, diag=None) -> None:
+    """Convert every raw channel to its canonical unit, in place (a wheel speed in a speed unit becomes
+    ``wheel_road_speed_C``: :func:`~tyrefit.io.units.road_speeds_apart`); check temperatures."""
+    road_speeds_apart(rec.channels, diag)
     for ch in rec.channels.values():
         where = f"{rec.source} ({ch.source}" + (f", unit from the {ch.unit_origin}" if ch.unit_origin else "") + ")"
         ch.v = convert(ch.v, ch.name, ch.unit, unit_of(ch.name), where=where)

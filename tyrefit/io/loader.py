@@ -169,7 +169,7 @@ def load(path: str | Path, channel_map: ChannelMapSpec = None, *, grid_rate: flo
     """
     diag = Diagnostics()
     rec, cmap = read_raw(path, channel_map, diag)
-    convert_units(rec)
+    convert_units(rec, diag)
     tel = build_telemetry(rec, cmap, diag, grid_rate=grid_rate, ambient_temp=ambient_temp,
                           track_temp=track_temp, inputs=inputs)
     tel.meta.derived = {k: v for k, v in derived_from_provenance(tel.meta.provenance, tel.meta.source).items()

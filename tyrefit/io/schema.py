@@ -66,6 +66,12 @@ _CHANNELS = [
     Channel("slip_angle", "rad", True, True, "linear", "lateral slip angle alpha", "/tyre/{corner}", "slip_angle"),
     Channel("slip_ratio", "", True, True, "linear", "longitudinal slip ratio kappa", "/tyre/{corner}", "slip_ratio"),
     Channel("wheel_speed", "rad/s", True, False, "linear", "wheel angular speed omega", "/wheel/{corner}", "speed"),
+    Channel("wheel_road_speed", "m/s", True, False, "linear",
+            "wheel speed logged as a road speed (omega R, m/s or km/h); the car's wheel radius turns it into "
+            "omega when the inputs are derived", "/wheel/{corner}", "road_speed"),
+    Channel("body_slip", "rad", False, False, "linear",
+            "body slip angle beta at the centre of gravity, atan(v_y / v_x), positive when the car moves to "
+            "its left (optical or GPS/IMU slip sensor)", "/imu", "body_slip"),
     Channel("damper", "m", True, False, "linear",
             "damper position, compression positive, 0 at the static ride height", "/wheel/{corner}", "damper"),
     Channel("tread_temp", "degC", True, True, "sampled", "measured tread (surface) temperature",
@@ -86,7 +92,8 @@ CHANNELS: dict[str, Channel] = {c.name: c for c in _CHANNELS}
 MODEL_INPUTS: tuple[str, ...] = ("wheel_vx", "fx", "fy", "fz", "slip_angle", "slip_ratio")
 #: what :func:`tyrefit.vehicle.derive.derive` reads besides speed to estimate :data:`MODEL_INPUTS`
 #: (each optional on its own; see :mod:`tyrefit.vehicle.derive` for what it needs)
-DERIVE_INPUTS: tuple[str, ...] = ("accel_x", "accel_y", "yaw_rate", "steering", "wheel_speed", "damper")
+DERIVE_INPUTS: tuple[str, ...] = ("accel_x", "accel_y", "yaw_rate", "steering", "wheel_speed", "wheel_road_speed",
+                                  "damper", "body_slip")
 
 
 def column(base: str, corner: str | None = None) -> str:

@@ -203,6 +203,27 @@ def convert(values: np.ndarray, channel: str, declared: str | None, canonical: s
     return np.asarray(q.to(dst or "dimensionless").magnitude, dtype=float)
 
 
+def road_speeds_apart(channels: dict, diag=None) -> None:
+    """Rename, in place, each ``wheel_speed_C`` declared in a speed unit (m/s, km/h, mph: a road speed,
+    as many loggers log it) to ``wheel_road_speed_C``, whose canonical unit is m/s; say so in
+    ``diag.note``.  The car's wheel radius turns it into rad/s when the inputs are derived."""
+    for name in [n for n, ch in channels.items() if n.startswith("wheel_speed_") and ch.unit
+                 and _is_velocity(ch.unit)]:
+        ch = channels.pop(name)
+        ch.name = name.replace("wheel_speed", "wheel_road_speed")
+        channels[ch.name] = ch
+        if diag is not None:
+            diag.note(f"{name} ({ch.source}) is logged in {ch.unit}, a road speed: converted to m/s as "
+                      f"{ch.name}; the car's wheel radius turns it into rad/s when the inputs are derived")
+
+
+def _is_velocity(unit: str) -> bool:
+    try:
+        return describe_dimension(unit) == "a velocity"
+    except UnitError:  # an unknown unit: the conversion says so
+        return False
+
+
 def convert_from_canonical(values: np.ndarray, channel: str, canonical: str, target: str) -> np.ndarray:
     """Inverse of :func:`convert` (used by the writers to produce non-SI files)."""
     if same_unit(target, canonical):

@@ -56,6 +56,7 @@ from .constraints import BUILTIN, NodeConstraint, NodeValues, path_bounds, stack
 from .compiled import FLAGS
 from .errors import RaceError
 from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
+from .car_choice import race_car
 from .vehicle import SmoothCar
 
 __all__ = ["RaceModel", "F_SCALE"]
@@ -86,7 +87,7 @@ class RaceModel:
         self.wear_scale = float(wear_scale) * compound.wear.wear_scale
         self._unit_wear = compound.wear.scaled(1.0)
         self._jit: dict = {}
-        self.car = car if car is not None else Car()
+        self.car, self.car_info = race_car(pf, car, warn=False)
         self.smooth_car = SmoothCar(self.car)
         self.wear = bool(wear)
         self.layout = RaceLayout(self.wear)

@@ -85,6 +85,7 @@ def summary(sol, check=None, *, params_path: str | None = None) -> dict:
                     "build_s": round(st.build_seconds, 3), "compiled": bool(st.stats.get("compiled", False))}
                    for i, st in enumerate(sol.stages)],
         "seconds": round(sol.seconds, 3),
+        "car": dict(sol.model.car_info),
         "paper": dict(PAPER),
     }
     if check is not None:

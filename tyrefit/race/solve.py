@@ -27,6 +27,7 @@ from ..io.schema import CORNERS
 from ..model.grip import Compound, load_compound
 from ..params import ParamsFile
 from ..vehicle import Car, Track
+from .car_choice import race_car
 from .constraints import NodeConstraint
 from .errors import RaceError
 from .grid import Grid
@@ -55,7 +56,9 @@ class RaceOptions:
     ``laps=1``, solve a periodic lap instead of one from the initial state;
     pit_laps: laps at whose end new tyres (the initial state) are fitted, each
     costing ``pit_loss`` [s] (one compound for the whole race); constraints:
-    node constraints added to the built-in ones (:mod:`tyrefit.race.constraints`).
+    node constraints added to the built-in ones (:mod:`tyrefit.race.constraints`);
+    car: the car to race (None: the one the parameter file records,
+    :func:`~tyrefit.race.car_choice.race_car`).
     """
 
     laps: int = 15
@@ -73,6 +76,7 @@ class RaceOptions:
     pit_loss: float = 0.0
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     constraints: tuple[NodeConstraint, ...] = ()
+    car: Car | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.laps, int) and 1 <= self.laps <= 200):
@@ -215,7 +219,9 @@ def solve_race(pf: ParamsFile, options: RaceOptions = RaceOptions(), *, compound
     """
     t0 = _time.perf_counter()
     comp = load_compound(compound) if isinstance(compound, str) else compound
-    model = RaceModel(pf, comp, car=car, wear=options.wear, ambient_temp=options.ambient_temp,
+    if car is not None:  # given here: checked against the recorded car (options.car is taken as chosen)
+        race_car(pf, car)
+    model = RaceModel(pf, comp, car=car if car is not None else options.car, wear=options.wear, ambient_temp=options.ambient_temp,
                       track_temp=options.track_temp, wear_scale=options.wear_scale,
                       constraints=options.constraints)
     track = track if track is not None else Track.catalunya()

@@ -20,6 +20,7 @@ from ..model.grip import Compound, load_compound
 from ..outputs import atomic_write_text, output_folder
 from ..params import ParamsFile
 from ..vehicle import Track
+from .car_choice import race_car
 from .errors import RaceError
 from .results import csv_text
 from .solve import RaceOptions
@@ -50,6 +51,8 @@ class StrategyResult:
     #: how the stint lengths were chosen and solved (:func:`run_strategy`)
     search: dict = field(default_factory=dict)
     two_compounds: bool = False
+    #: the car raced (:func:`~tyrefit.race.car_choice.race_car`: source, sha256, combined_slip)
+    car: dict = field(default_factory=dict)
 
     @property
     def best(self) -> Plan:
@@ -80,7 +83,7 @@ class StrategyResult:
                                                               "gap_s": p.race_time - best.race_time})
                                   for k, p in self.best_by_stops().items()},
                 "sensitivity": self.sensitivity.to_dict("records"),
-                "stint_search": {k: v for k, v in self.search.items() if k != "stints"}}
+                "stint_search": {k: v for k, v in self.search.items() if k != "stints"}, "car": dict(self.car)}
 
 
 def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
@@ -98,6 +101,8 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     from ..batch.cluster import open_client
 
     checked_lengths(race_laps, [1])
+    car, car_info = race_car(pf, options.car, source="options.car")
+    options = replace(options, car=car)
     if not (isinstance(max_stops, int) and max_stops >= 0):
         raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
     comps = {c.name: c for c in (load_compound(x) if isinstance(x, str) else x for x in compounds)}
@@ -133,7 +138,7 @@ def run_strategy(pf: ParamsFile, race_laps: int, compounds: Sequence[str | Compo
     losses = sorted({max(0.0, pit_loss * f) for f in PIT_LOSS_FACTORS})
     sens = pit_loss_sensitivity(curves, race_laps, losses, max_stops=max_stops, two_compounds=two_compounds)
     return StrategyResult(race_laps, float(pit_loss), max_stops, float(options.ds), float(options.wear_scale),
-                          curves, every, sens, _search_record(found, searcher, settings), two_compounds)
+                          curves, every, sens, _search_record(found, searcher, settings), two_compounds, car_info)
 
 
 def _search_record(found: SearchResult, searcher: StintSearch, settings: SearchSettings) -> dict:

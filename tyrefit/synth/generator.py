@@ -55,6 +55,7 @@ class ImuSpec:
     steering_noise: float = 0.002     #: steering-wheel angle [rad]
     wheel_speed_noise: float = 0.2    #: [rad/s]
     damper_noise: float = 1e-4        #: [m]
+    body_slip_noise: float = 0.0035   #: body slip angle [rad] (0.2 deg: optical and GPS/IMU slip sensors)
 
 
 @dataclass
@@ -252,9 +253,10 @@ def motion_channels(sol, frame: pd.DataFrame, imu: ImuSpec, rng: np.random.Gener
     """What a logger records of the car's motion at the rows of ``frame``, with ``imu`` noise:
     ``accel_x`` (the lap simulation's acceleration), ``accel_y`` (``v^2 kappa``), ``yaw_rate``
     (``v kappa``), ``steering`` (steering ratio x the mean road-wheel angle of the fronts,
-    :meth:`Car.steer_angles`), ``wheel_speed_C`` (``u_n (1 + slip ratio) / R``) and ``damper_C``
+    :meth:`Car.steer_angles`), ``wheel_speed_C`` (``u_n (1 + slip ratio) / R``), ``damper_C``
     (the travel that carries the load above the static load of ``car.mass``,
-    :meth:`Suspension.damper_positions`)."""
+    :meth:`Suspension.damper_positions`) and ``body_slip`` (``atan(v_y / v)`` at the centre of
+    gravity, ``v_y`` the front axle's lateral velocity less ``r a``)."""
     car = sol.car
     st = sol.states_at(frame["time"].to_numpy())
     v, kappa = st["speed"], st["curvature"]
@@ -277,6 +279,8 @@ def motion_channels(sol, frame: pd.DataFrame, imu: ImuSpec, rng: np.random.Gener
         omega = frame[f"wheel_vx_{c}"].to_numpy() * (1.0 + frame[f"slip_ratio_{c}"].to_numpy()) / car.tyre.radius
         out[f"wheel_speed_{c}"] = noisy(omega, imu.wheel_speed_noise)
         out[f"damper_{c}"] = noisy(damper[:, i], imu.damper_noise)
+    vy_cog = vy_front - yaw * car.wheel_x[0]
+    out["body_slip"] = noisy(np.arctan2(vy_cog, v), imu.body_slip_noise)
     return out
 
 

@@ -48,7 +48,7 @@ from .carschema import (CAR_KEYS, SUSPENSION_KEYS, TYRE_COMMON_KEYS, TYRE_MF_KEY
                         SCHEMA_VERSION, car_to_dict, car_yaml)
 from .errors import VehicleError
 from .suspension import Suspension
-from .tyre import Tyre
+from .tyre import COMBINED_SLIP_LAWS, Tyre
 
 __all__ = ["SCHEMA_NAME", "SCHEMA_VERSION", "car_from_dict", "car_to_dict", "car_yaml", "load_car", "perturbed",
            "sample_car_path", "write_car"]
@@ -115,7 +115,11 @@ def _tyre(block: Any, radius: float, where: str) -> Tyre:
         raise CarFileError(f"{where}: tyre: give either peak slips ({', '.join(sorted(peak))}) or Magic-Formula "
                            f"coefficients ({', '.join(sorted(mf))}), not both")
     table = TYRE_MF_KEYS if mf else TYRE_PEAK_KEYS
-    _no_unknown(block, {k for k, *_ in TYRE_COMMON_KEYS + table}, where, "tyre.")
+    _no_unknown(block, {k for k, *_ in TYRE_COMMON_KEYS + table} | {"combined_slip"}, where, "tyre.")
+    law = block.get("combined_slip", "similarity")
+    if law not in COMBINED_SLIP_LAWS:
+        raise CarFileError(f"{where}: tyre.combined_slip: {short(law)} is not a combined-slip law; write one of "
+                           f"{', '.join(COMBINED_SLIP_LAWS)} (docs/car.md)")
     given = {k: _quantity(block, k, u, False, lo, hi, t, where, "tyre.")
              for k, u, lo, hi, t in TYRE_COMMON_KEYS + table}
     given = {k: v for k, v in given.items() if v is not None}
@@ -127,7 +131,7 @@ def _tyre(block: Any, radius: float, where: str) -> Tyre:
         given.update(_peaks_from_mf(given.pop("B_lateral"), given.pop("B_longitudinal"), given.pop("C"),
                                     given.pop("E"), where))
     try:
-        return Tyre(radius=radius, **given)
+        return Tyre(radius=radius, combined_slip=law, **given)
     except VehicleError as exc:
         raise CarFileError(f"{where}: tyre: {exc}") from None
 

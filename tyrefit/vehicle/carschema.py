@@ -85,6 +85,7 @@ def car_to_dict(car: Any, name: str = "") -> dict:
     out["wheel_radius"] = q(car.tyre.radius, "m")
     out["suspension"] = {k: q(getattr(car.suspension, k), u) for k, u, *_ in SUSPENSION_KEYS}
     out["tyre"] = {k: q(getattr(car.tyre, k), u) for k, u, *_ in TYRE_COMMON_KEYS + TYRE_PEAK_KEYS}
+    out["tyre"]["combined_slip"] = car.tyre.combined_slip
     return out
 
 

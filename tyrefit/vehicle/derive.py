@@ -23,14 +23,18 @@ accelerations, with the car of a car description (:mod:`tyrefit.vehicle.carfile`
    (:meth:`Suspension.load_change <tyrefit.vehicle.suspension.Suspension.load_change>`);
    the axle's lateral force is then split by these loads.
 4. **Slips.** Slip ratio from the wheel speeds where logged, ``(omega R - u_n) / u_n``
-   (``u_n`` below :data:`V_MIN` gives 0); else from the tyre model.  Slip angle from
+   (``u_n`` below :data:`V_MIN` gives 0), or from ``wheel_road_speed_C`` (a wheel speed logged
+   in m/s or km/h) divided by the wheel radius; else from the tyre model.  Slip angle from
    the tyre model (:meth:`Tyre.slips <tyrefit.vehicle.tyre.Tyre.slips>`, the car
    description's tyre or tyrefit's generic one); with ``steering`` and ``yaw_rate``
    logged the front axle's mean slip angle is kinematic instead: the mean over the
    fronts of ``delta - atan(v_y / v_x)`` of the wheel centre, ``delta = steering /
    steering_ratio`` (one road-wheel angle: no Ackermann), the body's lateral velocity
    from the rear (unsteered) axle's slip angle; the left/right difference stays the
-   tyre model's.
+   tyre model's.  With ``body_slip`` (beta, from an optical or GPS/IMU slip sensor) every
+   wheel's slip angle is kinematic: the wheel centre moves at ``(v - r y_i, v tan(beta) + r
+   x_i)``, the rears' slip angle is ``-atan(v_y / v_x)`` and the fronts' ``delta - atan(v_y /
+   v_x)`` (``delta`` needs ``steering``; without it the fronts keep the tyre model's).
 
 A channel the file measured is kept; a channel derived before (``meta.derived``) is
 derived again.  Every derived channel is listed in ``meta.derived`` with how it was
@@ -91,7 +95,7 @@ def _motion(tel: Telemetry, cutoff_hz: float) -> tuple[dict[str, np.ndarray], di
     filt = f"{cutoff_hz:g} Hz low-pass"
     out: dict[str, np.ndarray] = {"speed": v}
     how: dict[str, str] = {}
-    for name in ("accel_x", "accel_y", "yaw_rate", "steering"):
+    for name in ("accel_x", "accel_y", "yaw_rate", "steering", "body_slip"):
         if tel.has(name) and np.isfinite(tel.channel(name)).any():
             out[name] = lowpass(tel.channel(name), rate, segs, cutoff_hz)
             how[name] = f"{name} ({filt})"
@@ -156,7 +160,10 @@ def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Tel
         methods["fz"] = "static load + suspension springs and anti-roll bars at damper_C (car description)"
         methods["fy"] = f"car model: m ay split by the steady yaw balance, by the damper loads, from {motion}"
     vy_front = car.front_lateral_velocity(v, r, alpha)
-    if "steering" in how and how["yaw_rate"].startswith("yaw_rate"):
+    steered = "steering" in how and how["yaw_rate"].startswith("yaw_rate")
+    if "body_slip" in how:
+        alpha, vy_front, methods["slip_angle"] = _body_slip_angles(car, m, how, alpha)
+    elif steered:
         delta = m["steering"] / car.steering_ratio
         vx = v[..., None] - r[..., None] * car.wheel_y[:2]
         kinematic = (delta[..., None] - np.arctan2(vy_front[..., None], vx)).mean(axis=-1)
@@ -171,13 +178,13 @@ def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Tel
     values = {"wheel_vx": wheel_vx, "fx": fx, "fy": fy, "fz": fz, "slip_angle": alpha, "slip_ratio": kappa}
     for i, c in enumerate(CORNERS):
         per = dict(methods)
-        if tel.has("wheel_speed", c) and np.isfinite(tel.channel("wheel_speed", c)).any():
-            omega = tel.channel("wheel_speed", c)
+        omega, omega_how = _wheel_speed(tel, c, car)
+        if omega is not None:
             u = wheel_vx[..., i]
             measured = np.where(np.abs(u) >= V_MIN, (omega * car.tyre.radius - u) / np.where(
                 np.abs(u) >= V_MIN, u, 1.0), 0.0)
             values_k = np.where(np.isfinite(measured), measured, kappa[..., i])
-            per["slip_ratio"] = f"wheel_speed_{c} x wheel radius against the estimated wheel_vx"
+            per["slip_ratio"] = f"{omega_how} against the estimated wheel_vx"
         else:
             values_k = kappa[..., i]
         for base in MODEL_INPUTS:
@@ -191,6 +198,35 @@ def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Tel
         flags[f"fz_nonpositive_{c}"] = out[f"fz_{c}"].to_numpy() <= 0
     meta = replace(tel.meta, derived=derived, provenance=dict(tel.meta.provenance))
     return Telemetry(out, tel.measured.copy(), flags, meta)
+
+
+def _wheel_speed(tel: Telemetry, corner: str, car: Car) -> tuple[np.ndarray | None, str]:
+    """The wheel's angular speed [rad/s] from ``wheel_speed_C``, else ``wheel_road_speed_C`` / radius."""
+    for name, how, scale in (("wheel_speed", f"wheel_speed_{corner} x wheel radius", 1.0),
+                             ("wheel_road_speed", f"wheel_road_speed_{corner} (a road speed, so omega = it / "
+                                                  f"wheel radius {car.tyre.radius:g} m, times the radius)",
+                              1.0 / car.tyre.radius)):
+        if tel.has(name, corner) and np.isfinite(tel.channel(name, corner)).any():
+            return tel.channel(name, corner) * scale, how
+    return None, ""
+
+
+def _body_slip_angles(car: Car, m: dict, how: dict, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
+    """Slip angles of every wheel from the body slip angle (module docstring), the front axle's lateral
+    velocity, and how they were estimated."""
+    v, r = m["speed"], m["yaw_rate"]
+    vy = v[..., None] * np.tan(m["body_slip"])[..., None] + r[..., None] * car.wheel_x
+    vx = v[..., None] - r[..., None] * car.wheel_y
+    out = -np.arctan2(vy, vx)
+    text = f"kinematic from {how['body_slip']}, {how['yaw_rate']}, wheelbase and track"
+    if "steering" in m:
+        out[..., :2] += (m["steering"] / car.steering_ratio)[..., None]
+        text += f"; fronts steered by {how['steering']} / steering_ratio"
+    else:
+        out[..., :2] = alpha[..., :2]
+        text += "; fronts: tyre model inverse (no steering channel)"
+    vy_front = v * np.tan(m["body_slip"]) + r * car.wheel_x[0]
+    return out, vy_front, text
 
 
 def derive_file(path: str | os.PathLike, car_path: str | os.PathLike, out_path: str | os.PathLike,

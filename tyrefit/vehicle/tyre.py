@@ -9,14 +9,22 @@ Friction
     1.64 at 9 kN (the range of wheel loads of the lap simulation).  A lap-wise
     grip factor multiplies it.
 
-Slip curve (Magic-Formula shape, combined slip in "similarity" form)
-    the normalised combined slip ``sigma = hypot(kappa / kappa_peak,
+Slip curve (Magic-Formula shape; combined slip by one of :data:`COMBINED_SLIP_LAWS`)
+    with ``combined_slip = "similarity"`` (the default) the normalised combined slip ``sigma = hypot(kappa / kappa_peak,
     tan(alpha) / tan(alpha_peak))`` sets the size of the force,
     ``F / (mu Fz) = sin(C atan(B sigma - E (B sigma - atan(B sigma))))``, and
     the force points along the normalised slip, ``(Fx, Fy) / F = (kappa /
     kappa_peak, tan(alpha) / tan(alpha_peak)) / sigma``.  Pure slip gives the
     familiar ``F = mu Fz sin(C atan(B x - E (B x - atan(B x))))`` with ``x = s /
-    s_peak``.  The knobs are the peak slips, the shape factor ``C`` and the
+    s_peak``.  ``"independent"``: each force from its own pure-slip curve, ``Fx =
+    mu Fz f(kappa / kappa_peak)``, ``Fy = mu Fz f(tan(alpha) / tan(alpha_peak))``
+    (no interaction: a braking tyre keeps its lateral force).  ``"ellipse"``: the
+    friction-ellipse law of simple vehicle models, ``Fx`` from its pure curve and
+    ``Fy = mu Fz f(sy) sqrt(1 - (Fx / (mu Fz))^2)`` (the longitudinal force uses
+    part of the friction and the lateral force gets the rest of the ellipse).
+    The three agree in pure slip and differ in combined slip (braking into and
+    driving out of a bend), where the inverse returns different slips for the same
+    forces.  The knobs are the peak slips, the shape factor ``C`` and the
     ``stiffness_ratio`` ``k = B C`` (slope at zero slip over the secant slope
     to the peak, ``mu Fz / s_peak``); ``B = k / C`` and ``E`` follows from
     putting the peak at ``sigma = 1``.  ``k = C tan(pi / (2 C))`` is the plain
@@ -57,7 +65,10 @@ import numpy as np
 
 from .errors import VehicleError
 
-__all__ = ["Tyre"]
+__all__ = ["COMBINED_SLIP_LAWS", "Tyre"]
+
+#: the combined-slip laws (module docstring)
+COMBINED_SLIP_LAWS = ("similarity", "independent", "ellipse")
 
 #: largest share of the peak force inverted (keeps the slip finite at the very limit)
 _RHO_MAX = 1.0 - 1e-9
@@ -88,6 +99,8 @@ class Tyre:
     stiffness_ratio:
         k = B C, slip stiffness at zero slip relative to ``mu Fz / s_peak``, >= 1 [-].
         The main knob of the sliding power: the slip at part load scales about as 1 / k.
+    combined_slip:
+        how the two slips share the friction: one of :data:`COMBINED_SLIP_LAWS`.
     """
 
     radius: float = 0.33
@@ -98,8 +111,12 @@ class Tyre:
     peak_slip_ratio: float = 0.17
     shape: float = 1.7
     stiffness_ratio: float = 1.6
+    combined_slip: str = "similarity"
 
     def __post_init__(self) -> None:
+        if self.combined_slip not in COMBINED_SLIP_LAWS:
+            raise VehicleError(f"tyre combined_slip={self.combined_slip!r}: use one of "
+                               f"{', '.join(COMBINED_SLIP_LAWS)}")
         checks = {
             "radius": 0.1 <= self.radius <= 1.0,
             "mu_nominal": 0.1 <= self.mu_nominal <= 5.0,
@@ -162,30 +179,51 @@ class Tyre:
         fz = np.maximum(np.asarray(fz, float), 0.0)
         return np.asarray(grip) * self.mu(fz) * fz
 
+    def _curve(self, s: np.ndarray) -> np.ndarray:
+        """Pure-slip force share ``sign(s) sin(C atan(phi(|s|)))`` at normalised slip ``s``."""
+        return np.sign(s) * np.sin(self.shape * np.arctan(self._argument(np.abs(s))))
+
+    def _inverse_curve(self, share: np.ndarray) -> np.ndarray:
+        """Normalised slip of a pure-slip force share (clipped just below 1 in size)."""
+        size = np.minimum(np.abs(share), _RHO_MAX)
+        return np.sign(share) * self._inverse_argument(np.tan(np.arcsin(size) / self.shape))
+
     def forces(self, slip_angle, slip_ratio, fz, grip=1.0) -> tuple[np.ndarray, np.ndarray]:
         """Forward model: (Fx, Fy) [N] from slip angle [rad], slip ratio [-] and load [N]."""
         sx = np.asarray(slip_ratio, float) / self.peak_slip_ratio
         sy = np.tan(np.asarray(slip_angle, float)) / math.tan(self.peak_slip_angle)
+        d = self.peak_force(fz, grip)
+        if self.combined_slip != "similarity":
+            nx, ny = self._curve(sx), self._curve(sy)
+            if self.combined_slip == "ellipse":
+                ny = ny * np.sqrt(np.maximum(1.0 - nx * nx, 0.0))
+            return d * nx, d * ny
         sigma = np.hypot(sx, sy)
         c = self.shape
         # F / sigma stays finite at sigma -> 0 (slope k = B C)
         ratio = np.where(sigma > 1e-12,
                          np.sin(c * np.arctan(self._argument(sigma))) / np.maximum(sigma, 1e-12),
                          self.stiffness_ratio)
-        d = self.peak_force(fz, grip)
         return d * ratio * sx, d * ratio * sy
 
     def slips(self, fx, fy, fz, grip=1.0) -> tuple[np.ndarray, np.ndarray]:
         """Inverse model: (slip angle [rad], slip ratio [-]) that produce (Fx, Fy) [N] at load Fz [N].
 
-        Valid below the peak: the force share ``hypot(Fx, Fy) / (grip mu Fz)`` is
-        clipped just below 1, so a demand above the friction circle returns the
-        peak slips in the direction of the force rather than failing.
+        Valid below the peak: the force share ``hypot(Fx, Fy) / (grip mu Fz)`` (per direction for
+        the ``independent`` and ``ellipse`` laws) is clipped just below 1, so a demand above the
+        friction circle returns the peak slips in the direction of the force rather than failing.
         """
         fx, fy = np.asarray(fx, float), np.asarray(fy, float)
         d = self.peak_force(fz, grip)
         safe_d = np.where(d > 0, d, 1.0)
         nx, ny = fx / safe_d, fy / safe_d
+        if self.combined_slip != "similarity":
+            if self.combined_slip == "ellipse":
+                room = np.sqrt(np.maximum(1.0 - np.minimum(nx * nx, _RHO_MAX), 0.0))
+                ny = ny / room
+            sx = np.where(d > 0, self._inverse_curve(nx), 0.0)
+            sy = np.where(d > 0, self._inverse_curve(ny), 0.0)
+            return np.arctan(math.tan(self.peak_slip_angle) * sy), self.peak_slip_ratio * sx
         share = np.hypot(nx, ny)
         sigma = self._inverse_argument(np.tan(np.arcsin(np.minimum(share, _RHO_MAX)) / self.shape))
         # sigma / share -> 1 / k for share -> 0

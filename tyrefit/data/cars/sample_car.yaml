@@ -40,3 +40,4 @@ tyre:                        # optional; peak slips form (or B_lateral, B_longit
   peak_slip_ratio: 0.17
   shape: 1.7                 # Magic-Formula C
   stiffness_ratio: 1.6       # B*C of the normalised curve
+  combined_slip: similarity # how the slips share the friction: similarity, independent or ellipse

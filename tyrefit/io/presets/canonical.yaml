@@ -15,6 +15,7 @@ channels:
   accel_y:      {column: accel_y,      topic: /imu,     field: accel_y,      unit: m/s^2}
   yaw_rate:     {column: yaw_rate,     topic: /imu,     field: yaw_rate,     unit: rad/s}
   steering:     {column: steering,     topic: /vehicle, field: steering,     unit: rad}
+  body_slip:    {column: body_slip,    topic: /imu,     field: body_slip,    unit: rad}
   wheel_vx_{corner}:   {column: "wheel_vx_{corner}",   topic: "/tyre/{corner}", field: wheel_vx,   unit: m/s}
   fx_{corner}:         {column: "fx_{corner}",         topic: "/tyre/{corner}", field: fx,         unit: N}
   fy_{corner}:         {column: "fy_{corner}",         topic: "/tyre/{corner}", field: fy,         unit: N}
@@ -22,6 +23,7 @@ channels:
   slip_angle_{corner}: {column: "slip_angle_{corner}", topic: "/tyre/{corner}", field: slip_angle, unit: rad}
   slip_ratio_{corner}: {column: "slip_ratio_{corner}", topic: "/tyre/{corner}", field: slip_ratio}
   wheel_speed_{corner}: {column: "wheel_speed_{corner}", topic: "/wheel/{corner}", field: speed,  unit: rad/s}
+  wheel_road_speed_{corner}: {column: "wheel_road_speed_{corner}", topic: "/wheel/{corner}", field: road_speed, unit: m/s}
   damper_{corner}:      {column: "damper_{corner}",      topic: "/wheel/{corner}", field: damper, unit: m}
   tread_temp_{corner}:   {column: "tread_temp_{corner}",   topic: "/tyre/{corner}/temperature", field: tread,   unit: degC}
   tread_temp_inner_{corner}:  {column: "tread_temp_inner_{corner}",  topic: "/tyre/{corner}/temperature", field: inner,  unit: degC}

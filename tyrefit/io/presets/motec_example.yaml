@@ -13,6 +13,8 @@ channels:
   speed:        {column: Ground Speed}
   ambient_temp: {column: Air Temp}
   track_temp:   {column: Track Temp}
+  body_slip:    {column: Body Slip Angle}          # optical / GPS-IMU slip sensor; units row (deg) converted
+  wheel_speed_{corner}:  {column: "Wheel Speed {corner}"}   # km/h in a units row: a road speed (docs/car.md)
   wheel_vx_{corner}:     {column: "Wheel Vel Long {corner}"}
   fx_{corner}:           {column: "Tyre Force Long {corner}"}
   fy_{corner}:           {column: "Tyre Force Lat {corner}"}
