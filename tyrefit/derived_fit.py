@@ -26,6 +26,10 @@ law, and reports per corner and parameter:
 ``input_dominant``
     the source with the largest half-range.
 
+When no input was derived with the tyre model (every slip angle kinematic, from ``body_slip``, and every
+slip ratio from a wheel speed) the tyre's ranges and the laws change nothing: they are not refitted,
+their half-ranges are 0 and ``not_refitted`` lists them.
+
 The result is a plain dict (numbers, strings, lists), ready for a fit report or a YAML/JSON file.
 """
 
@@ -42,7 +46,7 @@ from .io.telemetry import Telemetry
 from .vehicle.car import Car
 from .vehicle.derive import derive
 from .vehicle.record import car_record
-from .vehicle.uncertainty import LAW_KEY, PERTURBATIONS, other_laws, perturbed_car, with_law
+from .vehicle.uncertainty import LAW_KEY, PERTURBATIONS, TYRE_KEYS, other_laws, perturbed_car, with_law
 
 __all__ = ["PERTURBATIONS", "compare_fits", "fit_derived", "format_input_uncertainty", "input_uncertainty",
            "motion_only", "with_derived_sources"]
@@ -79,11 +83,13 @@ def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1",
     names = list(names)
     perturbations = dict(PERTURBATIONS if perturbations is None else perturbations)
     base = fit_derived(tel, car, **fit_kwargs)
+    unused = [] if uses_tyre(base) else [k for k in perturbations if k in TYRE_KEYS] + ([LAW_KEY] if laws else [])
     ends: dict[str, tuple[FitResult, ...]] = {}
     for key, rel in perturbations.items():
-        ends[key] = tuple(fit_derived(tel, perturbed_car(car, key, 1.0 + sign * rel), **fit_kwargs)
-                          for sign in (-1.0, 1.0))
-    alternatives = other_laws(car) if laws else []
+        if key not in unused:
+            ends[key] = tuple(fit_derived(tel, perturbed_car(car, key, 1.0 + sign * rel), **fit_kwargs)
+                              for sign in (-1.0, 1.0))
+    alternatives = other_laws(car) if laws and LAW_KEY not in unused else []
     by_law = {law: fit_derived(tel, with_law(car, law), **fit_kwargs) for law in alternatives}
     corners: dict[str, dict] = {}
     for c, f in base.corners.items():
@@ -91,7 +97,7 @@ def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1",
         for n in names:
             est = f.params[n]
             by_input: dict = {key: [float(r[c].params[n].value) for r in rs] for key, rs in ends.items()}
-            halves = {key: abs(hi - lo) / 2.0 for key, (lo, hi) in by_input.items()}
+            halves = {key: abs(hi - lo) / 2.0 for key, (lo, hi) in by_input.items()} | dict.fromkeys(unused, 0.0)
             if by_law:
                 by_input[LAW_KEY] = {law: float(r[c].params[n].value) for law, r in by_law.items()}
                 halves[LAW_KEY] = max(abs(v - float(est.value)) for v in by_input[LAW_KEY].values())
@@ -106,8 +112,14 @@ def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1",
         corners[c] = {"parameters": block, "rmse_C": float(f.rmse), "rmse_by_input_C": rmse_by}
     return {"perturbations": {k: float(v) for k, v in perturbations.items()},
             "combined_slip": {"described": car.tyre.combined_slip, "others": alternatives},
-            "refits": 1 + 2 * len(ends) + len(by_law),
+            "refits": 1 + 2 * len(ends) + len(by_law), "not_refitted": unused,
             "derived_channels": sorted(base.sources[0].get("derived", {})), "corners": corners}
+
+
+def uses_tyre(result: FitResult) -> bool:
+    """Whether the tyre model derived any input of ``result`` (not when every slip angle is kinematic and
+    every slip ratio comes from a wheel speed: then the tyre's ranges change nothing and are not refitted)."""
+    return any("tyre model" in how for s in result.sources for how in (s.get("derived") or {}).values())
 
 
 def format_input_uncertainty(report: dict) -> str:
@@ -118,6 +130,9 @@ def format_input_uncertainty(report: dict) -> str:
         ranges += f"; combined slip {laws['described']} against {', '.join(laws['others'])}"
     lines = [f"[[Input uncertainty]] {report.get('refits', '')} refits under perturbed car and tyre parameters "
              f"({ranges})"]
+    if report.get("not_refitted"):
+        lines.append(f"    not refitted, the derivation does not use the tyre (kinematic slip angles, measured "
+                     f"slip ratios): {', '.join(report['not_refitted'])} (0 each)")
     for c, block in report["corners"].items():
         for n, e in block["parameters"].items():
             se = f"{e['stderr']:.4g}" if e["stderr"] is not None else "n/a"

@@ -29,6 +29,19 @@ def test_race_command_writes_results(fitted_params, tmp_path, capsys):
         assert (out / name).is_file(), name
     doc = yaml.safe_load((out / "race.yaml").read_text())
     assert doc["race"]["wear"] is False and len(doc["laps"]) == 2 and "check" in doc
+    assert "car: tyrefit sample car (none recorded) (combined slip similarity)" in text
+    assert doc["car"]["source"] == "tyrefit sample car (none recorded)" and doc["car"]["differs_in"] == []
+
+
+def test_race_refuses_a_car_whose_slip_law_it_cannot_invert(fitted_params, tmp_path, capsys):
+    from tyrefit.vehicle import sample_car_path
+
+    car = tmp_path / "ellipse.yaml"
+    car.write_text(sample_car_path().read_text().replace("combined_slip: similarity", "combined_slip: ellipse"))
+    assert _run(["race", "--params", str(fitted_params), "--car", str(car), "-o", str(tmp_path / "x")]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert ("error: the car's tyre uses combined_slip: ellipse, but the race optimiser has a smooth slip inverse "
+            "only for similarity") in err and "Traceback" not in err
 
 
 def test_strategy_command(fitted_params, tmp_path, capsys):

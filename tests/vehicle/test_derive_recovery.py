@@ -6,9 +6,9 @@ two accelerations only (the IMU noise of tyrefit.synth.generator.ImuSpec, filter
 * with the generating car the derivation meets the acceptance on every corner (p1, p3 within 5 %, p2 within
   0.003, RMSE within 20 % of the true-input fit);
 * with a car description off by +2 % mass, +10 % CoG height and +10 % aero it does not (measured: p1 up to
-  +8.7 %, p3 up to -15 %, RMSE +28 % to +93 %; docs/car.md); the acceptance is kept as a strict xfail so that
-  a derivation that reaches it is noticed;
-* the input uncertainty reported for that car covers the error it makes.
+  +8.7 %, p3 up to -15 %, RMSE +28 % to +93 %; docs/car.md): temperatures cannot tell that car from the
+  true one, so what is asked instead is that the input uncertainty reported for it covers the error it makes
+  (here over the car's own parameters; the tyre's: tests/vehicle/test_derive_honesty.py).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 import yaml
 
 from tyrefit import params
-from tyrefit.derived_fit import compare_fits, fit_derived, input_uncertainty, motion_only
+from tyrefit.derived_fit import PERTURBATIONS, compare_fits, fit_derived, input_uncertainty, motion_only
 from tyrefit.fitting import fit
 from tyrefit.io import load
 from tyrefit.io.schema import CORNERS, MODEL_INPUTS
@@ -28,6 +28,7 @@ from tyrefit.vehicle import Car
 from tyrefit.vehicle.carfile import perturbed
 
 OFF_CAR = perturbed(Car(), mass=1.02, cog_height=1.10, aero=1.10)
+CAR_KEYS = ("mass", "cog_height", "aero", "roll_balance")
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +65,6 @@ def test_exact_car_meets_the_acceptance(stint):
         assert e["accepted"]
 
 
-@pytest.mark.xfail(strict=True, reason="with the car off by 2/10/10 % the derived inputs move p1 by up to 8.7 %, "
-                                       "p3 by up to 15 % and the RMSE by up to 93 % (docs/car.md)")
-def test_car_off_by_2_10_10_percent_meets_the_acceptance(stint, off_fit):
-    _, _, true = stint
-    assert all(e["accepted"] for e in compare_fits(true, off_fit).values())
-
-
 def test_car_off_still_keeps_p2_within_its_tolerance(stint, off_fit):
     _, _, true = stint
     for c, e in compare_fits(true, off_fit).items():
@@ -81,8 +75,8 @@ def test_input_uncertainty_covers_the_error_of_the_car_description(stint, off_fi
     """The true car lies inside the perturbed ranges (mass / 1.02, h / 1.1, aero / 1.1): to first order the
     error it makes is within the worst case of the half-ranges, and far above the statistical stderr."""
     _, bare, true = stint
-    rep = input_uncertainty(bare, OFF_CAR)
-    assert set(rep["perturbations"]) == {"mass", "cog_height", "aero", "roll_balance"}
+    rep = input_uncertainty(bare, OFF_CAR, perturbations={k: PERTURBATIONS[k] for k in CAR_KEYS}, laws=False)
+    assert set(rep["perturbations"]) == set(CAR_KEYS) and rep["refits"] == 9
     assert len(rep["derived_channels"]) == 24
     for c, block in rep["corners"].items():
         for n in ("p1", "p3"):

@@ -110,10 +110,12 @@ class Candidate:
     bound_reading: str = ""
     #: log10 of the (uncorrected) p-value, finite where the p-value underflows
     log10_p_value: float | None = None
+    #: "effect" (missing physics) or "input" (an error of a derived input, :mod:`.input_candidates`)
+    kind: str = "effect"
 
     def to_dict(self) -> dict:
         return {
-            "name": self.name, "parameters": self.parameters, "estimate": self.estimate,
+            "name": self.name, "kind": self.kind, "parameters": self.parameters, "estimate": self.estimate,
             "predicted_rmse_C": self.predicted_rmse_C, "direction": self.direction,
             "unbounded_rmse_C": self.unbounded_rmse_C, "bound_reading": self.bound_reading,
             "statistic": self.statistic, "dof": self.dof, "log10_p_value": self.log10_p_value,

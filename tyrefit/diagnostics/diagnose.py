@@ -36,6 +36,7 @@ from ..model.terms import Term
 from . import stats as S
 from .baseline import Baseline, baselines
 from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
+from .input_candidates import input_candidates, marked, with_input_reading
 from .regimes import EMPTY, RegimeAnalysis, flows_and_quantities, regimes as _regimes
 from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
 
@@ -334,7 +335,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
                          cf.initial_states[0]["tread_temp_C"], [e for e in cand_effects
                                                                 if e.name not in base.model.term_names],
                          base_model=base.model, gaps=base.gaps)
-    ranked = score_tests(sens, n_tests, plausible=plausible_steps(cand_effects))
+    ranked = marked(score_tests(sens, n_tests, plausible=plausible_steps(cand_effects)))
     # identifiability: how much of the candidate's signal survives a refit of p1-p3
     ranked = [_with_identifiability(c) for c in ranked]
     confirmed = []
@@ -360,6 +361,7 @@ def _diagnose_corner(tel, corner, base, cand_effects, by_name, n_tests, L, refit
     floor = noise_floor(r, res["time"].to_numpy())
     judgement, reasoning, advice = decide(pw, rep["share"], cf.rmse, floor, confirmed, drift, th,
                                           user_candidates=n_user > 0)
+    reasoning, advice = with_input_reading(confirmed, reasoning, advice, th.candidate_alpha)
     return CornerDiagnosis(
         corner=corner, rmse_C=cf.rmse, bias_C=cf.bias, max_error_C=cf.max_error,
         per_lap_rmse_C=dict(cf.per_lap_rmse), n_samples=cf.n_samples, whiteness_q=q, whiteness_p=pw,
@@ -385,7 +387,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
     bases = baselines(params, wanted)
     if not bases:
         raise TyrefitError("no corner of the parameter file matches a usable corner of the recording")
-    cand_effects = library(tel, candidates, extra)
+    cand_effects = library(tel, candidates, extra) + input_candidates(tel)
     by_name = {e.name: e for e in cand_effects}
     n_tests = max(1, len(cand_effects) * len(bases))
     L = tel.lap_length()
@@ -411,7 +413,7 @@ def diagnose(tel: "Telemetry", params: "ParamsFile | FitResult", *, corners: Seq
         done = [one(i) for i in items]
     out = {d.corner: d for d in done}
     if discover is not None:
-        out = _with_discovery(tel, params, out, discover, holdout_laps)
+        out = _with_discovery(tel, params, out, discover, holdout_laps, th.candidate_alpha)
     return Diagnosis(out, tel.meta.source, bases[next(iter(bases))].source, th, n_tests)
 
 
@@ -430,14 +432,23 @@ def discovery_laps(tel: "Telemetry", holdout_laps: Sequence[int] | None = None) 
     return fit_laps, held
 
 
-def _with_discovery(tel, params, out: dict[str, CornerDiagnosis], folder, holdout_laps):
+def _with_discovery(tel, params, out: dict[str, CornerDiagnosis], folder, holdout_laps, alpha):
+    """Discovery on the corners whose error no input candidate explains (a heat term written for an
+    input error would be wrong physics); the others say so and which inputs were estimated."""
     from dataclasses import replace
 
     from .discover import discover_corners
 
+    by_input = {c for c, cd in out.items() if cd.candidates and cd.candidates[0].kind == "input"
+                and cd.candidates[0].p_value_corrected < alpha}
     fit_laps, held = discovery_laps(tel, holdout_laps)
-    found = discover_corners(tel, params, list(out), fit_laps=fit_laps, holdout_laps=held, out_dir=folder)
-    return {c: replace(cd, discovered=found.get(c)) for c, cd in out.items()}
+    rest = [c for c in out if c not in by_input]
+    found = discover_corners(tel, params, rest, fit_laps=fit_laps, holdout_laps=held, out_dir=folder) if rest else {}
+    estimated = ", ".join(sorted({n.rsplit("_", 1)[0] for n in tel.meta.derived})) or "none"
+    skipped = {c: replace(out[c], advice=[*out[c].advice, f"discovery skipped: {out[c].candidates[0].name}, an "
+                                          f"input candidate, explains the error (estimated inputs: {estimated})"])
+               for c in by_input}
+    return {c: skipped.get(c, replace(cd, discovered=found.get(c))) for c, cd in out.items()}
 
 
 def _replace(c: Candidate, **kw) -> Candidate:
