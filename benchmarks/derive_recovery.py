@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tyrefit.derived_fit import compare_fits, fit_derived, input_uncertainty, motion_only
+from tyrefit.derived_fit import PERTURBATIONS, compare_fits, fit_derived, input_uncertainty, motion_only
 from tyrefit.fitting import fit
 from tyrefit.io import load
 from tyrefit.synth.generator import generate
@@ -25,6 +25,8 @@ from tyrefit.vehicle.carfile import perturbed
 
 REPO = Path(__file__).resolve().parents[1]
 OFF = {"mass": 1.02, "cog_height": 1.10, "aero": 1.10}
+#: the car's own ranges (the figure shows what the car description costs; the tyre's: derive_honesty.py)
+CAR_KEYS = ("mass", "cog_height", "aero", "roll_balance")
 
 
 def run(laps: int, seed: int) -> dict:
@@ -38,7 +40,7 @@ def run(laps: int, seed: int) -> dict:
     exact = fit_derived(bare, Car())
     off_car = perturbed(Car(), **OFF)
     off = fit_derived(bare, off_car)
-    unc = input_uncertainty(bare, off_car)
+    unc = input_uncertainty(bare, off_car, perturbations={k: PERTURBATIONS[k] for k in CAR_KEYS}, laws=False)
     return {"true": true, "exact": compare_fits(true, exact), "off": compare_fits(true, off), "uncertainty": unc,
             "seconds": time.perf_counter() - started}
 

@@ -24,7 +24,11 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
 
 ``provenance.inputs[].derived`` (only when the input had estimated channels: the fit result's
 source carries ``derived``, see :func:`tyrefit.derived_fit.fit_derived`) maps each channel that was
-estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).
+estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).  A fit on
+derived inputs also writes the car description that derived them (``car``: description, sha256,
+source, derived channels) and, with the input uncertainty, ``input_spread``, ``input_worst`` and
+``input_dominant`` on each fitted parameter (:mod:`tyrefit.vehicle.record`); ``pf.car()`` reads the
+car back.
 
 :func:`load` validates a file and returns a :class:`ParamsFile`, from which the
 model of any corner is built with those parameters: ``pf.model()`` (the same

@@ -37,7 +37,7 @@ def inspect_file(path: str | Path, channel_map: ChannelMapSpec = None, **load_kw
         error = None
         tel = None
         try:
-            convert_units(rec)
+            convert_units(rec, diag)
             tel = build_telemetry(rec, cmap, diag, **load_kwargs)
         except (TelemetryError, UnitError) as exc:
             error = str(exc)

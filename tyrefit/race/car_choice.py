@@ -45,8 +45,9 @@ def race_car(pf, car: Car | None = None, *, source: str | None = None, warn: boo
     :class:`CarMismatchWarning` (callers that resolved the car once already pass False).
     """
     recorded = pf.car()
-    if car is None:
-        chosen = recorded if recorded is not None else Car()
+    default = recorded if recorded is not None else Car()
+    if car is None or car == default:  # a car resolved before (RaceOptions.car) is named the same way
+        chosen = default
         info = {"source": f"recorded in {pf.path}" if recorded is not None else "tyrefit sample car (none recorded)",
                 "differs_in": []}
     else:
