@@ -15,10 +15,12 @@ that fit ranks the input candidates first; on a derived-input stint whose real c
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import warnings
 
+import casadi as ca
 import numpy as np
 import pytest
 import yaml
@@ -182,8 +184,6 @@ def test_the_tyre_dominates_p1s_spread(cli_fit):
 
 def test_parameter_file_records_the_car_and_each_parameters_input_uncertainty(stint, cli_fit):
     data = yaml.safe_load(cli_fit["params"].read_text())
-    import hashlib
-
     assert data["car"]["sha256"] == hashlib.sha256(stint["car"].read_bytes()).hexdigest()
     assert data["car"]["source"] == str(stint["car"])
     assert len(data["car"]["derived_channels"]) == 24 and "slip_angle_FL" in data["car"]["derived_channels"]
@@ -249,8 +249,6 @@ class SunnySector(Term):
     parameters = (Parameter("q_sun", 0.0, (0.0, 5e3), "W", "heat where the sun is"),)
 
     def heat(self, x):
-        import casadi as ca
-
         return x.p("q_sun") * (1 + ca.cos(2 * ca.pi * x.u("distance") / Track.catalunya().length)) / 2
 
 

@@ -4,6 +4,7 @@ record of a parameter file."""
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 
 import numpy as np
@@ -112,8 +113,6 @@ def test_car_record_round_trips_and_names_differences(tmp_path):
     path = tmp_path / "car.yaml"
     car.to_yaml(path)
     rec = car_record(car, path)
-    import hashlib
-
     assert rec["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest() and rec["source"] == str(path)
     block = params_car_block([{"path": "x", "car": rec, "derived": {"fz_FL": "car", "fx_FL": "car"}}])
     assert block["derived_channels"] == ["fx_FL", "fz_FL"]

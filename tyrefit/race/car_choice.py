@@ -9,6 +9,7 @@ inverse for is refused (:func:`check_slip_law`), never replaced.
 
 from __future__ import annotations
 
+import hashlib
 import warnings
 
 from ..exceptions import TyrefitWarning
@@ -64,6 +65,4 @@ def race_car(pf, car: Car | None = None, *, source: str | None = None, warn: boo
 
 def car_summary(car: Car) -> dict:
     """The sha256 of the car's canonical description and its combined-slip law (for race results)."""
-    import hashlib
-
     return {"sha256": hashlib.sha256(car_yaml(car).encode()).hexdigest(), "combined_slip": car.tyre.combined_slip}
