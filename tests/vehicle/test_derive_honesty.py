@@ -33,7 +33,7 @@ from tyrefit.derived_fit import input_uncertainty, motion_only
 from tyrefit.fitting import fit
 from tyrefit.io import load, write_csv
 from tyrefit.io.schema import CORNERS
-from tyrefit.model.grip import load_compound
+from tyrefit.race.grip import load_compound
 from tyrefit.race.car_choice import CarMismatchWarning, race_car
 from tyrefit.race.errors import RaceError
 from tyrefit.race.model import RaceModel
