@@ -213,7 +213,7 @@ def road_speeds_apart(channels: dict, diag=None) -> None:
 
 def _is_velocity(unit: str) -> bool:
     try:
-        return describe_dimension(unit) == "a velocity"
+        return _dim_name(_dimension(normalise(unit))) == "a velocity"
     except UnitError:  # an unknown unit: the conversion says so
         return False
 
