@@ -50,6 +50,7 @@ from ..exceptions import FitSetupError, TelemetryError
 from .inputs import model_inputs
 from .model import BuiltModel, ThermalModel
 from .parameters import Parameters
+from .stepper import Step, step_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
@@ -291,6 +292,16 @@ class Simulator:
             tread0 = float(m.tread0_from_reading(trace.tread0_reading, carcass0, trace.inputs[0], p,
                                                  m.constants(trace.corner))[0])
         return m.initial_state(float(tread0), float(carcass0))
+
+    # ------------------------------------------------------------ one step
+    def step(self, corner: str, x: np.ndarray, u0: np.ndarray, u1: np.ndarray, p: np.ndarray,
+             dt: float) -> Step:
+        """One step of ``dt`` seconds from state ``x``, inputs linear from ``u0`` to ``u1``, as :meth:`run` takes
+        it, with the Jacobians of the discrete step and of the output at the new state (:mod:`.stepper`)."""
+        c = np.ascontiguousarray(self.model.constants(corner))
+        args = [np.ascontiguousarray(a, dtype=float) for a in (x, u0, u1, p)]
+        x1, A, B, y, H, Hp = step_kernel(self.model)(*args[:3], args[3], c, float(dt))
+        return Step(x1.copy(), A.copy(), B.copy(), y, H.copy(), Hp.copy())
 
 
 __all__ = ["GapPolicy", "Gap", "Piece", "Trace", "Run", "Simulator", "denoised_reading", "TREAD_AFTER_GAP"]
