@@ -17,8 +17,8 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
         initial_state: {tread_temp_C: 88.1, carcass_temp_C: 86.0}
         runs: [{tread_temp_C: ..., carcass_temp_C: ...}, ...]          # when several files were fitted
         correlation: {names: [...], matrix: [[...]], condition_number: 41.0}
-        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, per_lap_rmse_C: {1: 0.51}, n_samples: 12002,
-              converged: true}
+        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, noise_floor_C: 0.49, per_lap_rmse_C: {1: 0.51},
+              n_samples: 12002, converged: true}
     provenance: {inputs: [{path: ..., sha256: ..., derived: {fz_FL: "car model: ...", ...}}],
                  channel_map: default, laps: [1, 3], tyrefit: 0.1.0, command: "...", utc: "..."}
 
@@ -138,6 +138,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
                             "matrix": [[_num(v) for v in row] for row in f.correlation.tolist()],
                             "condition_number": _num(f.condition_number)},
             "fit": {"rmse_C": f.rmse, "bias_C": f.bias, "max_error_C": f.max_error,
+                    "noise_floor_C": _num(f.noise_floor),
                     "per_lap_rmse_C": {int(k): float(v) for k, v in f.per_lap_rmse.items()},
                     "n_samples": f.n_samples, "converged": bool(f.converged), "message": f.message},
         }

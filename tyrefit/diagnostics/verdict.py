@@ -20,20 +20,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..fitting.noise import MAD_TO_SIGMA, MIN_DIFFERENCES, NEIGHBOUR_GAP, SECOND_DIFFERENCE_GAIN, noise_floor
 from ..model import effects as fx
 
 if TYPE_CHECKING:  # pragma: no cover
     from .candidates import Candidate
     from .stats import Thresholds
 
-#: consistency constant of the median absolute deviation for a Gaussian
-MAD_TO_SIGMA = 1.4826
-#: the standard deviation of a second difference of white noise, in units of its sigma
-SECOND_DIFFERENCE_GAIN = math.sqrt(6.0)
-#: two samples are neighbours when their gap is at most this multiple of the median gap
-NEIGHBOUR_GAP = 1.5
-#: fewest second differences the floor is estimated from
-MIN_DIFFERENCES = 50
 #: an RMSE "reaches the floor" when it is at most this share above it
 FLOOR_MARGIN = 0.10
 #: a refit explains a "meaningful share" of the structured variance from this share on
@@ -47,32 +40,6 @@ VERDICTS = (CLEAN, EXPLAINED, PARTLY_EXPLAINED, UNEXPLAINED)
 
 WITHIN_BOUNDS = "within bounds"
 OUTSIDE_BOUNDS = "outside bounds"
-
-
-def noise_floor(residual: np.ndarray, time: np.ndarray) -> float:
-    """The sensor's white-noise standard deviation [degC] from a residual on its own samples.
-
-    Only triplets of neighbouring samples (gaps at most ``NEIGHBOUR_GAP`` times the
-    median gap) are used, so dropouts and stint joins do not count as noise.
-    Returns NaN when fewer than ``MIN_DIFFERENCES`` such triplets exist.
-    """
-    r = np.asarray(residual, dtype=float)
-    t = np.asarray(time, dtype=float)
-    ok = np.isfinite(r) & np.isfinite(t)
-    r, t = r[ok], t[ok]
-    if r.size < MIN_DIFFERENCES + 2:
-        return float("nan")
-    gap = np.diff(t)
-    step = float(np.median(gap))
-    if not step > 0:
-        return float("nan")
-    near = gap <= NEIGHBOUR_GAP * step
-    triplet = near[:-1] & near[1:]
-    d2 = (r[2:] - 2.0 * r[1:-1] + r[:-2])[triplet]
-    if d2.size < MIN_DIFFERENCES:
-        return float("nan")
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return MAD_TO_SIGMA * mad / SECOND_DIFFERENCE_GAIN
 
 
 def explained_share(rmse_base: float, rmse_refit: float | None, floor: float) -> float | None:

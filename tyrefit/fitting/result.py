@@ -45,6 +45,9 @@ class CornerFit:
     jacobian_names: list[str]
     #: per run: the tread time constant the gaps were judged against and what was done across them
     gaps: list[dict] = field(default_factory=list)
+    #: the sensor's white-noise standard deviation [degC] from the residual's second differences
+    #: (:func:`tyrefit.fitting.noise.noise_floor`); NaN when too few evenly spaced readings
+    noise_floor: float = float("nan")
 
     def parameters(self) -> Parameters:
         """The fitted parameters (a copy, ready to simulate)."""
@@ -77,6 +80,7 @@ class CornerFit:
             "correlation": {"names": self.correlation_names, "matrix": self.correlation.tolist(),
                             "condition_number": self.condition_number},
             "fit": {"rmse_C": self.rmse, "bias_C": self.bias, "max_error_C": self.max_error,
+                    "noise_floor_C": self.noise_floor,
                     "per_lap_rmse_C": dict(self.per_lap_rmse), "n_samples": self.n_samples,
                     "converged": self.converged, "message": self.message, "nfev": self.nfev},
             "gaps": list(self.gaps),

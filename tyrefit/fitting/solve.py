@@ -34,6 +34,7 @@ from ..io.schema import CORNERS
 from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import Simulator
+from .noise import pooled_noise_floor
 from .options import FitOptions, check_options
 from .problem import CornerProblem, NoSolve, prepare_run
 from .result import CornerFit, FitResult
@@ -167,7 +168,7 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         per_lap_rmse=per_lap, n_samples=int(e.size), converged=converged, message=str(message),
         nfev=int(sol.nfev), cost=float(sol.cost), residuals=res, covariance=cov,
         jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
-        gaps=[r.trace.gap_summary() for r in runs],
+        gaps=[r.trace.gap_summary() for r in runs], noise_floor=pooled_noise_floor(res),
     )
 
 
