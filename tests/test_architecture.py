@@ -13,7 +13,7 @@ LAYERS = {
     "io": 2,
     "vehicle": 3, "model": 3,
     "fitting": 4, "params": 4, "synth": 4,
-    "diagnostics": 5, "compare": 5, "validate": 5, "derived_fit": 5,
+    "diagnostics": 5, "compare": 5, "validate": 5, "derived_fit": 5, "live": 5,
     "batch": 6,
     "report": 6,
     "race": 7,

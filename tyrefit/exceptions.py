@@ -77,6 +77,10 @@ class MissingExtraError(TyrefitError):
     """A command needs an optional extra (``pip install 'tyrefit[NAME]'``) that is not installed."""
 
 
+class LiveError(TyrefitError):
+    """The live estimator cannot start: a model that cannot run on the stream, a port in use, a bad source."""
+
+
 class FitError(TyrefitError):
     """A fit ran but did not converge (exit code 1 from the CLI)."""
 

@@ -4,12 +4,12 @@ Each command parses its options, calls the API and renders the result's
 ``to_dict()`` with :mod:`tyrefit.report.terminal`.  :func:`main` is the console
 script; its exception policy is in :mod:`.app`.  The commands live in
 :mod:`.data` (inspect, fit, simulate, synth), :mod:`.batch` (batch, trend), :mod:`.diagnosis` (diagnose,
-compare, report) and :mod:`.race` (race, strategy).
+compare, report) :mod:`.race` (race, strategy) and :mod:`.live` (live).
 """
 
 from __future__ import annotations
 
-from . import batch, data, diagnosis, games, race  # noqa: F401  (registering the commands, in --help order)
+from . import batch, data, diagnosis, games, live, race  # noqa: F401  (registering the commands, in --help order)
 from .app import app, main
 
 __all__ = ["app", "main"]

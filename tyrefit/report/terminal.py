@@ -346,3 +346,22 @@ def trend(con: Console, doc: dict) -> None:
     for d in doc["drifts"]:
         con.print(f"[yellow]drift:[/yellow] {d['corner']} {d['parameter']} against {d['against']}: "
                   f"{d['slope']:+.3g} ± {d['slope_stderr']:.2g} per unit (p {d['p_value']:.2g})", highlight=False)
+
+
+def live(con: Console, run: dict) -> None:
+    """The end of a live run: frames, update time, each corner's NIS health, the stream's counts."""
+    line = (f"{run['frames']} frame(s), {run['restarts']} restart(s); update {fmt(run['update_ms_mean'], '.3f')} ms "
+            f"for {len(run['corners'])} corners (worst {fmt(run['update_ms_worst'], '.1f')} ms)")
+    rp = run.get("replay")
+    if rp:
+        line += (f"; replayed {fmt(rp['stream_s'], '.1f')} s in {fmt(rp['wall_s'], '.1f')} s "
+                 f"({fmt(rp['achieved_speed'], '.1f')}x, asked {fmt(rp['speed'], 'g')}x; fell behind at most "
+                 f"{fmt(rp['behind_s'], '.2f')} s)")
+    con.print(line, highlight=False)
+    t = _table("NIS health (a consistent filter: mean 1, 95 % inside the band)",
+               ["corner", "readings", "mean NIS", "inside 95 %", "events"])
+    for c, h in run["corners"].items():
+        ev = ", ".join(f"{k}: {v}" for k, v in h["events"].items()) or "-"
+        t.add_row(c, str(h["readings"]), fmt(h["mean_nis"], ".2f"), fmt(100 * h["inside_95"], ".1f") + " %", ev)
+    con.print(t)
+    con.print(f"estimates written to {run['log']}", highlight=False)

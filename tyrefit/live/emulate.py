@@ -1,0 +1,72 @@
+"""A recording played as the F1 game would send it: canonical rows encoded as F1 UDP packets.
+
+To test the live path end to end without the game: every row of a canonical frame becomes a motion
+ex packet (wheel forces, slips, the car's speed), a car telemetry packet (the tread readings in
+whole degrees, as the game sends them) and a lap data packet; every tenth row also a session packet
+(air and track temperature, whole degrees).  The packets are built with the pinned ``f1-packets``
+release's own structures, in the wheel order of :data:`tyrefit.io.f1.WHEELS`.  The inner (carcass)
+temperature is sent as zero unless ``carcass`` is given: the filter never reads it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterator
+
+import numpy as np
+import pandas as pd
+
+from ..io.f1 import PACKET_FORMAT, WHEELS
+
+__all__ = ["f1_datagrams"]
+
+
+def _get(row: dict, name: str, default: float = 0.0) -> float:
+    v = row.get(name, default)
+    return float(v) if v is not None and math.isfinite(v) else default
+
+
+def f1_datagrams(frame: pd.DataFrame, *, session_uid: int = 1, player: int = 0, frame0: int = 0,
+                 time_offset: float = 0.0, carcass: bool = False, session_every: int = 10,
+                 fmt: int = PACKET_FORMAT) -> Iterator[tuple[float, bytes]]:
+    """(session time [s], datagram) per packet of every row of ``frame`` (canonical columns)."""
+    from f1.packets import (PacketCarTelemetryData, PacketHeader, PacketLapData, PacketMotionExData,
+                            PacketSessionData)
+
+    def header(pid: int, t: float, k: int) -> PacketHeader:
+        return PacketHeader(packet_format=fmt, game_year=fmt % 100, packet_version=1, packet_id=pid,
+                            session_uid=session_uid, session_time=t, frame_identifier=frame0 + k,
+                            overall_frame_identifier=frame0 + k, player_car_index=player)
+
+    last_reading = {w: 0.0 for w in WHEELS}
+    for k, row in enumerate(frame.to_dict("records")):
+        t = float(row["time"]) + time_offset
+        ct = PacketCarTelemetryData(header=header(6, t, k))
+        car = ct.car_telemetry_data[player]
+        mx = PacketMotionExData(header=header(13, t, k))
+        v = _get(row, "speed")
+        mx.local_velocity_z = v
+        car.speed = int(round(max(v, 0.0) * 3.6))
+        for i, w in enumerate(WHEELS):
+            r = row.get(f"tread_temp_{w}")
+            if r is not None and math.isfinite(r):
+                last_reading[w] = r
+            car.tyres_surface_temperature[i] = int(np.clip(round(last_reading[w]), 0, 255))
+            if carcass:
+                car.tyres_inner_temperature[i] = int(np.clip(round(_get(row, f"carcass_temp_{w}")), 0, 255))
+            mx.wheel_long_force[i] = _get(row, f"fx_{w}")
+            mx.wheel_lat_force[i] = _get(row, f"fy_{w}")
+            mx.wheel_vert_force[i] = _get(row, f"fz_{w}")
+            mx.wheel_slip_ratio[i] = _get(row, f"slip_ratio_{w}")
+            mx.wheel_slip_angle[i] = _get(row, f"slip_angle_{w}")
+        lap = PacketLapData(header=header(2, t, k))
+        lap.lap_data[player].current_lap_num = int(_get(row, "lap", 1))
+        lap.lap_data[player].lap_distance = _get(row, "distance")
+        yield t, ct.pack()
+        yield t, mx.pack()
+        yield t, lap.pack()
+        if k % session_every == 0:
+            ses = PacketSessionData(header=header(1, t, k))
+            ses.air_temperature = int(round(_get(row, "ambient_temp", 25.0)))
+            ses.track_temperature = int(round(_get(row, "track_temp", 35.0)))
+            yield t, ses.pack()

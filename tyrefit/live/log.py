@@ -1,0 +1,84 @@
+"""The MCAP log of a live run: every frame's inputs and readings, every estimate, forecast and event.
+
+The channels are those of :mod:`.channels`: canonical topics (so ``tyrefit fit LOG.mcap`` and
+``tyrefit inspect LOG.mcap`` read the log like any canonical recording) and the ``/live`` topics.
+As a live capture (:mod:`tyrefit.io.capture`), each message is its own record, unchunked, and the
+file is flushed to disk at least every :data:`~tyrefit.io.capture.FLUSH_SECONDS`: a killed run
+loses at most the last second, and the file, cut anywhere, is salvaged on reading.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import BinaryIO, Mapping
+
+from .._version import __version__
+from ..exceptions import OutputError
+from ..io.capture import FLUSH_SECONDS
+from .channels import SCHEMAS, event_message, forecast_messages, frame_messages, topics
+from .estimator import Estimate
+from .forecast import Forecast
+from .frames import Frame
+
+__all__ = ["EstimateLog"]
+
+
+class EstimateLog:
+    """A :class:`~tyrefit.live.session.Sink` writing a new MCAP file (never over an existing one)."""
+
+    def __init__(self, path: str | os.PathLike, corners, metadata: Mapping[str, str] | None = None) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        try:
+            self._fh: BinaryIO = open(self.path, "xb")
+        except FileExistsError:
+            raise OutputError(f"{self.path} exists; the live log is never written over a file: give a new name") \
+                from None
+        except OSError as exc:
+            raise OutputError(f"{self.path} cannot be written ({exc.strerror or exc})") from None
+        self._w = Writer(self._fh, compression=CompressionType.NONE, use_chunking=False)
+        self._w.start(profile="", library=f"tyrefit {__version__}")
+        sids = {name: self._w.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
+                for name, schema in SCHEMAS.items()}
+        self._cids = {topic: self._w.register_channel(topic, "json", sids[name])
+                      for topic, name in topics(corners).items()}
+        self._w.add_metadata("live", {"tyrefit": __version__, **{str(k): str(v) for k, v in (metadata or {}).items()}})
+        self._seq = 0
+        self._flushed = time.monotonic()
+        self.messages = 0
+
+    def _write(self, t: float, pairs: list[tuple[str, dict]]) -> None:
+        ns = max(0, int(round(t * 1e9)))
+        for topic, msg in pairs:
+            self._w.add_message(self._cids[topic], log_time=ns, publish_time=ns, sequence=self._seq,
+                                data=json.dumps(msg, separators=(",", ":")).encode())
+            self._seq += 1
+        self.messages += len(pairs)
+        if time.monotonic() - self._flushed >= FLUSH_SECONDS:
+            self.flush()
+
+    def flush(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._flushed = time.monotonic()
+
+    # ------------------------------------------------------------ sink
+    def frame(self, frame: Frame, estimates: dict[str, Estimate]) -> None:
+        self._write(frame.t, frame_messages(frame, estimates))
+
+    def forecasts(self, t: float, forecasts: dict[str, Forecast]) -> None:
+        self._write(t, forecast_messages(forecasts))
+
+    def event(self, t: float, corner: str | None, message: str) -> None:
+        self._write(t, [event_message(t, corner, message)])
+
+    def close(self, summary: dict) -> None:
+        self._w.add_metadata("live_summary", {"summary": json.dumps(summary, default=str)})
+        self._w.finish()
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self._fh.close()
