@@ -9,6 +9,10 @@ import typer
 from .app import app, console, err_console, print_warnings
 from .common import TRUST_HELP
 
+#: the filter's default process noise, as in tyrefit.live.Tuning (kept equal by tests/live/test_cli.py; the
+#: CLI does not import the filter before it runs)
+Q_TREAD, Q_CARCASS, Q_P1 = 0.2, 0.0006, 1e-6
+
 
 @app.command()
 def live(
@@ -27,9 +31,10 @@ def live(
     dashboard: bool = typer.Option(True, "--dashboard/--no-dashboard", help="Show the terminal dashboard."),
     noise: Optional[float] = typer.Option(None, "--noise", help="Reading noise [degC] (default: the fit's "
                                                                 "noise_floor_C)."),
-    q_tread: float = typer.Option(0.3, "--q-tread", help="Process noise of the tread [degC^2/s]."),
-    q_carcass: float = typer.Option(0.004, "--q-carcass", help="Process noise of the carcass [degC^2/s]."),
-    q_p1: float = typer.Option(4e-6, "--q-p1", help="Random-walk intensity of the p1 scale [1/s]."),
+    q_tread: float = typer.Option(Q_TREAD, "--q-tread", help="Process noise of the tread [degC^2/s]."),
+    q_carcass: float = typer.Option(Q_CARCASS, "--q-carcass", help="Process noise of the carcass "
+                                                                            "[degC^2/s]."),
+    q_p1: float = typer.Option(Q_P1, "--q-p1", help="Random-walk intensity of the p1 scale [1/s]."),
     duration: Optional[float] = typer.Option(None, "--duration", help="Stop after this many seconds."),
     trust_terms: bool = typer.Option(False, "--trust-terms", help=TRUST_HELP),
 ) -> None:

@@ -49,9 +49,9 @@ P1_SCALE = "p1_scale"
 class Tuning:
     """The filter's settings; every one has a CLI option (``tyrefit live --help``) and is in docs/live.md."""
 
-    q_tread: float = 0.3          #: process noise of the tread (and sensor states) [degC^2/s]
-    q_carcass: float = 0.004      #: process noise of the carcass [degC^2/s]
-    q_p1: float = 4e-6            #: random-walk intensity of the p1 scale [1/s]
+    q_tread: float = 0.2          #: process noise of the tread (and sensor states) [degC^2/s]
+    q_carcass: float = 0.0006     #: process noise of the carcass [degC^2/s]
+    q_p1: float = 1e-6            #: random-walk intensity of the p1 scale [1/s]
     tread0_sigma: float = 1.0     #: initial tread uncertainty [degC] (it starts from the first reading)
     carcass0_sigma: float = 8.0   #: initial carcass uncertainty [degC]
     carcass0_offset: float = 0.0  #: the carcass starts at the first tread reading plus this [degC]
