@@ -103,7 +103,7 @@ def read_log(path) -> dict[str, list]:
     topics: dict[int, str] = {}
     with open(path, "rb") as fh:
         try:
-            for record in StreamReader(fh, skip_magic=False).records:
+            for record in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
                 if isinstance(record, Channel):
                     topics[record.id] = record.topic
                 elif isinstance(record, Message):

@@ -142,8 +142,8 @@ def test_the_10_s_forecast_is_as_good_as_the_last_lap_allows(live_data, udp_run)
         assert rmse <= 1.25 * bound, (c, rmse, bound)
 
 
-def _replay(params, capture, tmp_path, **kw):
-    opts = LiveOptions("replay", str(capture), speed=0.0, log=str(tmp_path / "replay.mcap"), **kw)
+def _replay(params, capture, tmp_path, speed=0.0, **kw):
+    opts = LiveOptions("replay", str(capture), speed=speed, log=str(tmp_path / "replay.mcap"), **kw)
     return run_live(params, opts), read_log(tmp_path / "replay.mcap")
 
 
@@ -169,7 +169,7 @@ def test_without_a_change_the_p1_estimate_stays_near_the_fitted_p1(live_data, tm
     more at the peaks, and the p1 scale follows that error around the lap by up to 1.5-2 %, with the true
     parameters as with fitted ones; docs/live.md)."""
     params, stint, _ = live_data
-    run, logd = _replay(params, stint.capture, tmp_path, track_p1=True)
+    run, logd = _replay(params, stint.capture, tmp_path, speed=20.0, track_p1=True)
     import tyrefit
 
     pf = tyrefit.params.load(params)
@@ -182,4 +182,7 @@ def test_without_a_change_the_p1_estimate_stays_near_the_fitted_p1(live_data, tm
         print(f"{c}: p1 scale within {100 * drift:.2f} % of the fitted p1 after lap 1 ({100 * truth:.2f} % of the "
               "truth)")
         assert drift <= 0.02, (c, drift)
-    assert run.summary["replay"]["stream_s"] > 300
+    rp = run.summary["replay"]
+    print(f"replayed {rp['stream_s']:.1f} s at {rp['achieved_speed']:.1f}x (asked 20x), behind at most "
+          f"{rp['behind_s']:.2f} s")
+    assert rp["stream_s"] > 300 and rp["achieved_speed"] > 18  # a 20 Hz stream at 20x keeps up

@@ -57,16 +57,17 @@ class F1Stream:
         self._lap: int | None = None
         self._distance: float | None = None
         self._restart = False
+        self._done: list[Frame] = []  # frames completed while checking a packet (a restart's)
         self.packets = 0
 
     # ------------------------------------------------------------ packets
     def feed(self, data: bytes) -> list[Frame]:
         self.packets += 1
         h = self._check(data)
+        out, self._done = self._done, []
         if h is None:
-            return []
+            return out
         t = float(h.session_time)
-        out: list[Frame] = []
         if self._pending is not None and t > self._pending["t"]:
             out += self._emit()
         if self._pending is None:
@@ -112,10 +113,10 @@ class F1Stream:
         if self.session is None or (h.session_uid != self.session and h.session_uid not in self._seen):
             if self.session is not None:
                 self.log.warn("restart", "a new session started: the filters start again")
+                self._done += self.flush()  # the old session's last frame
                 self._restart = True
                 self._last_t = None
                 self._last_frame_id = None
-                self._pending = None
             self.session = h.session_uid
             self._seen.add(h.session_uid)
             self.player = h.player_car_index

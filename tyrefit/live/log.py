@@ -2,9 +2,11 @@
 
 The channels are those of :mod:`.channels`: canonical topics (so ``tyrefit fit LOG.mcap`` and
 ``tyrefit inspect LOG.mcap`` read the log like any canonical recording) and the ``/live`` topics.
-As a live capture (:mod:`tyrefit.io.capture`), each message is its own record, unchunked, and the
-file is flushed to disk at least every :data:`~tyrefit.io.capture.FLUSH_SECONDS`: a killed run
-loses at most the last second, and the file, cut anywhere, is salvaged on reading.
+What has come in is written as one zstd chunk (:class:`~tyrefit.io.mcap_writer.BulkChunkedWriter`,
+the writer of the synthetic stints) and the file is flushed to disk at least every
+:data:`~tyrefit.io.capture.FLUSH_SECONDS`: a killed run loses at most the last second, and the file,
+cut anywhere, is salvaged on reading.  A chunk a second costs a fraction of what a record per
+message does through ``mcap.writer`` (which took half the time of a frame), and compresses.
 """
 
 from __future__ import annotations
@@ -15,9 +17,12 @@ import time
 from pathlib import Path
 from typing import BinaryIO, Mapping
 
+import numpy as np
+
 from .._version import __version__
 from ..exceptions import OutputError
 from ..io.capture import FLUSH_SECONDS
+from ..io.mcap_writer import BulkChunkedWriter
 from .channels import SCHEMAS, event_message, forecast_messages, frame_messages, topics
 from .estimator import Estimate
 from .forecast import Forecast
@@ -30,8 +35,6 @@ class EstimateLog:
     """A :class:`~tyrefit.live.session.Sink` writing a new MCAP file (never over an existing one)."""
 
     def __init__(self, path: str | os.PathLike, corners, metadata: Mapping[str, str] | None = None) -> None:
-        from mcap.writer import CompressionType, Writer
-
         self.path = Path(path)
         try:
             self._fh: BinaryIO = open(self.path, "xb")
@@ -40,28 +43,34 @@ class EstimateLog:
                 from None
         except OSError as exc:
             raise OutputError(f"{self.path} cannot be written ({exc.strerror or exc})") from None
-        self._w = Writer(self._fh, compression=CompressionType.NONE, use_chunking=False)
-        self._w.start(profile="", library=f"tyrefit {__version__}")
+        self._w = BulkChunkedWriter(self._fh, compression="zstd", library=f"tyrefit {__version__}")
         sids = {name: self._w.register_schema(schema["title"], "jsonschema", json.dumps(schema).encode())
                 for name, schema in SCHEMAS.items()}
         self._cids = {topic: self._w.register_channel(topic, "json", sids[name])
                       for topic, name in topics(corners).items()}
         self._w.add_metadata("live", {"tyrefit": __version__, **{str(k): str(v) for k, v in (metadata or {}).items()}})
-        self._seq = 0
+        self._pending: tuple[list[int], list[int], list[bytes]] = ([], [], [])
         self._flushed = time.monotonic()
         self.messages = 0
 
     def _write(self, t: float, pairs: list[tuple[str, dict]]) -> None:
         ns = max(0, int(round(t * 1e9)))
+        cids, times, data = self._pending
+        dumps = json.dumps
         for topic, msg in pairs:
-            self._w.add_message(self._cids[topic], log_time=ns, publish_time=ns, sequence=self._seq,
-                                data=json.dumps(msg, separators=(",", ":")).encode())
-            self._seq += 1
+            cids.append(self._cids[topic])
+            times.append(ns)
+            data.append(dumps(msg, separators=(",", ":")).encode())
         self.messages += len(pairs)
         if time.monotonic() - self._flushed >= FLUSH_SECONDS:
             self.flush()
 
     def flush(self) -> None:
+        """Write what came in as a chunk and push it to disk."""
+        cids, times, data = self._pending
+        if data:
+            self._w.write_messages(np.array(cids), np.array(times), data)
+            self._pending = ([], [], [])
         self._fh.flush()
         os.fsync(self._fh.fileno())
         self._flushed = time.monotonic()
@@ -77,6 +86,7 @@ class EstimateLog:
         self._write(t, [event_message(t, corner, message)])
 
     def close(self, summary: dict) -> None:
+        self.flush()
         self._w.add_metadata("live_summary", {"summary": json.dumps(summary, default=str)})
         self._w.finish()
         self._fh.flush()

@@ -104,16 +104,16 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
     writer = raw = None
     closed = False
     try:
+        if opts.foxglove_port is not None:
+            from .foxglove import FoxgloveServer
+
+            sinks.append(FoxgloveServer(session.corners, port=opts.foxglove_port))
         writer = EstimateLog(log_path, session.corners, {
             "params": lp.path, "source": opts.source, "file": opts.file or "", "track": "p1" if opts.track_p1 else "",
             "tuning": repr(tuning)})
         sinks.append(writer)
         if opts.capture and opts.source == "f1":
             raw = CaptureWriter(opts.capture, {"port": str(port.address[1])}, live=True, fmt=F1)
-        if opts.foxglove_port is not None:
-            from .foxglove import FoxgloveServer
-
-            sinks.append(FoxgloveServer(session.corners, port=opts.foxglove_port))
         title = opts.file or f"{opts.source} on UDP {port.address[0]}:{port.address[1]}"
         display = dashboard(session, title, log) if dashboard is not None else None
         if display is not None:
@@ -124,7 +124,6 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
         def halt() -> bool:
             return bool((stop and stop()) or (deadline is not None and time.monotonic() >= deadline))
 
-        t_last = None
         try:
             if f1:
                 stream = F1Stream(log)
@@ -140,19 +139,16 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
                         raw.add(data, time.time_ns())
                     for frame in stream.feed(data):
                         session.process(frame)
-                        t_last = frame.t
                 for frame in stream.flush():
                     session.process(frame)
-                    t_last = frame.t
             else:
                 for frame in replay.frames(pacer, halt):
                     session.process(frame)
-                    t_last = frame.t
         except KeyboardInterrupt:
             pass
         extra = {"stream": dict(log.counts)}
         if opts.source == "replay":
-            extra["replay"] = pacer.report(t_last)
+            extra["replay"] = pacer.report()
         summary = session.close(extra)
         closed = True
     finally:

@@ -78,10 +78,12 @@ class Pacer:
                             "possible)")
         self.speed = float(speed)
         self.t0: float | None = None
+        self.t_last: float | None = None
         self.wall0 = 0.0
         self.behind = 0.0   #: the most the replay fell behind the wall clock [s of wall time]
 
     def wait(self, t: float) -> None:
+        self.t_last = t
         if self.t0 is None:
             self.t0, self.wall0 = t, time.perf_counter()
             return
@@ -94,8 +96,9 @@ class Pacer:
         else:
             self.behind = max(self.behind, lag)
 
-    def report(self, t_last: float | None) -> dict:
-        span = (t_last - self.t0) if (t_last is not None and self.t0 is not None) else 0.0
+    def report(self) -> dict:
+        """The replay's span on its own clock, the wall time it took, and how far it fell behind."""
+        span = (self.t_last - self.t0) if self.t0 is not None else 0.0
         wall = time.perf_counter() - self.wall0 if self.t0 is not None else 0.0
         return {"stream_s": span, "wall_s": wall, "speed": self.speed,
                 "achieved_speed": span / wall if wall > 0 else float("nan"), "behind_s": self.behind}
