@@ -77,16 +77,19 @@ def test_late_repeated_and_gapped_updates_are_handled_and_said(params):
 def test_a_diverging_filter_says_so_and_starts_again(params):
     tuning = Tuning(noise_C=0.3, nis_window=20, divergence_s=2.0)
     est = Estimator(params, "RR", tuning=tuning)
-    t = 0.0
-    est.update(t, U, 80.0)
+    model = Estimator(params, "RR", tuning=tuning)  # the model alone: what a right sensor reads
+    rng = np.random.default_rng(5)
     events = []
-    for k in range(1, 400):  # a sensor that reads a sine of 10 degC the model cannot follow
+    for k in range(400):
         t = k * 0.05
-        e = est.update(t, U, 80.0 + 10.0 * math.sin(2 * math.pi * t / 4.0) + (20.0 if k > 100 else 0.0))
-        events += [(t, ev) for ev in e.events]
+        truth = model.update(t, U, 80.0 if k == 0 else None).output
+        # from 5 s on the sensor reads a 10 degC swing the model cannot follow
+        reading = truth + rng.normal(0, 0.3) + (10.0 * math.sin(2 * math.pi * t / 4.0) if t >= 5.0 else 0.0)
+        e = est.update(t, U, reading)
+        events += [(t, ev) for ev in e.events if ev != "started"]
     diverged = [t for t, ev in events if ev.startswith("diverged")]
     assert diverged and est.counts["diverged"] == len(diverged)
-    assert diverged[0] > 5.0 + tuning.divergence_s - 1e-9  # after the jump at 5 s, not before
+    assert diverged[0] >= 5.0 + tuning.divergence_s - 1e-9  # after the swing starts and lasts, not before
     assert est.health()["events"]["diverged"] == len(diverged)
 
 
@@ -112,5 +115,5 @@ def test_the_p1_scale_is_a_state_when_tracked(params):
     assert e.names[-1] == "p1_scale" and e.value("p1_scale") == 1.0 and e.sigma("p1_scale") == pytest.approx(0.02)
     for k in range(1, 50):
         e = est.update(k * 0.05, U, 80.0 + 0.1 * k)
-    assert e.value("p1_scale") != 1.0  # the readings moved it
-    assert e.sigma("p1_scale") < 0.02
+    assert e.value("p1_scale") != 1.0  # the readings moved it, and narrowed it below the random walk's growth
+    assert e.sigma("p1_scale") < math.sqrt(0.02 ** 2 + est.tuning.q_p1 * 2.45)

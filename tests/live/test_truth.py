@@ -185,4 +185,6 @@ def test_without_a_change_the_p1_estimate_stays_near_the_fitted_p1(live_data, tm
     rp = run.summary["replay"]
     print(f"replayed {rp['stream_s']:.1f} s at {rp['achieved_speed']:.1f}x (asked 20x), behind at most "
           f"{rp['behind_s']:.2f} s")
-    assert rp["stream_s"] > 300 and rp["achieved_speed"] > 18  # a 20 Hz stream at 20x keeps up
+    # paced at 20x: about 19x on this 2-core machine shared by others, 13x when it is the busiest
+    # (benchmarks/bench_live.py measures it)
+    assert rp["stream_s"] > 300 and 10 < rp["achieved_speed"] <= 20.5
