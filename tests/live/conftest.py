@@ -85,6 +85,25 @@ def live_data(tmp_path_factory):
     return params, _stint(22, folder, "B"), _stint(22, folder, "B_step", p1_step=P1_STEP)
 
 
+def start_live_f1(params, port: int, log: Path, duration_s: float):
+    """`tyrefit live f1` on 127.0.0.1:port writing ``log``, started and listening (its log exists)."""
+    import subprocess
+    import sys
+    import time
+
+    script = Path(sys.executable).with_name("tyrefit")
+    proc = subprocess.Popen([str(script), "live", "f1", "--params", str(params), "--port", str(port), "--host",
+                             "127.0.0.1", "-o", str(log), "--no-dashboard", "--duration", str(duration_s)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not log.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    if not log.exists():
+        proc.kill()
+        raise AssertionError(proc.communicate(timeout=10))
+    return proc
+
+
 def free_port(kind=socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))

@@ -14,7 +14,7 @@ import yaml
 from tyrefit.io.capture import PacketScanner
 from tyrefit.io.f1 import ENCODING
 
-from .conftest import free_port, read_log
+from .conftest import free_port, read_log, start_live_f1
 
 REPO = Path(__file__).resolve().parents[2]
 REAL = REPO / "telemetry" / "real" / "f1_25_race_start.mcap"
@@ -65,13 +65,8 @@ def test_the_real_f1_25_capture_replays_at_20x_and_reports_its_nis_health(real_p
 def test_a_killed_run_loses_at_most_the_last_second(live_data, tmp_path):
     params, stint, _ = live_data
     port, log = free_port(), tmp_path / "killed.mcap"
-    proc = subprocess.Popen([str(SCRIPT), "live", "f1", "--params", str(params), "--port", str(port), "--host",
-                             "127.0.0.1", "-o", str(log), "--no-dashboard", "--duration", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = start_live_f1(params, port, log, 60)
     try:
-        deadline = time.monotonic() + 60
-        while not log.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
         scan = PacketScanner(stint.capture, ENCODING)
         scan.run()
         t0, start, last = scan.log_times[0] * 1e-9, time.perf_counter(), 0.0
@@ -149,7 +144,7 @@ def test_a_parameter_file_without_a_noise_floor_needs_noise(live_data, tmp_path)
 
 
 @pytest.mark.parametrize("args, text", [
-    (["live", "tcp"], "tyrefit live 'tcp': unknown source; use one of f1, replay"),
+    (["live", "tcp"], "tyrefit live 'tcp': unknown source; use one of f1, forza, replay"),
     (["live", "replay"], "tyrefit live replay: give the recording to replay"),
     (["live", "replay", "nowhere.mcap"], "tyrefit live replay: nowhere.mcap is not a file"),
     (["live", "replay", REAL, "--speed", "-1"], "--speed -1.0: give a factor >= 0"),

@@ -3,8 +3,6 @@ parameters fitted on another stint; the carcass is never shown to the filter (th
 temperature).  The p1 step is written in tests/live/conftest.py only."""
 
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,9 +14,8 @@ from tyrefit.io.f1 import ENCODING
 from tyrefit.io.schema import CORNERS
 from tyrefit.live import LiveOptions, run_live
 
-from .conftest import P1_STEP, free_port, read_log
+from .conftest import P1_STEP, free_port, read_log, start_live_f1
 
-SCRIPT = Path(sys.executable).with_name("tyrefit")
 #: the UDP stream is sent at this many times real time
 SEND_SPEED = 20.0
 
@@ -46,14 +43,8 @@ def udp_run(live_data, tmp_path_factory):
     params, stint, _ = live_data
     port = free_port()
     log = tmp_path_factory.mktemp("udp") / "live.mcap"
-    proc = subprocess.Popen([str(SCRIPT), "live", "f1", "--params", str(params), "--port", str(port), "--host",
-                             "127.0.0.1", "-o", str(log), "--no-dashboard", "--duration", "150"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = start_live_f1(params, port, log, 150)
     try:
-        deadline = time.monotonic() + 60
-        while not log.exists() and time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.05)
-        assert log.exists(), proc.communicate(timeout=10)
         sent = _send(stint.capture, port, SEND_SPEED)
         time.sleep(1.5)
         proc.send_signal(signal.SIGINT)

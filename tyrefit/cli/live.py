@@ -16,10 +16,13 @@ Q_TREAD, Q_CARCASS, Q_P1 = 0.2, 0.0006, 1e-6
 
 @app.command()
 def live(
-    source: str = typer.Argument(..., help="f1 (the F1 game's UDP stream) or replay (a recording, as if live)."),
+    source: str = typer.Argument(..., help="f1 (the F1 game's UDP stream), forza (Forza Data Out, with --car) or "
+                                           "replay (a recording, as if live)."),
     file: Optional[str] = typer.Argument(None, help="replay: the recording (an F1 capture or any telemetry file)."),
     params: str = typer.Option(..., "--params", help="Parameter YAML fitted on this car (tyrefit fit)."),
-    port: Optional[int] = typer.Option(None, "--port", help="UDP port the game sends to (F1: 20777)."),
+    port: Optional[int] = typer.Option(None, "--port", help="UDP port the game sends to (F1: 20777, Forza: 5300)."),
+    car: Optional[str] = typer.Option(None, "--car", help="forza: the car description that derives the wheel "
+                                                          "inputs (docs/car.md)."),
     host: str = typer.Option("0.0.0.0", "--host", help="Address to listen on."),
     speed: float = typer.Option(1.0, "--speed", help="replay: times real time (0: as fast as possible)."),
     track: Optional[str] = typer.Option(None, "--track", help="p1: also estimate a slowly varying p1 scale."),
@@ -47,7 +50,7 @@ def live(
         raise LiveError(f"--track {track!r}: the live filter tracks p1 (--track p1)")
     tuning = Tuning(q_tread=q_tread, q_carcass=q_carcass, q_p1=q_p1, noise_C=noise)
     opts = LiveOptions(source, file, port, host, speed, track == "p1", tuning, log, capture,
-                       foxglove_port if foxglove else None, duration, trust_terms)
+                       foxglove_port if foxglove else None, duration, trust_terms, car)
     show = None
     if dashboard:
         from ..live.dashboard import Dashboard

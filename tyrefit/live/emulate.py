@@ -1,4 +1,4 @@
-"""A recording played as the F1 game would send it: canonical rows encoded as F1 UDP packets.
+"""A recording played as a game would send it: canonical rows encoded as F1 (or Forza) UDP packets.
 
 To test the live path end to end without the game: every row of a canonical frame becomes a motion
 ex packet (wheel forces, slips, the car's speed), a car telemetry packet (the tread readings in
@@ -18,7 +18,7 @@ import pandas as pd
 
 from ..io.f1 import PACKET_FORMAT, WHEELS
 
-__all__ = ["f1_datagrams"]
+__all__ = ["f1_datagrams", "forza_datagrams"]
 
 
 def _get(row: dict, name: str, default: float = 0.0) -> float:
@@ -70,3 +70,38 @@ def f1_datagrams(frame: pd.DataFrame, *, session_uid: int = 1, player: int = 0, 
             ses.air_temperature = int(round(_get(row, "ambient_temp", 25.0)))
             ses.track_temperature = int(round(_get(row, "track_temp", 35.0)))
             yield t, ses.pack()
+
+
+def forza_datagrams(frame: pd.DataFrame, *, race_on: bool = True) -> Iterator[tuple[float, bytes]]:
+    """(time [s], datagram) of a Forza Motorsport (2023) "Dash" packet (331 bytes) per row of ``frame``.
+
+    The motion in the game's axes (X right, Y up, Z forward: ``AccelerationX = -accel_y``,
+    ``AngularVelocityY = -yaw_rate``), wheel speeds, suspension travel (``damper_C`` on 0.05 m), tread
+    temperatures in degF, ``LapNumber = lap - 1`` and ``DistanceTraveled`` over the laps.
+    """
+    from ..io.forza import LAYOUTS, WHEELS as FORZA_WHEELS
+
+    dtype = LAYOUTS[331][1]
+    rows = frame.to_dict("records")
+    laps = frame["lap"].to_numpy() if "lap" in frame else np.ones(len(frame))
+    dist = frame["distance"].to_numpy() if "distance" in frame else np.zeros(len(frame))
+    lap_length = float(np.nanmax(dist)) if dist.size else 0.0
+    last = {c: 80.0 for c in FORZA_WHEELS.values()}
+    for k, row in enumerate(rows):
+        p = np.zeros(1, dtype=dtype)
+        p["IsRaceOn"] = int(race_on)
+        p["TimestampMS"] = int(round(float(row["time"]) * 1000.0))
+        p["VelocityZ"] = _get(row, "speed")
+        p["AccelerationZ"] = _get(row, "accel_x")
+        p["AccelerationX"] = -_get(row, "accel_y")
+        p["AngularVelocityY"] = -_get(row, "yaw_rate")
+        for w, c in FORZA_WHEELS.items():
+            p[f"WheelRotationSpeed{w}"] = _get(row, f"wheel_speed_{c}")
+            p[f"SuspensionTravelMeters{w}"] = 0.05 + _get(row, f"damper_{c}")
+            r = row.get(f"tread_temp_{c}")
+            if r is not None and math.isfinite(r):
+                last[c] = r
+            p[f"TireTemp{w}"] = last[c] * 9.0 / 5.0 + 32.0
+        p["LapNumber"] = int(laps[k]) - 1
+        p["DistanceTraveled"] = (laps[k] - 1) * lap_length + dist[k]
+        yield float(row["time"]), p.tobytes()

@@ -5,7 +5,8 @@ The channels are those of :mod:`.channels`: canonical topics (so ``tyrefit fit L
 What has come in is written as one zstd chunk (:class:`~tyrefit.io.mcap_writer.BulkChunkedWriter`,
 the writer of the synthetic stints) and the file is flushed to disk at least every
 :data:`~tyrefit.io.capture.FLUSH_SECONDS`: a killed run loses at most the last second, and the file,
-cut anywhere, is salvaged on reading.  A chunk a second costs a fraction of what a record per
+cut anywhere, is salvaged on reading.  The log's clock is the stream's; after a restart (the stream's
+clock starting again) it goes on a second after the last message, so every topic's times increase.  A chunk a second costs a fraction of what a record per
 message does through ``mcap.writer`` (which took half the time of a frame), and compresses.
 """
 
@@ -50,16 +51,25 @@ class EstimateLog:
                       for topic, name in topics(corners).items()}
         self._w.add_metadata("live", {"tyrefit": __version__, **{str(k): str(v) for k, v in (metadata or {}).items()}})
         self._pending: tuple[list[int], list[int], list[bytes]] = ([], [], [])
+        self._last_ns: dict[int, int] = {}
+        self._offset = 0.0        # the log's clock less the stream's: moved on at a restart
+        self._t_max = 0.0
         self._flushed = time.monotonic()
         self.messages = 0
 
     def _write(self, t: float, pairs: list[tuple[str, dict]]) -> None:
+        t = t + self._offset
+        self._t_max = max(self._t_max, t)
         ns = max(0, int(round(t * 1e9)))
         cids, times, data = self._pending
-        dumps = json.dumps
+        dumps, last = json.dumps, self._last_ns
         for topic, msg in pairs:
-            cids.append(self._cids[topic])
-            times.append(ns)
+            cid = self._cids[topic]
+            # a topic's messages need their own time stamps: two events of one frame are 1 ns apart
+            stamp = ns if ns > last.get(cid, -1) else last[cid] + 1
+            last[cid] = stamp
+            cids.append(cid)
+            times.append(stamp)
             data.append(dumps(msg, separators=(",", ":")).encode())
         self.messages += len(pairs)
         if time.monotonic() - self._flushed >= FLUSH_SECONDS:
@@ -77,6 +87,8 @@ class EstimateLog:
 
     # ------------------------------------------------------------ sink
     def frame(self, frame: Frame, estimates: dict[str, Estimate]) -> None:
+        if frame.restart:  # the stream's clock starts again: the log's goes on, a second after its last message
+            self._offset = self._t_max + 1.0 - frame.t
         self._write(frame.t, frame_messages(frame, estimates))
 
     def forecasts(self, t: float, forecasts: dict[str, Forecast]) -> None:

@@ -18,25 +18,28 @@ from typing import Callable
 from ..exceptions import LiveError
 from ..io.capture import CaptureWriter
 from ..io.f1_capture import F1, PORT as F1_PORT
+from ..io.forza import FORMAT as FORZA, PORT as FORZA_PORT
+from ..vehicle.carfile import load_car
 from ..outputs import check_outputs
 from .estimator import Tuning
 from .f1stream import CHANNELS as F1_CHANNELS, READING_RESOLUTION_C, F1Stream
+from .forza import CHANNELS as FORZA_CHANNELS, ForzaStream
 from .frames import StreamLog
 from .log import EstimateLog
 from .model import check_inputs, live_params
 from .session import LiveSession
-from .sources import Pacer, RecordingReplay, UdpPort, is_f1_capture, replay_datagrams
+from .sources import Pacer, RecordingReplay, UdpPort, capture_kind, replay_datagrams
 
 __all__ = ["LiveOptions", "LiveRun", "run_live", "SOURCES"]
 
-SOURCES = ("f1", "replay")
+SOURCES = ("f1", "forza", "replay")
 
 
 @dataclass(frozen=True)
 class LiveOptions:
     """What ``tyrefit live`` was asked for."""
 
-    source: str                       #: f1 or replay
+    source: str                       #: f1, forza or replay
     file: str | None = None           #: the recording to replay
     port: int | None = None           #: UDP port (default: the game's)
     host: str = "0.0.0.0"
@@ -44,10 +47,11 @@ class LiveOptions:
     track_p1: bool = False
     tuning: Tuning = field(default_factory=Tuning)
     log: str | None = None            #: the MCAP log (default: a new name beside the input)
-    capture: str | None = None        #: also write the raw datagrams here (f1)
+    capture: str | None = None        #: also write the raw datagrams here (f1, forza)
     foxglove_port: int | None = None  #: start the Foxglove server on this port
     duration_s: float | None = None   #: stop after this many seconds of wall time
     trust_terms: bool = False
+    car: str | None = None            #: the car description (forza: derives the wheel inputs)
 
 
 @dataclass(frozen=True)
@@ -85,20 +89,27 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
             raise LiveError("tyrefit live replay: give the recording to replay (tyrefit live replay FILE.mcap)")
         if not os.path.isfile(opts.file):
             raise LiveError(f"tyrefit live replay: {opts.file} is not a file")
-    f1 = opts.source == "f1" or (opts.file is not None and is_f1_capture(opts.file))
-    if f1:
+    kind = opts.source if opts.source != "replay" else capture_kind(opts.file)
+    if kind == "f1":
         check_inputs(lp, F1_CHANNELS, "the F1 game's stream")
         if tuning.resolution_C == 0:
             tuning = replace(tuning, resolution_C=READING_RESOLUTION_C)
+    elif kind == "forza":
+        if not opts.car:
+            raise LiveError("Forza sends no wheel loads or forces: give the car description that derives them "
+                            "(--car car.yaml; docs/car.md)")
+        car = load_car(opts.car)
+        check_inputs(lp, FORZA_CHANNELS, "the Forza stream with --car")
     else:
         replay = RecordingReplay(opts.file, log)
         check_inputs(lp, replay.channels, opts.file)
     log_path = opts.log or _default_log(opts)
-    check_outputs([lp.path, opts.file], {"--log": log_path, "--capture": opts.capture})
+    check_outputs([lp.path, opts.file, opts.car], {"--log": log_path, "--capture": opts.capture})
     session = LiveSession(lp, track_p1=opts.track_p1, tuning=tuning)
     port = None
-    if opts.source == "f1":
-        port = UdpPort(F1_PORT if opts.port is None else opts.port, opts.host, log=log)
+    if opts.source in ("f1", "forza"):
+        default = F1_PORT if opts.source == "f1" else FORZA_PORT
+        port = UdpPort(default if opts.port is None else opts.port, opts.host, log=log)
     pacer = Pacer(opts.speed)
     sinks: list = []
     writer = raw = None
@@ -112,8 +123,9 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
             "params": lp.path, "source": opts.source, "file": opts.file or "", "track": "p1" if opts.track_p1 else "",
             "tuning": repr(tuning)})
         sinks.append(writer)
-        if opts.capture and opts.source == "f1":
-            raw = CaptureWriter(opts.capture, {"port": str(port.address[1])}, live=True, fmt=F1)
+        if opts.capture and port is not None:
+            raw = CaptureWriter(opts.capture, {"port": str(port.address[1])}, live=True,
+                                fmt=F1 if kind == "f1" else FORZA)
         title = opts.file or f"{opts.source} on UDP {port.address[0]}:{port.address[1]}"
         display = dashboard(session, title, log) if dashboard is not None else None
         if display is not None:
@@ -125,10 +137,10 @@ def run_live(params, opts: LiveOptions, *, dashboard=None, on_warning: Callable[
             return bool((stop and stop()) or (deadline is not None and time.monotonic() >= deadline))
 
         try:
-            if f1:
-                stream = F1Stream(log)
+            if kind in ("f1", "forza"):
+                stream = F1Stream(log) if kind == "f1" else ForzaStream(car, log)
                 datagrams = port.datagrams(halt) if port is not None else \
-                    (d for _, d in replay_datagrams(opts.file, pacer, log, halt))
+                    (d for _, d in replay_datagrams(opts.file, pacer, log, halt, kind))
                 for data in datagrams:
                     if data is None:
                         writer.flush()

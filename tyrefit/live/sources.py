@@ -27,11 +27,12 @@ import numpy as np
 from ..exceptions import LiveError, TyrefitWarning
 from ..io.capture import MAX_DATAGRAM, PacketScanner
 from ..io.f1 import ENCODING as F1_ENCODING
+from ..io.forza import ENCODING as FORZA_ENCODING
 from ..io.mcap_records import MAGIC
 from ..io.schema import CHANNELS, CORNERS, column
 from .frames import Frame, StreamLog
 
-__all__ = ["UdpPort", "Pacer", "is_f1_capture", "replay_datagrams", "RecordingReplay"]
+__all__ = ["UdpPort", "Pacer", "capture_kind", "replay_datagrams", "RecordingReplay", "CAPTURES"]
 
 
 class UdpPort:
@@ -104,16 +105,25 @@ class Pacer:
                 "achieved_speed": span / wall if wall > 0 else float("nan"), "behind_s": self.behind}
 
 
-def is_f1_capture(path: str | os.PathLike) -> bool:
+#: capture kind -> the message encoding of its datagram channel
+CAPTURES = {"f1": F1_ENCODING, "forza": FORZA_ENCODING}
+
+
+def capture_kind(path: str | os.PathLike) -> str | None:
+    """``f1`` or ``forza`` for a capture of raw datagrams (``tyrefit record``), None for any other file."""
     with open(path, "rb") as fh:
         head = fh.read(65536)
-    return head.startswith(MAGIC) and F1_ENCODING.encode() in head
+    if head.startswith(MAGIC):
+        for kind, encoding in CAPTURES.items():
+            if encoding.encode() in head:
+                return kind
+    return None
 
 
 def replay_datagrams(path: str | os.PathLike, pacer: Pacer, log: StreamLog,
-                     stop: Callable[[], bool] | None = None) -> Iterator[tuple[float, bytes]]:
-    """The datagrams of an F1 capture, paced by their receive times."""
-    scan = PacketScanner(Path(path), F1_ENCODING)
+                     stop: Callable[[], bool] | None = None, kind: str = "f1") -> Iterator[tuple[float, bytes]]:
+    """The datagrams of a capture, paced by their receive times."""
+    scan = PacketScanner(Path(path), CAPTURES[kind])
     scan.run()
     if scan.truncated:
         log.warn("capture truncated", f"the capture ends early ({scan.truncated}); what was read is replayed")

@@ -52,7 +52,7 @@ from ..io.schema import CORNERS, DERIVE_INPUTS, MODEL_INPUTS
 from ..io.telemetry import Telemetry, derived_to_provenance
 from .car import FRONT, Car
 
-__all__ = ["IMU_CUTOFF_HZ", "V_MIN", "derive", "derive_file", "lowpass"]
+__all__ = ["IMU_CUTOFF_HZ", "V_MIN", "derive", "derive_file", "lowpass", "wheel_inputs", "measured_slip_ratio"]
 
 #: cut-off of the low-pass filter of logged accelerations, yaw rate and steering [Hz]
 IMU_CUTOFF_HZ = 5.0
@@ -130,12 +130,41 @@ def _static_loads(car: Car) -> np.ndarray:
     return np.array([0.5 * car.weight_front * w] * 2 + [0.5 * (1.0 - car.weight_front) * w] * 2)
 
 
+def wheel_inputs(car: Car, v, ax, ay, r, *, damper=None, steering=None) -> dict[str, np.ndarray]:
+    """The wheel inputs (``wheel_vx fx fy fz slip_angle slip_ratio``, each shape ``(..., 4)``) from the car's
+    (filtered) motion, with the dampers' loads and the kinematic front slip angle where given (steps 2-4 of the
+    module docstring; the slip ratio is the tyre model's).  :func:`derive` calls it on a whole recording, the live
+    Forza stream on one sample."""
+    ws = car.wheel_states_from_motion(v, ax, ay, r)
+    fx, fy, fz, alpha, kappa = ws.fx, ws.fy, ws.fz, ws.slip_angle, ws.slip_ratio
+    if damper is not None:
+        fz = _static_loads(car) + car.suspension.load_change(damper)
+        axle = np.where(FRONT, fy[..., :2].sum(-1, keepdims=True), fy[..., 2:].sum(-1, keepdims=True))
+        axle_fz = np.where(FRONT, fz[..., :2].sum(-1, keepdims=True), fz[..., 2:].sum(-1, keepdims=True))
+        fy = axle * fz / np.where(axle_fz != 0, axle_fz, 1.0)
+        alpha, kappa = car.tyre.slips(fx, fy, fz)
+    vy_front = car.front_lateral_velocity(v, r, alpha)
+    if steering is not None:
+        delta = steering / car.steering_ratio
+        vx = v[..., None] - r[..., None] * car.wheel_y[:2]
+        kinematic = (delta[..., None] - np.arctan2(vy_front[..., None], vx)).mean(axis=-1)
+        alpha = alpha.copy()
+        alpha[..., :2] += (kinematic - alpha[..., :2].mean(axis=-1))[..., None]
+    return {"wheel_vx": car.wheel_vx(v, r, vy_front, alpha), "fx": fx, "fy": fy, "fz": fz, "slip_angle": alpha,
+            "slip_ratio": kappa}
+
+
+def measured_slip_ratio(omega, radius: float, u) -> np.ndarray:
+    """Slip ratio ``(omega R - u_n) / u_n`` from a wheel speed [rad/s], 0 where ``|u_n|`` is below :data:`V_MIN`."""
+    u = np.asarray(u, float)
+    fast = np.abs(u) >= V_MIN
+    return np.where(fast, (np.asarray(omega, float) * radius - u) / np.where(fast, u, 1.0), 0.0)
+
+
 def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Telemetry:
     """A copy of ``tel`` with the wheel inputs it lacks estimated from its motion (module docstring)."""
     m, how = _motion(tel, cutoff_hz)
     v, ax, ay, r = m["speed"], m["accel_x"], m["accel_y"], m["yaw_rate"]
-    ws = car.wheel_states_from_motion(v, ax, ay, r)
-    fx, fy, fz, alpha, kappa = ws.fx, ws.fy, ws.fz, ws.slip_angle, ws.slip_ratio
     motion = f"speed, {how['accel_x']}, {how['accel_y']}"
     methods = {
         "fz": f"car model: static load, downforce, longitudinal and lateral load transfer from {motion}",
@@ -148,34 +177,21 @@ def derive(tel: Telemetry, car: Car, *, cutoff_hz: float = IMU_CUTOFF_HZ) -> Tel
     }
     damper = _dampers(tel)
     if damper is not None:
-        fz = _static_loads(car) + car.suspension.load_change(damper)
-        axle = np.where(FRONT, fy[..., :2].sum(-1, keepdims=True), fy[..., 2:].sum(-1, keepdims=True))
-        axle_fz = np.where(FRONT, fz[..., :2].sum(-1, keepdims=True), fz[..., 2:].sum(-1, keepdims=True))
-        fy = axle * fz / np.where(axle_fz != 0, axle_fz, 1.0)
-        alpha, kappa = car.tyre.slips(fx, fy, fz)
         methods["fz"] = "static load + suspension springs and anti-roll bars at damper_C (car description)"
         methods["fy"] = f"car model: m ay split by the steady yaw balance, by the damper loads, from {motion}"
-    vy_front = car.front_lateral_velocity(v, r, alpha)
-    if "steering" in how and how["yaw_rate"].startswith("yaw_rate"):
-        delta = m["steering"] / car.steering_ratio
-        vx = v[..., None] - r[..., None] * car.wheel_y[:2]
-        kinematic = (delta[..., None] - np.arctan2(vy_front[..., None], vx)).mean(axis=-1)
-        alpha = alpha.copy()
-        alpha[..., :2] += (kinematic - alpha[..., :2].mean(axis=-1))[..., None]
+    kinematic = "steering" in how and how["yaw_rate"].startswith("yaw_rate")
+    if kinematic:
         methods["slip_angle"] = (f"fronts: axle mean kinematic ({how['steering']} / steering_ratio - direction "
                                  f"of the wheel-centre velocity, {how['yaw_rate']}), left/right difference from "
                                  "the tyre model; rears: tyre model inverse")
-    wheel_vx = car.wheel_vx(v, r, vy_front, alpha)
+    values = wheel_inputs(car, v, ax, ay, r, damper=damper, steering=m["steering"] if kinematic else None)
+    wheel_vx, kappa = values["wheel_vx"], values["slip_ratio"]
     out = tel.data.copy()
     derived = dict(tel.meta.derived)
-    values = {"wheel_vx": wheel_vx, "fx": fx, "fy": fy, "fz": fz, "slip_angle": alpha, "slip_ratio": kappa}
     for i, c in enumerate(CORNERS):
         per = dict(methods)
         if tel.has("wheel_speed", c) and np.isfinite(tel.channel("wheel_speed", c)).any():
-            omega = tel.channel("wheel_speed", c)
-            u = wheel_vx[..., i]
-            measured = np.where(np.abs(u) >= V_MIN, (omega * car.tyre.radius - u) / np.where(
-                np.abs(u) >= V_MIN, u, 1.0), 0.0)
+            measured = measured_slip_ratio(tel.channel("wheel_speed", c), car.tyre.radius, wheel_vx[..., i])
             values_k = np.where(np.isfinite(measured), measured, kappa[..., i])
             per["slip_ratio"] = f"wheel_speed_{c} x wheel radius against the estimated wheel_vx"
         else:
