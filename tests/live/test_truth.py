@@ -84,9 +84,12 @@ def test_the_carcass_is_recovered_within_a_degree_after_the_first_lap(live_data,
     # the band is not overconfident; it is wider than a 95 % band needs (docs/live.md: the error left is the
     # fitted parameters' bias, which differs by corner)
     assert coverage >= 0.90
-    # every frame sent is in the log, or counted as dropped (a receiver that falls behind loses datagrams)
+    # every frame sent is in the log, or counted as dropped, or was lost before the first one that came (a
+    # receiver that falls behind on a busy machine loses datagrams)
     dropped = int(err.split(" x dropped")[0].split()[-1]) if " x dropped" in err else 0
-    assert len(stint.frame) - 3 <= len(logd["/live/FL/estimate"]) + dropped <= len(stint.frame), err
+    rows = logd["/live/FL/estimate"]
+    before = int(round(rows[0][0] / 0.05))
+    assert len(stint.frame) - 3 <= len(rows) + dropped + before <= len(stint.frame), err
 
 
 def test_the_nis_of_the_udp_run_is_near_one(udp_run):
