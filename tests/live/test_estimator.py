@@ -117,3 +117,16 @@ def test_the_p1_scale_is_a_state_when_tracked(params):
         e = est.update(k * 0.05, U, 80.0 + 0.1 * k)
     assert e.value("p1_scale") != 1.0  # the readings moved it, and narrowed it below the random walk's growth
     assert e.sigma("p1_scale") < math.sqrt(0.02 ** 2 + est.tuning.q_p1 * 2.45)
+
+
+def test_the_fit_recorded_the_reading_noise_with_its_rounding(params):
+    import yaml
+
+    from .conftest import NOISE_C
+
+    doc = yaml.safe_load(open(params))
+    expected = math.sqrt(NOISE_C ** 2 + 1.0 / 12)  # the sensor's noise and the whole-degree rounding
+    for c, block in doc["corners"].items():
+        assert block["fit"]["noise_floor_C"] == pytest.approx(expected, rel=0.06), c
+    est = Estimator(params, "RL")
+    assert est.R == pytest.approx(doc["corners"]["RL"]["fit"]["noise_floor_C"] ** 2)

@@ -16,8 +16,9 @@ from tyrefit.live import LiveOptions, run_live
 
 from .conftest import P1_STEP, free_port, read_log, start_live_f1
 
-#: the UDP stream is sent at this many times real time
-SEND_SPEED = 20.0
+#: the UDP stream is sent at this many times real time (at 20x a receiver on this shared 2-core machine lost
+#: up to a quarter of the datagrams when it was busiest; every loss is counted, but the filter sees less)
+SEND_SPEED = 10.0
 
 
 def _send(capture, port: int, speed: float) -> int:
@@ -39,7 +40,7 @@ def _send(capture, port: int, speed: float) -> int:
 
 @pytest.fixture(scope="module")
 def udp_run(live_data, tmp_path_factory):
-    """`tyrefit live f1` on a localhost port, fed stint B at 20x real time; its log and output."""
+    """`tyrefit live f1` on a localhost port, fed stint B at 10x real time; its log and output."""
     params, stint, _ = live_data
     port = free_port()
     log = tmp_path_factory.mktemp("udp") / "live.mcap"

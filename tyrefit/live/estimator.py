@@ -43,6 +43,8 @@ from .model import LiveParams, live_params
 __all__ = ["Tuning", "Estimate", "Estimator", "P1_SCALE"]
 
 P1_SCALE = "p1_scale"
+#: where the model keeps tread and carcass (BuiltModel.state_names), and the p1 scale (last, when tracked)
+TREAD, CARCASS, SCALE = 0, 1, -1
 
 
 @dataclass(frozen=True)
@@ -102,11 +104,11 @@ class Estimate:
 
     @property
     def tread(self) -> float:
-        return float(self.state[0])
+        return float(self.state[TREAD])
 
     @property
     def carcass(self) -> float:
-        return float(self.state[1])
+        return float(self.state[CARCASS])
 
     def to_dict(self) -> dict:
         d = {"t": self.t, "corner": self.corner, "output_C": self.output}
@@ -150,6 +152,8 @@ class Estimator:
             raise LiveError(f"{self.lp.path}: --track p1 needs a model with p1; it has {', '.join(m.param_names)}")
         #: the position of p1 in the parameter vector (-1 without one)
         self.i_p1 = m.param_names.index("p1") if "p1" in m.param_names else -1
+        if tuple(m.state_names[:2]) != ("tread", "carcass"):
+            raise LiveError(f"the model's states {m.state_names} do not start with tread, carcass")
         self.names = tuple(m.state_names) + ((P1_SCALE,) if self.track_p1 else ())
         self.nz = len(self.names)
         self._kernel = step_kernel(m)
@@ -191,7 +195,7 @@ class Estimator:
         if not self.track_p1 or z is None:
             return self.p
         p = self._p_eff
-        p[self.i_p1] = self.p[self.i_p1] * z[-1]
+        p[self.i_p1] = self.p[self.i_p1] * z[SCALE]
         return p
 
     def _tread_tau(self) -> float:
@@ -205,17 +209,17 @@ class Estimator:
 
     def _start(self, t: float, u: np.ndarray, reading: float, events: list[str]) -> Estimate:
         m, tu = self.model, self.tuning
-        carcass = float(reading) + tu.carcass0_offset if self.z is None else float(self.z[1])
+        carcass = float(reading) + tu.carcass0_offset if self.z is None else float(self.z[CARCASS])
         T0 = float(m.tread0_from_reading(float(reading), carcass, u, self.p_effective(), self.c)[0])
         x = m.initial_state(T0, carcass)
-        scale = float(self.z[-1]) if (self.z is not None and self.track_p1) else 1.0
+        scale = float(self.z[SCALE]) if (self.z is not None and self.track_p1) else 1.0
         self.z = np.r_[x, [scale]] if self.track_p1 else x
         var = [tu.tread0_sigma ** 2, tu.carcass0_sigma ** 2] + [tu.tread0_sigma ** 2] * (m.nx - 2)
         self.P = np.diag(var + ([tu.p1_sigma0 ** 2] if self.track_p1 else []))
         if m.nx > 2:  # sensor states start at the tread: fully correlated with it
             for i in range(2, m.nx):
-                self.P[0, i] = self.P[i, 0] = var[0]
-            self.P[2:m.nx, 2:m.nx] = var[0]
+                self.P[TREAD, i] = self.P[i, TREAD] = var[TREAD]
+            self.P[2:m.nx, 2:m.nx] = var[TREAD]
         self.t, self.u = t, u.copy()
         y = self._kernel(self.z[:m.nx], u, u, self.p_effective(), self.c, 0.0)[3]
         self.last = Estimate(t, self.corner, self.names, self.z.copy(), self.P.copy(), y, float(reading),
@@ -248,10 +252,10 @@ class Estimator:
         if dt > self._gap_limit:
             self.counts["long gap"] += 1
             events.append(f"gap of {dt:.1f} s (over {self._gap_limit:.0f} s): states carried, uncertainty widened")
-            before = self.P[1, 1]
+            before = self.P[CARCASS, CARCASS]
             self.P = self.P + np.diag(self._q * min(dt, 600.0))
-            self.P[1, 1] = max(before, min(self.P[1, 1], self.tuning.carcass0_sigma ** 2))
-            self.P[0, 0] = max(self.P[0, 0], 25 * self.tuning.tread0_sigma ** 2)
+            self.P[CARCASS, CARCASS] = max(before, min(self.P[CARCASS, CARCASS], self.tuning.carcass0_sigma ** 2))
+            self.P[TREAD, TREAD] = max(self.P[TREAD, TREAD], 25 * self.tuning.tread0_sigma ** 2)
             y, H, Hp = self._observe(u)
         elif dt > 0:
             if dt > 4 * self.tuning.max_step_s:
@@ -293,7 +297,7 @@ class Estimator:
             x1, A, B, y, H, Hp = self._kernel(z[:nx], ua, ub, p, self.c, h)
             F[:nx, :nx] = A
             if self.track_p1:
-                F[:nx, -1] = B[:, self.i_p1] * self.p[self.i_p1]
+                F[:nx, SCALE] = B[:, self.i_p1] * self.p[self.i_p1]
             P = F @ P @ F.T + self._Qdiag * h
             z[:nx] = x1
         self.P = 0.5 * (P + P.T)
@@ -307,7 +311,7 @@ class Estimator:
         Hz = self._Hz
         Hz[:self.model.nx] = H
         if self.track_p1:
-            Hz[-1] = Hp[self.i_p1] * self.p[self.i_p1]
+            Hz[SCALE] = Hp[self.i_p1] * self.p[self.i_p1]
         PH = self.P @ Hz
         S = float(Hz @ PH) + self.R
         nu = reading - y
