@@ -2,6 +2,7 @@
 to the simulator's, time that runs backwards, gaps, divergence and its re-initialisation."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -124,7 +125,7 @@ def test_the_fit_recorded_the_reading_noise_with_its_rounding(params):
 
     from .conftest import NOISE_C
 
-    doc = yaml.safe_load(open(params))
+    doc = yaml.safe_load(Path(params).read_text())
     expected = math.sqrt(NOISE_C ** 2 + 1.0 / 12)  # the sensor's noise and the whole-degree rounding
     for c, block in doc["corners"].items():
         assert block["fit"]["noise_floor_C"] == pytest.approx(expected, rel=0.06), c

@@ -28,7 +28,7 @@ def live(
     track: Optional[str] = typer.Option(None, "--track", help="p1: also estimate a slowly varying p1 scale."),
     log: Optional[str] = typer.Option(None, "-o", "--log", help="MCAP log of every estimate (a new file; default "
                                                                 "beside the input, or <source>-live-<time>.mcap)."),
-    capture: Optional[str] = typer.Option(None, "--capture", help="f1: also record the raw packets here."),
+    capture: Optional[str] = typer.Option(None, "--capture", help="f1, forza: also record the raw packets here."),
     foxglove: bool = typer.Option(False, "--foxglove", help="Serve the estimates to Foxglove (WebSocket)."),
     foxglove_port: int = typer.Option(8765, "--foxglove-port", help="Port of the Foxglove server."),
     dashboard: bool = typer.Option(True, "--dashboard/--no-dashboard", help="Show the terminal dashboard."),
