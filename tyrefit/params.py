@@ -17,14 +17,18 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
         initial_state: {tread_temp_C: 88.1, carcass_temp_C: 86.0}
         runs: [{tread_temp_C: ..., carcass_temp_C: ...}, ...]          # when several files were fitted
         correlation: {names: [...], matrix: [[...]], condition_number: 41.0}
-        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, per_lap_rmse_C: {1: 0.51}, n_samples: 12002,
-              converged: true}
+        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, noise_floor_C: 0.49, per_lap_rmse_C: {1: 0.51},
+              n_samples: 12002, converged: true}
     provenance: {inputs: [{path: ..., sha256: ..., derived: {fz_FL: "car model: ...", ...}}],
                  channel_map: default, laps: [1, 3], tyrefit: 0.1.0, command: "...", utc: "..."}
 
 ``provenance.inputs[].derived`` (only when the input had estimated channels: the fit result's
 source carries ``derived``, see :func:`tyrefit.derived_fit.fit_derived`) maps each channel that was
-estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).
+estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).  A fit on
+derived inputs also writes the car description that derived them (``car``: description, sha256,
+source, derived channels) and, with the input uncertainty, ``input_spread``, ``input_worst`` and
+``input_dominant`` on each fitted parameter (:mod:`tyrefit.vehicle.record`); ``pf.car()`` reads the
+car back.
 
 :func:`load` validates a file and returns a :class:`ParamsFile`, from which the
 model of any corner is built with those parameters: ``pf.model()`` (the same
@@ -63,6 +67,7 @@ from .model.simulator import GapPolicy
 from .model.terms import BASELINE_TERM_NAMES, baseline_terms
 from .model.userterms import contained
 from .outputs import atomic_write_text
+from .vehicle.record import annotate_parameters, params_car_block, recorded_car
 
 if TYPE_CHECKING:  # pragma: no cover
     from .fitting import FitResult
@@ -147,6 +152,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
                             "matrix": [[_num(v) for v in row] for row in f.correlation.tolist()],
                             "condition_number": _num(f.condition_number)},
             "fit": {"rmse_C": f.rmse, "bias_C": f.bias, "max_error_C": f.max_error,
+                    "noise_floor_C": _num(f.noise_floor),
                     "per_lap_rmse_C": {int(k): float(v) for k, v in f.per_lap_rmse.items()},
                     "n_samples": f.n_samples, "converged": bool(f.converged), "message": f.message},
         }
@@ -158,6 +164,7 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
         "model": model_spec(result.model, base=base),
         "corners": corners,
         "skipped": dict(result.skipped),
+        **({"car": car} if (car := params_car_block(result.sources)) else {}),
         "provenance": {
             "inputs": [{"path": s["path"], "sha256": s["sha256"], **({"derived": dict(s["derived"])}
                                                                     if s.get("derived") else {})}
@@ -175,9 +182,15 @@ def result_to_dict(result: "FitResult", *, command: str | None = None,
     }
 
 
-def write(result: "FitResult", path: str | os.PathLike, *, command: str | None = None) -> Path:
-    """Write a fit result as parameter YAML, atomically."""
-    text = yaml.dump(result_to_dict(result, command=command, base=Path(path).parent), Dumper=_Dumper, sort_keys=False,
+def write(result: "FitResult", path: str | os.PathLike, *, command: str | None = None,
+          input_uncertainty: dict | None = None) -> Path:
+    """Write a fit result as parameter YAML, atomically; with the report of
+    :func:`tyrefit.derived_fit.input_uncertainty`, each parameter's ``input_spread``, ``input_worst``
+    and ``input_dominant`` (:mod:`tyrefit.vehicle.record`)."""
+    data = result_to_dict(result, command=command, base=Path(path).parent)
+    if input_uncertainty is not None:
+        data = annotate_parameters(data, input_uncertainty)
+    text = yaml.dump(data, Dumper=_Dumper, sort_keys=False,
                      default_flow_style=None, width=120)
     atomic_write_text(path, text)
     return Path(path)
@@ -213,6 +226,10 @@ class ParamsFile:
 
     def build(self) -> BuiltModel:
         return self.model().build()
+
+    def car(self):
+        """The car description the inputs were derived with (``car.description``; None if not recorded)."""
+        return recorded_car(self.raw, self.path)
 
     def parameters(self, corner: str) -> Parameters:
         """The model's parameters for one corner, with the file's values and standard errors (a copy)."""
