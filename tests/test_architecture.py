@@ -14,7 +14,7 @@ LAYERS = {
     "vehicle": 3, "model": 3,
     "fitting": 4, "synth": 4,
     "diagnostics": 5, "compare": 5, "derived_fit": 5, "params": 5,
-    "batch": 6, "export": 6,
+    "batch": 6, "export": 6, "live": 6,
     "report": 6,
     "race": 7,
     "cli": 8, "__main__": 9, "tyrefit": 10,
@@ -116,9 +116,10 @@ def test_modules_stay_small():
     assert not long, long
 
 
-#: where the compiled model kernels may be called to integrate the model: the one simulator, plus the
+#: where the compiled model kernels may be called to integrate the model: the one simulator (its one-step
+#: kernel in stepper), plus the
 #: modules that define them
-INTEGRATORS = {"tyrefit.model.simulator", "tyrefit.model.compile", "tyrefit.model.model"}
+INTEGRATORS = {"tyrefit.model.simulator", "tyrefit.model.stepper", "tyrefit.model.compile", "tyrefit.model.model"}
 #: the calls that integrate: ``Kernels.simulate`` / ``Kernels.simulate_sens`` (the compiled kernels, reached
 #: as ``<built model>.kernels``) and the built model's CasADi steps ``step`` / ``step_sens``
 KERNEL_CALLS = ("simulate", "simulate_sens")

@@ -17,14 +17,18 @@ Schema ``tyrefit.params`` version 1 (keys beyond these are allowed and kept)::
         initial_state: {tread_temp_C: 88.1, carcass_temp_C: 86.0}
         runs: [{tread_temp_C: ..., carcass_temp_C: ...}, ...]          # when several files were fitted
         correlation: {names: [...], matrix: [[...]], condition_number: 41.0}
-        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, per_lap_rmse_C: {1: 0.51}, n_samples: 12002,
-              converged: true, message: "...", nfev: 12}
+        fit: {rmse_C: 0.503, bias_C: 0.002, max_error_C: 1.9, noise_floor_C: 0.49, per_lap_rmse_C: {1: 0.51},
+              n_samples: 12002, converged: true, message: "...", nfev: 12}
     provenance: {inputs: [{path: ..., sha256: ..., derived: {fz_FL: "car model: ...", ...}}],
                  channel_map: default, laps: [1, 3], tyrefit: 0.1.0, command: "...", utc: "..."}
 
 ``provenance.inputs[].derived`` (only when the input had estimated channels: the fit result's
 source carries ``derived``, see :func:`tyrefit.derived_fit.fit_derived`) maps each channel that was
-estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).
+estimated rather than measured to how it was estimated (:mod:`tyrefit.vehicle.derive`).  A fit on
+derived inputs also writes the car description that derived them (``car``: description, sha256,
+source, derived channels) and, with the input uncertainty, ``input_spread``, ``input_worst`` and
+``input_dominant`` on each fitted parameter (:mod:`tyrefit.vehicle.record`); ``fm.car()`` reads the
+car back.
 
 :func:`load` validates a file and returns a :class:`~tyrefit.fitting.FittedModel`, the same
 type a fit's ``result.fitted`` is: ``fm.model`` (the :class:`~tyrefit.model.ThermalModel` the
@@ -52,14 +56,19 @@ from .model.spec import check_term_file, model_options_from_spec, model_spec, th
 from .outputs import atomic_write_text
 
 
-def write(fitted: FittedModel | FitResult, path: str | os.PathLike, *, command: str | None = None) -> Path:
+def write(fitted: FittedModel | FitResult, path: str | os.PathLike, *, command: str | None = None,
+          input_uncertainty: dict | None = None) -> Path:
     """Write a fitted model (or a fit result's) as parameter YAML, atomically.
 
-    ``command``: what to record as ``provenance.command`` (default: the command of the fit).
+    ``command``: what to record as ``provenance.command`` (default: the command of the fit);
+    ``input_uncertainty``: the report of :func:`tyrefit.derived_fit.input_uncertainty`, written as each
+    parameter's ``input_spread``, ``input_worst`` and ``input_dominant`` (:meth:`FittedModel.with_input_uncertainty`).
     """
     fm = fitted.fitted if isinstance(fitted, FitResult) else fitted
     if command is not None:
         fm = fm.with_command(command)
+    if input_uncertainty is not None:
+        fm = fm.with_input_uncertainty(input_uncertainty)
     atomic_write_text(path, fm.dumps(base=Path(path).parent))
     return Path(path)
 

@@ -12,7 +12,7 @@ import importlib
 #: work) does not import the Dask driver and the fitting machinery
 _LAZY = {"RESULTS": "engine", "BatchResult": "engine", "run_batch": "engine", "write_table": "engine",
          "expand_inputs": "inputs", "TaskOptions": "task", "fit_recording": "task", "recording_metadata": "task",
-         "Trend": "trend", "read_table": "trend", "trend": "trend"}
+         "Trend": "trend", "read_table": "table", "trend": "trend"}
 
 __all__ = ["BatchResult", "RESULTS", "TaskOptions", "Trend", "expand_inputs", "fit_recording", "read_table",
            "recording_metadata", "run_batch", "trend", "write_table"]

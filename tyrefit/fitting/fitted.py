@@ -33,10 +33,12 @@ from ..model.parameters import Parameters
 from ..model.simulator import GapPolicy
 from ..model.spec import model_spec, thermal_model_from_spec
 from ..printfuncs import fit_report
+from ..vehicle.record import annotate_parameters, params_car_block, recorded_car
 from .fitted_read import SCHEMA_NAME, SCHEMA_VERSION, TOP_KEYS, check_layout, read_corner, read_gaps
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
+    from ..vehicle.car import Car
     from .result import FitResult
 
 
@@ -62,11 +64,15 @@ class FitStats:
     message: str = ""
     #: model evaluations of the solver (None in files written before it was recorded)
     nfev: int | None = None
+    #: the sensor's white-noise standard deviation [degC] from the residual's second differences
+    #: (:func:`tyrefit.fitting.noise.pooled_noise_floor`); None when too few evenly spaced readings
+    #: or in files written before it was recorded
+    noise_floor: float | None = None
     extras: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"rmse_C": finite_or_none(self.rmse), "bias_C": finite_or_none(self.bias),
-                "max_error_C": finite_or_none(self.max_error),
+                "max_error_C": finite_or_none(self.max_error), "noise_floor_C": finite_or_none(self.noise_floor),
                 "per_lap_rmse_C": {int(k): float(v) for k, v in self.per_lap_rmse.items()},
                 "n_samples": self.n_samples, "converged": self.converged, "message": self.message,
                 "nfev": self.nfev, **dict(self.extras)}
@@ -128,6 +134,11 @@ class FittedModel:
     # ------------------------------------------------------------ reading it
     def build(self) -> BuiltModel:
         return self.model.build()
+
+    def car(self) -> "Car | None":
+        """The car description the inputs were derived with (the ``car`` block's ``description``; None
+        when the fit recorded none: it was fitted on measured inputs)."""
+        return recorded_car(self.extras, self.source)
 
     def corner(self, corner: str) -> CornerModel:
         """One corner, or ParamsFileError naming the corners there are."""
@@ -249,8 +260,21 @@ class FittedModel:
             "fit_options": {"loss": opts.loss, "fixed": dict(opts.fix), "estimate_tread0": opts.estimate_tread0,
                             "gaps": opts.gaps.to_dict()},
         }
+        car = params_car_block(list(result.sources))
         return cls(result.model.model, {c: f.fitted for c, f in result.corners.items()}, opts.gaps, provenance,
-                   dict(result.skipped))
+                   dict(result.skipped), {"car": car} if car else {})
+
+    def with_input_uncertainty(self, report: Mapping[str, Any]) -> "FittedModel":
+        """The same model with each fitted parameter's ``input_spread``, ``input_worst`` and ``input_dominant``
+        (in ``param_extras``) and the settings under ``car.input_uncertainty``, from the report of
+        :func:`tyrefit.derived_fit.input_uncertainty` (:mod:`tyrefit.vehicle.record`)."""
+        data = {"corners": {c: {"parameters": {n: dict(cm.param_extras.get(n, {})) for n in cm.params}}
+                            for c, cm in self.corners.items()}, "car": dict(self.extras.get("car") or {})}
+        data = annotate_parameters(data, report)
+        corners = {c: replace(cm, param_extras={n: e for n, e in data["corners"][c]["parameters"].items() if e})
+                   for c, cm in self.corners.items()}
+        car = data["car"]
+        return replace(self, corners=corners, extras={**dict(self.extras), "car": car})
 
     def with_command(self, command: str) -> "FittedModel":
         """The same model with ``provenance.command`` replaced (what a writer records)."""

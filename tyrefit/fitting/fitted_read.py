@@ -24,7 +24,8 @@ TOP_KEYS = ("schema", "model", "corners", "skipped", "provenance")
 CORNER_KEYS = ("parameters", "initial_state", "runs", "correlation", "fit")
 #: the keys of a corner's ``fit`` block and the FitStats field each fills; any other goes to ``FitStats.extras``
 STATS_KEYS = {"rmse_C": "rmse", "bias_C": "bias", "max_error_C": "max_error", "per_lap_rmse_C": "per_lap_rmse",
-              "n_samples": "n_samples", "converged": "converged", "message": "message", "nfev": "nfev"}
+              "n_samples": "n_samples", "converged": "converged", "message": "message", "nfev": "nfev",
+              "noise_floor_C": "noise_floor"}
 #: the keys of a parameter entry a :class:`~tyrefit.model.Parameter` writes; others go to ``param_extras``
 PARAMETER_KEYS = ("value", "stderr", "unit", "bounds", "at_bound", "vary", "note")
 
@@ -158,6 +159,7 @@ def _stats(block: Any, where: str) -> dict:
         "converged": bool(block["converged"]) if block.get("converged") is not None else None,
         "message": str(block.get("message") or ""),
         "nfev": _whole(block["nfev"], f"{where}.nfev") if block.get("nfev") is not None else None,
+        "noise_floor": _number(block.get("noise_floor_C"), f"{where}.noise_floor_C", allow_none=True),
         "extras": {k: v for k, v in block.items() if k not in STATS_KEYS},
     }
     return out

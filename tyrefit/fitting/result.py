@@ -77,6 +77,7 @@ class CornerFit:
     converged = property(lambda self: self.stats.converged)
     message = property(lambda self: self.stats.message)
     nfev = property(lambda self: self.stats.nfev)
+    noise_floor = property(lambda self: self.stats.noise_floor)
 
     @cached_property
     def fitted(self) -> CornerModel:

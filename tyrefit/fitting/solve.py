@@ -34,7 +34,8 @@ from ..io.schema import CORNERS
 from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import Simulator
-from .fitted import FitStats
+from .fitted import FitStats, finite_or_none
+from .noise import pooled_noise_floor
 from .options import FitOptions, check_options
 from .problem import CornerProblem, NoSolve, prepare_run
 from .result import CornerFit, FitResult
@@ -165,7 +166,8 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         corner=corner, model=model, params=estimates, initial_states=initial,
         correlation_names=list(names), correlation=corr, condition_number=cond,
         stats=FitStats(float(np.sqrt(np.mean(e**2))), float(np.mean(e)), float(np.max(np.abs(e))), per_lap,
-                       int(e.size), converged, str(message), int(sol.nfev)),
+                       int(e.size), converged, str(message), int(sol.nfev),
+                       finite_or_none(pooled_noise_floor(res))),
         cost=float(sol.cost), residuals=res, covariance=cov,
         jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
         gaps=[r.trace.gap_summary() for r in runs],

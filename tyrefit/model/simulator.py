@@ -50,6 +50,7 @@ from ..exceptions import FitSetupError, TelemetryError
 from .inputs import model_inputs
 from .model import BuiltModel, ThermalModel
 from .parameters import Parameters
+from .stepper import Step, step_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
@@ -284,15 +285,17 @@ class Simulator:
         r = trace.rows
         return Run(X[r], Y[r], SX[r] if sens else None, DY[r] if sens else None)
 
-    def run_arrays(self, corner: str, time: np.ndarray, inputs: np.ndarray, p: np.ndarray, x0: np.ndarray) -> Run:
+    def run_arrays(self, corner: str, time: np.ndarray, inputs: np.ndarray, p: np.ndarray, x0: np.ndarray,
+                   S0: np.ndarray | None = None) -> Run:
         """Integrate inputs given as arrays on their own grid: ``inputs`` (N, nu) in the model's
-        ``input_names`` order, ``x0`` the full state; no gaps and no readings (the generator's case)."""
+        ``input_names`` order, ``x0`` the full state, ``S0`` as :meth:`run`; no gaps and no readings (the
+        generator's case, and the live forecast's)."""
         t = np.asarray(time, dtype=float)
         U = np.ascontiguousarray(inputs, dtype=float)
         n = t.size
         trace = Trace(corner, t, U, t, U, np.arange(n), [Piece(0, n, None)], [], math.nan,
                       np.zeros(0, dtype=int), np.zeros(0), math.nan)
-        return self.run(trace, p, x0)
+        return self.run(trace, p, x0, S0)
 
     def start_state(self, trace: Trace, p: np.ndarray, carcass0: float, tread0: float | None = None) -> np.ndarray:
         """The full initial state: ``tread0`` given, or from the first reading through the sensor model."""
@@ -301,6 +304,16 @@ class Simulator:
             tread0 = float(m.tread0_from_reading(trace.tread0_reading, carcass0, trace.inputs[0], p,
                                                  m.constants(trace.corner))[0])
         return m.initial_state(float(tread0), float(carcass0))
+
+    # ------------------------------------------------------------ one step
+    def step(self, corner: str, x: np.ndarray, u0: np.ndarray, u1: np.ndarray, p: np.ndarray,
+             dt: float) -> Step:
+        """One step of ``dt`` seconds from state ``x``, inputs linear from ``u0`` to ``u1``, as :meth:`run` takes
+        it, with the Jacobians of the discrete step and of the output at the new state (:mod:`.stepper`)."""
+        c = np.ascontiguousarray(self.model.constants(corner))
+        args = [np.ascontiguousarray(a, dtype=float) for a in (x, u0, u1, p)]
+        x1, A, B, y, H, Hp = step_kernel(self.model)(*args[:3], args[3], c, float(dt))
+        return Step(x1.copy(), A.copy(), B.copy(), y, H.copy(), Hp.copy())
 
 
 __all__ = ["GapPolicy", "Gap", "Piece", "Trace", "Run", "Simulator", "denoised_reading", "TREAD_AFTER_GAP"]

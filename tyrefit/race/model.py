@@ -57,6 +57,7 @@ from .compiled import FLAGS
 from .errors import RaceError
 from .grip import Compound
 from .layout import CONTROL, WHEEL_OUTPUTS, RaceLayout
+from .car_choice import race_car
 from .vehicle import SmoothCar
 
 __all__ = ["RaceModel", "F_SCALE"]
@@ -87,7 +88,7 @@ class RaceModel:
         self.wear_scale = float(wear_scale) * compound.wear.wear_scale
         self._unit_wear = compound.wear.scaled(1.0)
         self._jit: dict = {}
-        self.car = car if car is not None else Car()
+        self.car, self.car_info = race_car(pf, car, warn=False)
         self.smooth_car = SmoothCar(self.car)
         self.wear = bool(wear)
         self.layout = RaceLayout(self.wear)

@@ -27,6 +27,8 @@ from ..io.schema import CORNERS
 from ..fitting import FittedModel
 from ..model.constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C
 from ..vehicle import Car, Track
+from . import limits
+from .car_choice import race_car
 from .constraints import NodeConstraint
 from .errors import RaceError
 from .grid import Grid
@@ -56,7 +58,9 @@ class RaceOptions:
     ``laps=1``, solve a periodic lap instead of one from the initial state;
     pit_laps: laps at whose end new tyres (the initial state) are fitted, each
     costing ``pit_loss`` [s] (one compound for the whole race); constraints:
-    node constraints added to the built-in ones (:mod:`tyrefit.race.constraints`).
+    node constraints added to the built-in ones (:mod:`tyrefit.race.constraints`);
+    car: the car to race (None: the one the parameter file records,
+    :func:`~tyrefit.race.car_choice.race_car`).
     """
 
     laps: int = 15
@@ -74,12 +78,13 @@ class RaceOptions:
     pit_loss: float = 0.0
     ipopt: IpoptSettings = field(default_factory=IpoptSettings)
     constraints: tuple[NodeConstraint, ...] = ()
+    car: Car | None = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.laps, int) and 1 <= self.laps <= 200):
-            raise RaceError(f"laps must be a whole number from 1 to 200, got {self.laps!r}")
-        if not (np.isfinite(self.ds) and 0.5 <= self.ds <= 50.0):
-            raise RaceError(f"the grid step must be between 0.5 and 50 m, got {self.ds!r}")
+        limits.race_laps(self.laps)
+        lo, hi = limits.GRID_RANGE_M
+        if not (np.isfinite(self.ds) and lo <= self.ds <= hi):
+            raise RaceError(f"the grid step must be between {lo:g} and {hi:g} m, got {self.ds!r}")
         if not (np.isfinite(self.wear_scale) and self.wear_scale >= 0):
             raise RaceError(f"the wear scale must be a number >= 0, got {self.wear_scale!r}")
         if not (isinstance(self.coarse, int) and self.coarse >= 1):
@@ -216,7 +221,9 @@ def solve_race(pf: FittedModel, options: RaceOptions = RaceOptions(), *, compoun
     """
     t0 = _time.perf_counter()
     comp = load_compound(compound) if isinstance(compound, str) else compound
-    model = RaceModel(pf, comp, car=car, wear=options.wear, ambient_temp=options.ambient_temp,
+    if car is not None:  # given here: checked against the recorded car (options.car is taken as chosen)
+        race_car(pf, car)
+    model = RaceModel(pf, comp, car=car if car is not None else options.car, wear=options.wear, ambient_temp=options.ambient_temp,
                       track_temp=options.track_temp, wear_scale=options.wear_scale,
                       constraints=options.constraints)
     track = track if track is not None else Track.catalunya()

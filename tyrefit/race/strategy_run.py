@@ -18,13 +18,15 @@ import yaml
 from ..outputs import atomic_write_text, output_folder
 from ..fitting import FittedModel
 from ..vehicle import Track
+from . import limits
+from .car_choice import race_car
 from .errors import RaceError
 from .grip import Compound, load_compound
 from .results import csv_text
 from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
 from .stint_plan import Plan, StintCurve
-from .strategy import best_by_stops, checked_lengths, nearby_plans, pit_loss_sensitivity, strategy_figure
+from .strategy import best_by_stops, nearby_plans, pit_loss_sensitivity, strategy_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..batch.cluster import TlsFiles
@@ -52,6 +54,8 @@ class StrategyResult:
     #: how the stint lengths were chosen and solved (:func:`run_strategy`)
     search: dict = field(default_factory=dict)
     two_compounds: bool = False
+    #: the car raced (:func:`~tyrefit.race.car_choice.race_car`: source, sha256, combined_slip)
+    car: dict = field(default_factory=dict)
 
     @property
     def best(self) -> Plan:
@@ -82,11 +86,11 @@ class StrategyResult:
                                                               "gap_s": p.race_time - best.race_time})
                                   for k, p in self.best_by_stops().items()},
                 "sensitivity": self.sensitivity.to_dict("records"),
-                "stint_search": {k: v for k, v in self.search.items() if k != "stints"}}
+                "stint_search": {k: v for k, v in self.search.items() if k != "stints"}, "car": dict(self.car)}
 
 
 def run_strategy(pf: FittedModel, race_laps: int, compounds: Sequence[str | Compound], pit_loss: float, *,
-                 options: RaceOptions, max_stops: int = 2, two_compounds: bool = False,
+                 options: RaceOptions, max_stops: int | None = None, two_compounds: bool = False,
                  lengths: Sequence[int] | None = None, settings: SearchSettings = SearchSettings(),
                  scheduler: str | None = None, workers: int | None = None, processes: bool = True,
                  track: Track | None = None, progress: Optional[Callable[[dict], None]] = None,
@@ -102,12 +106,12 @@ def run_strategy(pf: FittedModel, race_laps: int, compounds: Sequence[str | Comp
     from ..batch.cluster import check_tls, open_client
 
     check_tls(scheduler, tls)
-    checked_lengths(race_laps, [1])
-    if not (isinstance(max_stops, int) and max_stops >= 0):
-        raise RaceError(f"the largest number of stops must be a whole number >= 0, got {max_stops!r}")
+    max_stops = limits.max_stops(max_stops, limits.race_laps(race_laps))
+    car, car_info = race_car(pf, options.car, source="options.car")
+    options = replace(options, car=car)
     comps = {c.name: c for c in (load_compound(x) if isinstance(x, str) else x for x in compounds)}
     if lengths is not None:
-        settings = replace(settings, initial=tuple(checked_lengths(race_laps, lengths)), fixed=True)
+        settings = replace(settings, initial=tuple(limits.stint_lengths(race_laps, lengths)), fixed=True)
     searcher = StintSearch(list(comps), race_laps, pit_loss, max_stops=max_stops, two_compounds=two_compounds,
                            settings=settings)
     if scheduler is None and workers is None:  # each solve already runs its Hessian blocks on this many threads
@@ -137,7 +141,7 @@ def run_strategy(pf: FittedModel, race_laps: int, compounds: Sequence[str | Comp
     losses = sorted({max(0.0, pit_loss * f) for f in PIT_LOSS_FACTORS})
     sens = pit_loss_sensitivity(curves, race_laps, losses, max_stops=max_stops, two_compounds=two_compounds)
     return StrategyResult(race_laps, float(pit_loss), max_stops, float(options.ds), float(options.wear_scale),
-                          curves, every, sens, _search_record(found, searcher, settings), two_compounds)
+                          curves, every, sens, _search_record(found, searcher, settings), two_compounds, car_info)
 
 
 def _search_record(found: SearchResult, searcher: StintSearch, settings: SearchSettings) -> dict:
