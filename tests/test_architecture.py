@@ -117,8 +117,7 @@ def test_modules_stay_small():
 
 
 #: where the compiled model kernels may be called to integrate the model: the one simulator (its one-step
-#: kernel in stepper), plus the
-#: modules that define them
+#: kernel in stepper), plus the modules that define them
 INTEGRATORS = {"tyrefit.model.simulator", "tyrefit.model.stepper", "tyrefit.model.compile", "tyrefit.model.model"}
 #: the calls that integrate: ``Kernels.simulate`` / ``Kernels.simulate_sens`` (the compiled kernels, reached
 #: as ``<built model>.kernels``) and the built model's CasADi steps ``step`` / ``step_sens``

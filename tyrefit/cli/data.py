@@ -96,7 +96,7 @@ def fit(
 
     n = len(wanted or recorded[0].corners)
     with progress(n, "fitting") as prog:
-        task = prog.add_task("fitting corners" + (", then under perturbed car parameters" if input_uncertainty
+        task = prog.add_task("fitting corners" + (", then under perturbed car and tyre parameters" if input_uncertainty
                                                   else ""), total=n)
         run = fit_recordings(recorded, car=car, add=add or (), corners=wanted, laps=parse_laps(laps),
                              model_options=model_options,
@@ -112,10 +112,10 @@ def fit(
         console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
     if not force:
         result.require_converged()
-    P.write(result, out, input_uncertainty=report)
+    P.write(result, out, input_uncertainty=run.input_uncertainty)
     console.print(f"parameters written to {out} ({time.perf_counter() - t0:.1f} s)", highlight=False)
     if json_out:
-        write_json(json_out, {**result.to_dict(), "input_uncertainty": report}, "fit")
+        write_json(json_out, {**result.to_dict(), "input_uncertainty": run.input_uncertainty}, "fit")
     if report_:
         from ..report.html import fit_report_html
 
