@@ -67,4 +67,4 @@ def test_a_second_discovery_keeps_the_pinned_file_and_says_so(synth_cache, tmp_p
     assert (f"discovery: kept the existing {found / 'discovered.py'} (parameter files pin it: {ext}); the new term "
             f"is written to {found / 'discovered-2.py'}") in out
     assert f"--add {found / 'discovered-2.py'}:Discovered{CORNER}" in out
-    assert f"discovered_{CORNER}" in tparams.load(ext, trust_terms=True).model().term_names
+    assert f"discovered_{CORNER}" in tparams.load(ext, trust_terms=True).model.term_names
