@@ -110,3 +110,42 @@ def test_fitted_on_knows_its_recording_and_laps(fitted, synth_cache):
     assert not fm.fitted_on(tel.select_laps([2]))
     other, _ = synth_cache(1, seed=43)
     assert not fm.fitted_on(tio.load(other))
+
+
+def test_the_noise_floor_is_a_fit_statistic_and_round_trips(fitted):
+    from tyrefit.fitting.noise import pooled_noise_floor
+
+    _, res, out = fitted
+    back = P.load(out)
+    for c in ("FL", "RR"):
+        floor = pooled_noise_floor(res[c].residuals)
+        assert floor > 0 and res[c].stats.noise_floor == floor == res[c].noise_floor
+        assert back.corners[c].stats.noise_floor == floor
+        assert yaml.safe_load(out.read_text())["corners"][c]["fit"]["noise_floor_C"] == floor
+
+
+def test_the_car_and_the_input_spread_travel_with_the_fitted_model(fitted, tmp_path):
+    import dataclasses
+
+    from tyrefit.vehicle import Car
+    from tyrefit.vehicle.record import car_record
+
+    _, res, _ = fitted
+    car = Car(mass=760.0)
+    sources = [{**s, "derived": {"fz_FL": "car model"}, "car": car_record(car)} for s in res.sources]
+    fm = dataclasses.replace(res, sources=sources).fitted
+    assert res.fitted.car() is None and fm.car() == car
+    report = {"perturbations": {"mass": 0.02}, "refits": 3, "combined_slip": {"described": "similarity", "others": []},
+              "corners": {"FL": {"parameters": {"p1": {"input_spread": 0.1, "input_worst": 0.2,
+                                                       "input_dominant": "mass", "value": 0.7}}}}}
+    out = tmp_path / "p.yaml"
+    P.write(fm, out, input_uncertainty=report)
+    back = P.load(out)
+    assert back.car() == car
+    assert back.extras["car"]["derived_channels"] == ["fz_FL"]
+    assert back.extras["car"]["input_uncertainty"] == {"perturbations": {"mass": 0.02}, "combined_slip":
+                                                       {"described": "similarity", "others": []}, "refits": 3}
+    assert back.corners["FL"].param_extras == {"p1": {"input_spread": 0.1, "input_worst": 0.2,
+                                                      "input_dominant": "mass"}}
+    assert back.corners["RR"].param_extras == {}
+    assert back.values("FL") == pytest.approx(res["FL"].params.valuesdict(), rel=1e-15)
