@@ -13,7 +13,8 @@ def test_race_laps_from_1_to_200():
     for bad in (0, 201, 10**9, 2.0, True, None):
         with pytest.raises(RaceError, match=r"the race needs a whole number of laps from 1 to 200, got "):
             limits.race_laps(bad)
-    with pytest.raises(RaceError, match=r"got 201 \(a race of more laps is not a race: the longest run 200\)"):
+    with pytest.raises(RaceError, match=r"got 201 \(a race of more laps is not a race: the longest, such as the "
+                                        r"Indianapolis 500, run 200\)"):
         limits.race_laps(201)
 
 

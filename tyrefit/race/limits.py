@@ -34,7 +34,7 @@ def _whole(value) -> bool:
 def race_laps(laps, what: str = "the race") -> int:
     """``laps`` if it is a whole number from 1 to :data:`MAX_RACE_LAPS`."""
     if not (_whole(laps) and 1 <= laps <= MAX_RACE_LAPS):
-        why = (f" (a race of more laps is not a race: the longest run {MAX_RACE_LAPS})"
+        why = (f" (a race of more laps is not a race: the longest, such as the Indianapolis 500, run {MAX_RACE_LAPS})"
                if _whole(laps) and laps > MAX_RACE_LAPS else "")
         raise RaceError(f"{what} needs a whole number of laps from 1 to {MAX_RACE_LAPS}, got {laps!r}{why}")
     return laps
