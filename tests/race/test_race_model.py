@@ -35,7 +35,7 @@ def _with_effect(fitted_params, tmp_path, name, params_values, source=None):
     entry = {"name": name}
     if source:
         entry["source"] = source
-        entry["sha256"] = hashlib.sha256(Path(source.rpartition(":")[0]).read_bytes()).hexdigest()
+        entry["sha256"] = hashlib.sha256((tmp_path / source.rpartition(":")[0]).read_bytes()).hexdigest()
     if name == "track_temp_profile":
         entry["config"] = {"lap_length": 4572.9}
     doc["model"]["effects"].append(entry)
@@ -71,7 +71,8 @@ def test_extra_effect_changes_the_race_model(fitted_params, tmp_path, pf):
 def test_input_the_optimiser_cannot_supply(fitted_params, tmp_path):
     src = tmp_path / "user_term.py"
     src.write_text(USER_TERM)
-    pf_u = _with_effect(fitted_params, tmp_path, "brake_temp_heat", {"k_bt": 0.1}, source=f"{src}:BrakeTempHeat")
+    # the term file beside the parameter file, named relative to it (a parameter file loads terms only there)
+    pf_u = _with_effect(fitted_params, tmp_path, "brake_temp_heat", {"k_bt": 0.1}, source=f"{src.name}:BrakeTempHeat")
     with pytest.raises(RaceError, match="brake_temp"):
         RaceModel(pf_u, load_compound("supersoft"))
 
