@@ -35,8 +35,8 @@ def require(extra: str, module: str, *, what: str | None = None) -> ModuleType:
         return importlib.import_module(module)
     except ImportError as exc:
         top = module.split(".")[0]
-        if getattr(exc, "name", None) not in (None, module, top) and not str(getattr(exc, "name", "")).startswith(top):
-            raise
+        missing = getattr(exc, "name", None) or top
+        also = "" if missing.split(".")[0] == top else f" (it needs {missing!r})"
         raise MissingExtraError(
-            f"{what or EXTRAS[extra]} needs the optional package {top!r}, which is not installed; "
+            f"{what or EXTRAS[extra]} needs the optional package {top!r}, which is not installed{also}; "
             f"install it with: pip install 'tyrefit[{extra}]'") from None
