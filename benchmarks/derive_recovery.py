@@ -41,7 +41,8 @@ def run(laps: int, seed: int) -> dict:
     off_car = perturbed(Car(), **OFF)
     off = fit_derived(bare, off_car)
     unc = input_uncertainty(bare, off_car, perturbations={k: PERTURBATIONS[k] for k in CAR_KEYS}, laws=False)
-    return {"true": true, "exact": compare_fits(true, exact), "off": compare_fits(true, off), "uncertainty": unc,
+    return {"true": true, "exact": compare_fits(true, exact).to_dict(), "off": compare_fits(true, off).to_dict(),
+            "uncertainty": unc.to_dict(),
             "seconds": time.perf_counter() - started}
 
 

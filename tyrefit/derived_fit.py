@@ -30,7 +30,8 @@ When no input was derived with the tyre model (every slip angle kinematic, from 
 slip ratio from a wheel speed) the tyre's ranges and the laws change nothing: they are not refitted,
 their half-ranges are 0 and ``not_refitted`` lists them.
 
-The result is a plain dict (numbers, strings, lists), ready for a fit report or a YAML/JSON file.
+The result is a frozen :class:`InputUncertainty`; its ``to_dict()`` is plain numbers, strings and lists,
+ready for a fit report (:func:`tyrefit.printfuncs.input_uncertainty_report`) or a YAML/JSON file.
 
 :func:`fit_recordings` is the recipe ``tyrefit fit`` and ``tyrefit batch`` share, in this order: the
 wheel inputs derived with the car (when one is given), the model (plus ``add``: library names or
@@ -44,7 +45,7 @@ import dataclasses
 import math
 import os
 from dataclasses import dataclass
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from .exceptions import TyrefitError
 from .fitting import FitOptions, FitResult, fit
@@ -55,14 +56,62 @@ from .model import effects as fx
 from .model.data import DataContext
 from .model.model import ThermalModel
 from .model.options import ModelOptions
+from .printfuncs import input_uncertainty_report
 from .vehicle.car import Car
 from .vehicle.carfile import load_car
 from .vehicle.derive import derive
 from .vehicle.record import car_record
 from .vehicle.uncertainty import LAW_KEY, PERTURBATIONS, TYRE_KEYS, other_laws, perturbed_car, with_law
 
-__all__ = ["PERTURBATIONS", "FitRun", "compare_fits", "fit_derived", "fit_recordings", "format_input_uncertainty",
-           "input_uncertainty", "load_recordings", "model_for", "motion_only", "with_derived_sources"]
+__all__ = ["PERTURBATIONS", "FitComparison", "FitRun", "InputUncertainty", "compare_fits", "fit_derived",
+           "fit_recordings", "input_uncertainty", "load_recordings", "model_for", "motion_only",
+           "with_derived_sources"]
+
+
+@dataclass(frozen=True)
+class InputUncertainty:
+    """What :func:`input_uncertainty` measured: its settings and, per corner, each parameter's spread."""
+
+    #: relative half-range of each perturbed car or tyre parameter
+    perturbations: Mapping[str, float]
+    #: the combined-slip law as described (``described``) and the laws also refitted (``others``)
+    combined_slip: Mapping[str, Any]
+    #: number of fits run, the described car's included
+    refits: int
+    #: perturbations not refitted, because the derivation does not use the tyre
+    not_refitted: tuple[str, ...]
+    #: the channels that were derived
+    derived_channels: tuple[str, ...]
+    #: per corner: ``parameters`` (per parameter: value, stderr, input_spread, input_worst, input_dominant,
+    #: half_ranges, by_input), ``rmse_C`` and ``rmse_by_input_C``
+    corners: Mapping[str, Mapping[str, Any]]
+
+    def to_dict(self) -> dict:
+        return {"perturbations": dict(self.perturbations), "combined_slip": dict(self.combined_slip),
+                "refits": self.refits, "not_refitted": list(self.not_refitted),
+                "derived_channels": list(self.derived_channels),
+                "corners": {c: dict(b) for c, b in self.corners.items()}}
+
+    def report(self) -> str:
+        """The text lines of a fit report (:func:`tyrefit.printfuncs.input_uncertainty_report`)."""
+        return input_uncertainty_report(self.to_dict())
+
+
+@dataclass(frozen=True)
+class FitComparison:
+    """:func:`compare_fits`: per corner, each parameter of the reference and the other fit
+    (``true``, ``derived``, ``rel``, ``abs``), both RMSEs (``rmse_true``, ``rmse_derived``, ``rmse_rel``)
+    and ``accepted``."""
+
+    corners: Mapping[str, Mapping[str, Any]]
+
+    @property
+    def accepted(self) -> bool:
+        """Whether every compared corner is accepted."""
+        return all(e["accepted"] for e in self.corners.values())
+
+    def to_dict(self) -> dict:
+        return {c: dict(e) for c, e in self.corners.items()}
 
 def with_derived_sources(result: FitResult, tels: Telemetry | Iterable[Telemetry], car: Car | None = None,
                          car_path: str | os.PathLike | None = None) -> FitResult:
@@ -87,7 +136,8 @@ def fit_derived(tel: Telemetry, car: Car, *, car_path: str | os.PathLike | None 
 
 
 def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1", "p2", "p3"),
-                      perturbations: Mapping[str, float] | None = None, laws: bool = True, **fit_kwargs) -> dict:
+                      perturbations: Mapping[str, float] | None = None, laws: bool = True,
+                      **fit_kwargs) -> InputUncertainty:
     """Spread of the fitted parameters under perturbed car and tyre parameters (module docstring).
 
     ``tel``: telemetry whose wheel inputs are (or are to be) derived; ``fit_kwargs`` go to every fit
@@ -123,37 +173,16 @@ def input_uncertainty(tel: Telemetry, car: Car, *, names: Iterable[str] = ("p1",
         rmse_by = {key: [float(r[c].rmse) for r in rs] for key, rs in ends.items()}
         rmse_by.update({f"{LAW_KEY}={law}": [float(r[c].rmse)] for law, r in by_law.items()})
         corners[c] = {"parameters": block, "rmse_C": float(f.rmse), "rmse_by_input_C": rmse_by}
-    return {"perturbations": {k: float(v) for k, v in perturbations.items()},
-            "combined_slip": {"described": car.tyre.combined_slip, "others": alternatives},
-            "refits": 1 + 2 * len(ends) + len(by_law), "not_refitted": unused,
-            "derived_channels": sorted(base.sources[0].get("derived", {})), "corners": corners}
+    return InputUncertainty(perturbations={k: float(v) for k, v in perturbations.items()},
+                            combined_slip={"described": car.tyre.combined_slip, "others": alternatives},
+                            refits=1 + 2 * len(ends) + len(by_law), not_refitted=tuple(unused),
+                            derived_channels=tuple(sorted(base.sources[0].get("derived", {}))), corners=corners)
 
 
 def uses_tyre(result: FitResult) -> bool:
     """Whether the tyre model derived any input of ``result`` (not when every slip angle is kinematic and
     every slip ratio comes from a wheel speed: then the tyre's ranges change nothing and are not refitted)."""
     return any("tyre model" in how for s in result.sources for how in (s.get("derived") or {}).values())
-
-
-def format_input_uncertainty(report: dict) -> str:
-    """The report of :func:`input_uncertainty` as text lines for a fit report."""
-    ranges = ", ".join(f"{k} +-{100 * v:g} %" for k, v in report["perturbations"].items())
-    laws = report.get("combined_slip", {})
-    if laws.get("others"):
-        ranges += f"; combined slip {laws['described']} against {', '.join(laws['others'])}"
-    lines = [f"[[Input uncertainty]] {report.get('refits', '')} refits under perturbed car and tyre parameters "
-             f"({ranges})"]
-    if report.get("not_refitted"):
-        lines.append(f"    not refitted, the derivation does not use the tyre (kinematic slip angles, measured "
-                     f"slip ratios): {', '.join(report['not_refitted'])} (0 each)")
-    for c, block in report["corners"].items():
-        for n, e in block["parameters"].items():
-            se = f"{e['stderr']:.4g}" if e["stderr"] is not None else "n/a"
-            dom = e.get("input_dominant")
-            share = f", dominant {dom} +/- {e['half_ranges'][dom]:.4g}" if dom else ""
-            lines.append(f"    {c} {n:<4s} {e['value']:12.6g}  stat +/- {se:<10s} input +/- {e['input_spread']:.4g} "
-                         f"(worst {e['input_worst']:.4g}{share})")
-    return "\n".join(lines)
 
 
 def motion_only(tel: Telemetry, keep: Iterable[str] = ("accel_x", "accel_y")) -> Telemetry:
@@ -168,7 +197,7 @@ def motion_only(tel: Telemetry, keep: Iterable[str] = ("accel_x", "accel_y")) ->
 
 
 def compare_fits(reference: FitResult, other: FitResult, *, names: Iterable[str] = ("p1", "p2", "p3"),
-                 rel_tol: float = 0.05, abs_tol: Mapping[str, float] | None = None, rmse_tol: float = 0.20) -> dict:
+                 rel_tol: float = 0.05, abs_tol: Mapping[str, float] | None = None, rmse_tol: float = 0.20) -> FitComparison:
     """Per corner: each parameter of ``reference`` and ``other`` with their relative and absolute
     difference, both RMSEs, and ``accepted``: every parameter within ``rel_tol`` (or, for those in
     ``abs_tol``, default ``{"p2": 0.003}``, within that absolute difference) and the RMSE within
@@ -189,7 +218,7 @@ def compare_fits(reference: FitResult, other: FitResult, *, names: Iterable[str]
         entry.update(rmse_true=float(ref.rmse), rmse_derived=float(f.rmse), rmse_rel=float(f.rmse / ref.rmse - 1.0))
         entry["accepted"] = bool(ok and entry["rmse_rel"] <= rmse_tol)
         out[c] = entry
-    return out
+    return FitComparison(out)
 
 
 # ----------------------------------------------------------------- the fit recipe
@@ -203,10 +232,11 @@ class FitRun:
     telemetry: tuple[Telemetry, ...]
     result: FitResult
     #: :func:`tyrefit.derived_fit.input_uncertainty`'s report, or None when not asked for
-    input_uncertainty: dict | None = None
+    input_uncertainty: InputUncertainty | None = None
 
     def to_dict(self) -> dict:
-        return {"fit": self.result.to_dict(), "input_uncertainty": self.input_uncertainty}
+        return {"fit": self.result.to_dict(),
+                "input_uncertainty": None if self.input_uncertainty is None else self.input_uncertainty.to_dict()}
 
 
 def load_recordings(paths: Sequence[str | os.PathLike], channel_map: str | None = None, *,

@@ -68,3 +68,24 @@ def fit_report(d: dict, min_correl: float = 0.3) -> str:
 
 
 __all__ = ["corner_report", "fit_report"]
+
+
+def input_uncertainty_report(report: dict) -> str:
+    """The input uncertainty (``InputUncertainty.to_dict()``, or a fit's JSON) as text lines for a fit report."""
+    ranges = ", ".join(f"{k} +-{100 * v:g} %" for k, v in report["perturbations"].items())
+    laws = report.get("combined_slip", {})
+    if laws.get("others"):
+        ranges += f"; combined slip {laws['described']} against {', '.join(laws['others'])}"
+    lines = [f"[[Input uncertainty]] {report.get('refits', '')} refits under perturbed car and tyre parameters "
+             f"({ranges})"]
+    if report.get("not_refitted"):
+        lines.append(f"    not refitted, the derivation does not use the tyre (kinematic slip angles, measured "
+                     f"slip ratios): {', '.join(report['not_refitted'])} (0 each)")
+    for c, block in report["corners"].items():
+        for n, e in block["parameters"].items():
+            se = f"{e['stderr']:.4g}" if e["stderr"] is not None else "n/a"
+            dom = e.get("input_dominant")
+            share = f", dominant {dom} +/- {e['half_ranges'][dom]:.4g}" if dom else ""
+            lines.append(f"    {c} {n:<4s} {e['value']:12.6g}  stat +/- {se:<10s} input +/- {e['input_spread']:.4g} "
+                         f"(worst {e['input_worst']:.4g}{share})")
+    return "\n".join(lines)

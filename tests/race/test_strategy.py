@@ -8,6 +8,7 @@ import pytest
 from tyrefit.race import RaceError, RaceOptions
 from tyrefit.race import strategy as S
 from tyrefit.race.stint_plan import StintCurve
+from tyrefit.report.race import strategy_figure
 
 from .conftest import FAST
 
@@ -61,7 +62,8 @@ def test_strategy_agrees_with_brute_force(pf):
     one = S.one_stop_table(curves, R, loss, "supersoft")
     # the two estimates of each one-stop race agree closely (the stints are nearly independent)
     assert np.max(np.abs(one["race_time_s"].to_numpy() - brute["race_time_s"].to_numpy())) < 0.5
-    fig = S.strategy_figure(curves, R, loss, S.pit_loss_sensitivity(curves, R, [0.0, loss], max_stops=1))
+    fig = strategy_figure(curves, S.one_stop_tables(curves, R, loss), loss,
+                          S.pit_loss_sensitivity(curves, R, [0.0, loss], max_stops=1))
     stint_ax, one_stop_ax, loss_ax = fig.axes
     # the figure shows these races: each stint's mean lap, the one-stop race time by pit lap (that of
     # the whole-race re-solves, to the same 0.5 s), and the best one-stop race, which is faster by

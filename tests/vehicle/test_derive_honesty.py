@@ -138,7 +138,7 @@ def cli_fit(stint):
 
 @pytest.fixture(scope="module")
 def body_slip_uncertainty(stint):
-    return input_uncertainty(motion_only(stint["tel"], WITH_BODY_SLIP), DESCRIBED)
+    return input_uncertainty(motion_only(stint["tel"], WITH_BODY_SLIP), DESCRIBED).to_dict()
 
 
 def test_cli_reports_17_refits_with_the_tyre_sources_and_the_dominant_one(cli_fit):

@@ -58,7 +58,8 @@ def test_motion_only_keeps_speed_and_the_accelerations(stint):
 def test_exact_car_meets_the_acceptance(stint):
     _, bare, true = stint
     cmp = compare_fits(true, fit_derived(bare, Car()))
-    for c, e in cmp.items():
+    assert cmp.accepted and set(cmp.corners) == set(true.corners)
+    for c, e in cmp.corners.items():
         assert abs(e["p1"]["rel"]) <= 0.05 and abs(e["p3"]["rel"]) <= 0.05, (c, e)
         assert abs(e["p2"]["abs"]) <= 0.003, (c, e)
         assert e["rmse_rel"] <= 0.20, (c, e)
@@ -67,7 +68,7 @@ def test_exact_car_meets_the_acceptance(stint):
 
 def test_car_off_still_keeps_p2_within_its_tolerance(stint, off_fit):
     _, _, true = stint
-    for c, e in compare_fits(true, off_fit).items():
+    for c, e in compare_fits(true, off_fit).corners.items():
         assert abs(e["p2"]["abs"]) <= 0.003, (c, e)
 
 
@@ -75,7 +76,7 @@ def test_input_uncertainty_covers_the_error_of_the_car_description(stint, off_fi
     """The true car lies inside the perturbed ranges (mass / 1.02, h / 1.1, aero / 1.1): to first order the
     error it makes is within the worst case of the half-ranges, and far above the statistical stderr."""
     _, bare, true = stint
-    rep = input_uncertainty(bare, OFF_CAR, perturbations={k: PERTURBATIONS[k] for k in CAR_KEYS}, laws=False)
+    rep = input_uncertainty(bare, OFF_CAR, perturbations={k: PERTURBATIONS[k] for k in CAR_KEYS}, laws=False).to_dict()
     assert set(rep["perturbations"]) == set(CAR_KEYS) and rep["refits"] == 9
     assert len(rep["derived_channels"]) == 24
     for c, block in rep["corners"].items():

@@ -92,7 +92,7 @@ def fit(
     model_options = ModelOptions.parse(model_option) if model_option else None
     recorded = load_all(files, map_, derived=car is not None)
     wanted = parse_corners(corners)
-    from ..derived_fit import fit_recordings, format_input_uncertainty
+    from ..derived_fit import fit_recordings
 
     n = len(wanted or recorded[0].corners)
     with progress(n, "fitting") as prog:
@@ -104,7 +104,7 @@ def fit(
     result = run.result
     show.fit(console, result.to_dict())
     if run.input_uncertainty is not None:
-        console.print(format_input_uncertainty(run.input_uncertainty), highlight=False, markup=False)
+        console.print(run.input_uncertainty.report(), highlight=False, markup=False)
     if plot:
         from ..report.plots import fit_figure
 
@@ -112,10 +112,11 @@ def fit(
         console.print(f"plots written to {plot}/fit_<corner>.png", highlight=False)
     if not force:
         result.require_converged()
-    P.write(result, out, input_uncertainty=run.input_uncertainty)
+    spread = run.to_dict()["input_uncertainty"]
+    P.write(result, out, input_uncertainty=spread)
     console.print(f"parameters written to {out} ({time.perf_counter() - t0:.1f} s)", highlight=False)
     if json_out:
-        write_json(json_out, {**result.to_dict(), "input_uncertainty": run.input_uncertainty}, "fit")
+        write_json(json_out, {**result.to_dict(), "input_uncertainty": spread}, "fit")
     if report_:
         from ..report.html import fit_report_html
 

@@ -114,7 +114,7 @@ def write_results(sol, folder: str | Path, check=None, *, plots: bool = True,
     written.append(folder / "race.yaml")
     if plots:
         from ..report.plots import save
-        from .plots import race_figures
+        from ..report.race import race_figures
 
         for name, fig in race_figures(sol).items():
             written.append(save(fig, folder / f"{name}.png"))

@@ -39,7 +39,7 @@ from .solve import RaceOptions, WarmStart, solve_race
 from .stint_plan import Plan, StintCurve, best_split
 
 __all__ = ["stint_curves", "plans", "best_plan", "best_by_stops", "nearby_plans",
-           "pit_loss_sensitivity", "brute_force_pit_lap", "strategy_figure"]
+           "pit_loss_sensitivity", "brute_force_pit_lap", "one_stop_tables"]
 
 
 def stint_curves(pf: FittedModel, race_laps: int, compounds: Sequence[str | Compound] = ("supersoft", "medium"),
@@ -175,27 +175,6 @@ def brute_force_pit_lap(pf: FittedModel, race_laps: int, pit_loss: float, *, com
     return pd.DataFrame(rows)
 
 
-def strategy_figure(curves: dict[str, StintCurve], race_laps: int, pit_loss: float,
-                    sensitivity: pd.DataFrame | None = None):
-    """Stint time curves (mean lap time vs stint length), one-stop race time vs pit lap, pit-loss sensitivity."""
-    from matplotlib.figure import Figure
-
-    n = 3 if sensitivity is not None else 2
-    fig = Figure(figsize=(5 * n, 4), layout="constrained")
-    axes = fig.subplots(1, n)
-    for name, c in curves.items():
-        axes[0].plot(c.lengths, c.mean_lap(), "o-", label=name)
-        if race_laps > 1:
-            t = one_stop_table(curves, race_laps, pit_loss, name)
-            axes[1].plot(t["pit_lap"], t["race_time_s"], "o-", label=f"{name}, one stop")
-    axes[0].set(xlabel="stint length [laps]", ylabel="mean lap time of the stint [s]", title="stint curves")
-    axes[1].set(xlabel="pit after lap", ylabel="race time [s]", title=f"one stop, pit loss {pit_loss:g} s")
-    axes[0].legend(fontsize=8)
-    axes[1].legend(fontsize=8)
-    if sensitivity is not None:
-        ax = axes[2]
-        for col in [c for c in sensitivity.columns if c.startswith("best_") and c.endswith("_stop_s")]:
-            ax.plot(sensitivity["pit_loss_s"], sensitivity[col], "o-", label=col[5:-2].replace("_", " "))
-        ax.set(xlabel="pit loss [s]", ylabel="race time [s]", title="sensitivity to the pit loss")
-        ax.legend(fontsize=8)
-    return fig
+def one_stop_tables(curves: dict[str, StintCurve], race_laps: int, pit_loss: float) -> dict[str, pd.DataFrame]:
+    """Per compound, :func:`one_stop_table` (none for a one-lap race, which has no stop)."""
+    return {name: one_stop_table(curves, race_laps, pit_loss, name) for name in curves} if race_laps > 1 else {}

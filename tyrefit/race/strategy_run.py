@@ -26,7 +26,7 @@ from .results import csv_text
 from .solve import RaceOptions
 from .stint_search import DaskStintPool, SearchResult, SearchSettings, StintSearch, search
 from .stint_plan import Plan, StintCurve
-from .strategy import best_by_stops, nearby_plans, pit_loss_sensitivity, strategy_figure
+from .strategy import best_by_stops, nearby_plans, one_stop_tables, pit_loss_sensitivity
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..batch.cluster import TlsFiles
@@ -164,13 +164,15 @@ def _search_record(found: SearchResult, searcher: StintSearch, settings: SearchS
 def write_strategy(result: StrategyResult, folder: str | Path) -> list[Path]:
     """Write :data:`STRATEGY_FILES` into ``folder`` (each atomically)."""
     from ..report.plots import save
+    from ..report.race import strategy_figure
 
     out = output_folder(folder, "-o")
     atomic_write_text(out / "stints.csv", csv_text(result.stint_table()))
     atomic_write_text(out / "plans.csv", csv_text(result.plan_table()))
     atomic_write_text(out / "sensitivity.csv", csv_text(result.sensitivity))
     atomic_write_text(out / "strategy.yaml", yaml.safe_dump(result.to_dict(), sort_keys=False, width=120))
-    save(strategy_figure(result.curves, result.race_laps, result.pit_loss, result.sensitivity), out / "strategy.png")
+    tables = one_stop_tables(result.curves, result.race_laps, result.pit_loss)
+    save(strategy_figure(result.curves, tables, result.pit_loss, result.sensitivity), out / "strategy.png")
     return [out / name for name in STRATEGY_FILES]
 
 

@@ -1,4 +1,7 @@
-"""Figures of a race in the style of the paper's Figs. 6-9 (matplotlib, Agg-safe)."""
+"""Figures of a race in the style of the paper's Figs. 6-9, and of a strategy search (matplotlib, Agg-safe).
+
+They read the public fields of the race's results (a ``RaceSolution``, the stint curves and tables of a
+strategy search); this module imports nothing from :mod:`tyrefit.race`, which lies above the report layer."""
 
 from __future__ import annotations
 
@@ -7,7 +10,7 @@ from matplotlib.figure import Figure
 
 from ..io.schema import CORNERS
 
-__all__ = ["race_figures", "temperature_figure", "lap_time_figure", "speed_figure", "wear_figure"]
+__all__ = ["race_figures", "temperature_figure", "lap_time_figure", "speed_figure", "wear_figure", "strategy_figure"]
 
 
 def temperature_figure(sol) -> Figure:
@@ -84,5 +87,33 @@ def wear_figure(sol) -> Figure:
 
 
 def race_figures(sol) -> dict[str, Figure]:
+    """Every race figure of a ``RaceSolution``, by the name of its file."""
     return {"temperatures": temperature_figure(sol), "lap_times": lap_time_figure(sol),
             "speed": speed_figure(sol), "wear": wear_figure(sol)}
+
+
+def strategy_figure(curves, one_stop, pit_loss: float, sensitivity=None) -> Figure:
+    """Stint time curves (mean lap time vs stint length), one-stop race time vs pit lap, pit-loss sensitivity.
+
+    ``curves``: stint curve per compound (``lengths``, ``mean_lap()``); ``one_stop``: per compound, the
+    one-stop table (columns ``pit_lap``, ``race_time_s``), empty for a one-lap race; ``sensitivity``: the
+    pit-loss table (``pit_loss_s`` and ``best_<n>_stop_s`` columns) or None."""
+    n = 3 if sensitivity is not None else 2
+    fig = Figure(figsize=(5 * n, 4), layout="constrained")
+    axes = fig.subplots(1, n)
+    for name, c in curves.items():
+        axes[0].plot(c.lengths, c.mean_lap(), "o-", label=name)
+        t = one_stop.get(name)
+        if t is not None and len(t):
+            axes[1].plot(t["pit_lap"], t["race_time_s"], "o-", label=f"{name}, one stop")
+    axes[0].set(xlabel="stint length [laps]", ylabel="mean lap time of the stint [s]", title="stint curves")
+    axes[1].set(xlabel="pit after lap", ylabel="race time [s]", title=f"one stop, pit loss {pit_loss:g} s")
+    axes[0].legend(fontsize=8)
+    axes[1].legend(fontsize=8)
+    if sensitivity is not None:
+        ax = axes[2]
+        for col in [c for c in sensitivity.columns if c.startswith("best_") and c.endswith("_stop_s")]:
+            ax.plot(sensitivity["pit_loss_s"], sensitivity[col], "o-", label=col[5:-2].replace("_", " "))
+        ax.set(xlabel="pit loss [s]", ylabel="race time [s]", title="sensitivity to the pit loss")
+        ax.legend(fontsize=8)
+    return fig
