@@ -13,8 +13,9 @@ steps, optionally with a robust loss.  Corners are independent problems and
 are solved in parallel threads.
 
 Uncertainty: the Gauss-Newton covariance ``s^2 (J^T J)^-1`` over the free
-parameters that did not end on a bound, with ``s^2`` the residual variance.
-A parameter on its bound gets no standard error, and the result says so.
+parameters that did not end on a bound, with ``s^2`` the residual variance
+(:mod:`tyrefit.fitting.covariance`).  A parameter on its bound gets no
+standard error, and the result says so.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ..io.schema import CORNERS
 from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import Simulator
+from .covariance import Covariance, covariance, on_bounds
 from .fitted import FitStats, finite_or_none
 from .noise import pooled_noise_floor
 from .options import FitOptions, check_options
@@ -44,7 +46,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
 
 
-def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions) -> CornerFit:
+def _start_parameters(model: BuiltModel, corner: str, options: FitOptions) -> Parameters:
+    """The model's default parameters for ``corner`` with the options' starting values and fixed values."""
     params = model.default_parameters(corner)
     for name, value in options.start.items():
         if name in params:
@@ -52,14 +55,16 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
     for name, value in options.fix.items():
         if name in params:
             params.set(name, value=float(value), vary=False)
-    sim = Simulator(model, options.gaps)
-    runs = [prepare_run(sim, tel, corner, params, options.residual_laps) for tel in tels]
-    prob = CornerProblem(sim, corner, runs, params, options)
+    return params
+
+
+def _solve(prob: CornerProblem, corner: str, options: FitOptions):
+    """Run the bounded least squares from the problem's start (or evaluate, when nothing is free)."""
     lo, hi = prob.bounds()
     theta0 = prob.start()
     if prob.n_tread < len(prob.names) + 1:
         raise FitSetupError(f"corner {corner}: {prob.n_tread} tread readings are too few for "
-                       f"{len(prob.names)} unknowns ({', '.join(prob.names)})")
+                            f"{len(prob.names)} unknowns ({', '.join(prob.names)})")
 
     def fun(th):
         return prob.evaluate(th)[0]
@@ -73,104 +78,88 @@ def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], opt
         shown = ", ".join(f"{n}={v:.4g}" for n, v in zip(prob.names, theta0))
         raise FitSetupError(f"corner {corner}: the model gives non-finite temperatures at the starting values "
                             f"({shown}); check the added terms and the --start values")
-    if len(theta0):
-        with np.errstate(all="ignore"):
-            sol = least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
-                                f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
-                                gtol=options.tol, max_nfev=options.max_nfev)
-    else:  # nothing to estimate: evaluate the model as it is
-        sol = NoSolve(theta0)
-    theta = sol.x
-    r, J, sims = prob.evaluate(theta)
-    finite = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
-    converged = bool(sol.status > 0 and finite)
-    message = sol.message if finite else "the model produced non-finite values"
-    if sol.status == 0:
-        message = f"no convergence within {options.max_nfev} evaluations"
+    if not len(theta0):  # nothing to estimate: evaluate the model as it is
+        return NoSolve(theta0)
+    with np.errstate(all="ignore"):
+        return least_squares(fun, theta0, jac=jac, bounds=(lo, hi), method="trf", loss=options.loss,
+                             f_scale=options.f_scale, x_scale="jac", ftol=options.tol, xtol=options.tol,
+                             gtol=options.tol, max_nfev=options.max_nfev)
 
-    # covariance over the free unknowns not on a bound
-    nt = prob.n_tread
-    dof = max(1, r.size - len(theta))
-    s2 = float(r @ r) / dof
-    span = np.maximum(1.0, np.abs(hi - lo))
-    tol_b = 1e-6 * np.where(np.isfinite(span), span, 1.0)
-    at_lo = (theta - lo) <= tol_b
-    at_hi = (hi - theta) <= tol_b
-    active = (sol.active_mask != 0) | at_lo | at_hi
-    names = prob.names
-    cov = np.full((len(names), len(names)), np.nan)
-    notes = {}
-    inside = np.flatnonzero(~active)
-    JtJ = J[:, inside].T @ J[:, inside] if inside.size else np.zeros((0, 0))
-    if inside.size:
-        d = np.sqrt(np.diag(JtJ))
-        zero = d == 0
-        for i in inside[zero]:
-            notes[names[i]] = "not estimable: the data carry no information on it"
-        ok = inside[~zero]
-        if ok.size:
-            Js = J[:, ok] / d[~zero]
-            u, sv, vt = np.linalg.svd(Js, full_matrices=False)
-            if sv[-1] <= sv[0] * 1e-12:
-                for i in ok:
-                    notes.setdefault(names[i], "not estimable: confounded with other parameters")
-            else:
-                inv = (vt.T / sv**2) @ vt
-                c_ok = s2 * inv / np.outer(d[~zero], d[~zero])
-                cov[np.ix_(ok, ok)] = c_ok
-    std = np.sqrt(np.diag(cov))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(std, std)
-    np.fill_diagonal(corr, [1.0 if math.isfinite(s) else math.nan for s in std])
-    good = np.isfinite(std)
-    if good.sum() >= 1:
-        cg = corr[np.ix_(good, good)]
-        ev = np.linalg.eigvalsh(cg)
-        cond = float(ev[-1] / ev[0]) if ev[0] > 0 else math.inf
-    else:
-        cond = math.nan
 
+def _estimates(model: BuiltModel, params: Parameters, prob: CornerProblem, sol, cov: Covariance,
+               at_lo: np.ndarray, at_hi: np.ndarray, active: np.ndarray) -> Parameters:
+    """Every model parameter as estimated (value, stderr, bound note) or as fixed."""
+    lo, hi = prob.bounds()
+    theta0, theta, names, std = prob.start(), sol.x, prob.names, cov.stderr
     estimates = Parameters()
     for n in model.param_names:
         pdef = params[n]
-        if n in names:
-            i = names.index(n)
-            note = ""
-            if at_lo[i] or (sol.active_mask[i] < 0):
-                note = "at lower bound"
-            elif at_hi[i] or (sol.active_mask[i] > 0):
-                note = "at upper bound"
-            note = notes.get(n, note)
-            se = float(std[i]) if math.isfinite(std[i]) else None
-            value = float(lo[i] if note == "at lower bound" else hi[i] if note == "at upper bound" else theta[i])
-            estimates.add(pdef.with_(value=value, vary=True, stderr=se, note=note, init=float(theta0[i]),
-                                     at_bound=bool(active[i])))
-        else:
+        if n not in names:
             estimates.add(pdef.with_(vary=False, stderr=None, note="fixed", init=pdef.value, at_bound=False))
-    _, carc0, tread0 = prob.unpack(theta)
-    initial = [{"tread_temp_C": float(tread0[i]), "carcass_temp_C": float(carc0[i])} for i in range(len(runs))]
+            continue
+        i = names.index(n)
+        note = ""
+        if at_lo[i] or (sol.active_mask[i] < 0):
+            note = "at lower bound"
+        elif at_hi[i] or (sol.active_mask[i] > 0):
+            note = "at upper bound"
+        note = cov.notes.get(n, note)
+        se = float(std[i]) if math.isfinite(std[i]) else None
+        value = float(lo[i] if note == "at lower bound" else hi[i] if note == "at upper bound" else theta[i])
+        estimates.add(pdef.with_(value=value, vary=True, stderr=se, note=note, init=float(theta0[i]),
+                                 at_bound=bool(active[i])))
+    return estimates
 
-    # residual series (tread rows), per-lap statistics
+
+def _residual_frame(model: BuiltModel, runs, sims) -> pd.DataFrame:
+    """The tread rows of every run: time, lap, distance, measured, modelled, residual and carcass."""
+    carcass = model.state_names.index("carcass")
     frames = []
     for i, (run, (X, Y)) in enumerate(zip(runs, sims)):
         rows = run.meas_rows
         frames.append(pd.DataFrame({
             "run": i + 1, "time": run.trace.time[rows], "lap": run.lap[rows], "distance": run.distance[rows],
-            "measured": run.meas, "modelled": Y[rows], "residual": Y[rows] - run.meas, "carcass": X[rows, 1],
+            "measured": run.meas, "modelled": Y[rows], "residual": Y[rows] - run.meas,
+            "carcass": X[rows, carcass],
         }))
-    res = pd.concat(frames, ignore_index=True)
+    return pd.concat(frames, ignore_index=True)
+
+
+def _fit_stats(res: pd.DataFrame, converged: bool, message: str, nfev: int) -> FitStats:
     e = res["residual"].to_numpy()
     per_lap = {int(k): float(np.sqrt(np.mean(g.to_numpy() ** 2)))
                for k, g in res.groupby("lap")["residual"] if int(k) > 0}
+    return FitStats(float(np.sqrt(np.mean(e**2))), float(np.mean(e)), float(np.max(np.abs(e))), per_lap,
+                    int(e.size), converged, message, nfev, finite_or_none(pooled_noise_floor(res)))
+
+
+def _fit_corner(model: BuiltModel, corner: str, tels: Sequence["Telemetry"], options: FitOptions) -> CornerFit:
+    params = _start_parameters(model, corner, options)
+    sim = Simulator(model, options.gaps)
+    runs = [prepare_run(sim, tel, corner, params, options.residual_laps) for tel in tels]
+    prob = CornerProblem(sim, corner, runs, params, options)
+    sol = _solve(prob, corner, options)
+    r, J, sims = prob.evaluate(sol.x)
+    finite = np.all(np.isfinite(r)) and np.all(np.isfinite(J))
+    converged = bool(sol.status > 0 and finite)
+    message = sol.message if finite else "the model produced non-finite values"
+    if sol.status == 0:
+        message = f"no convergence within {options.max_nfev} evaluations"
+    lo, hi = prob.bounds()
+    at_lo, at_hi = on_bounds(sol.x, lo, hi)
+    active = (sol.active_mask != 0) | at_lo | at_hi
+    cov = covariance(J, r, prob.names, active)
+    estimates = _estimates(model, params, prob, sol, cov, at_lo, at_hi, active)
+    _, carc0, tread0 = prob.unpack(sol.x)
+    initial = [{"tread_temp_C": float(tread0[i]), "carcass_temp_C": float(carc0[i])} for i in range(len(runs))]
+    res = _residual_frame(model, runs, sims)
     return CornerFit(
         corner=corner, model=model, params=estimates, initial_states=initial,
-        correlation_names=list(names), correlation=corr, condition_number=cond,
-        stats=FitStats(float(np.sqrt(np.mean(e**2))), float(np.mean(e)), float(np.max(np.abs(e))), per_lap,
-                       int(e.size), converged, str(message), int(sol.nfev),
-                       finite_or_none(pooled_noise_floor(res))),
-        cost=float(sol.cost), residuals=res, covariance=cov,
-        jacobian=J[:nt] if len(runs) == 1 else J, jacobian_names=list(names),
-        gaps=[r.trace.gap_summary() for r in runs],
+        correlation_names=list(prob.names), correlation=cov.correlation, condition_number=cov.condition_number,
+        stats=_fit_stats(res, converged, str(message), int(sol.nfev)),
+        cost=float(sol.cost), residuals=res, covariance=cov.matrix,
+        jacobian=J[:prob.n_tread] if len(runs) == 1 else J, jacobian_names=list(prob.names),
+        gaps=[run.trace.gap_summary() for run in runs],
     )
 
 
