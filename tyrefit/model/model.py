@@ -31,11 +31,12 @@ import casadi as ca
 import numpy as np
 
 from ..exceptions import ModelError, TyrefitError
-from ..io.schema import CHANNELS, MODEL_INPUTS
+from ..io.schema import MODEL_INPUTS
 from .constants import DEFAULT_AMBIENT_C, DEFAULT_TRACK_C, TABLE1, TyreConstants, constants_for
 from .options import ModelOptions
 from .parameters import Parameters
 from .sensor import IdentitySensor, Sensor, SensorChain
+from .symbols import Symbols
 from .terms import BALANCES, Context, Term, baseline_terms
 
 MODEL_NAME = "tread-carcass"
@@ -179,36 +180,29 @@ class BuiltModel:
 
     # ------------------------------------------------------------ symbolic
     def _build_symbolic(self) -> None:
-        nx = len(self.state_names)
-        x = ca.SX.sym("x", nx)
-        p = ca.SX.sym("p", len(self.param_names))
-        c = ca.SX.sym("c", len(self.constant_names))
-        input_syms: dict[str, ca.SX] = {n: ca.SX.sym(n) for n in BASE_INPUTS}
-        pidx = {n: i for i, n in enumerate(self.param_names)}
-        cidx = {n: i for i, n in enumerate(self.constant_names)}
+        sym = Symbols(self.state_names, self.param_names, self.constant_names, BASE_INPUTS, EXTRA_INPUTS)
+        ctx = Context(sym.states, sym.inp, sym.par, sym.con, self.options)
+        heats = self._heat_flows(ctx)
+        xdot, y = self._derivatives(sym, heats)
+        self.input_names = list(sym.inputs)
+        u = sym.u()
+        x, p, c = sym.x, sym.p, sym.c
+        self._sym = dict(x=x, u=u, p=p, c=c)
+        self.rhs = ca.Function("rhs", [x, u, p, c], [xdot], ["x", "u", "p", "c"], ["xdot"])
+        self.output = ca.Function("output", [x, u, p, c], [y], ["x", "u", "p", "c"], ["y"])
+        Q = ca.vertcat(*[heats[t.name] for t in self.terms])
+        self.flows = ca.Function("flows", [x, u, p, c], [Q], ["x", "u", "p", "c"], ["Q"])
+        # quantities for tables/diagnostics; G_tread: the tread's total conductance to air, track
+        # and carcass [W/K] (eqs. 9-11: G_conv + G_track + p3 A_tot)
+        qnames = ["h_forc", "A_tot", "A_conv", "A_cp", "c_l", "G_conv", "G_track", "sliding_power", "brake_power"]
+        g_tread = ctx.q("G_conv") + ctx.q("G_track") + (sym.par("p3") * ctx.q("A_tot") if sym.has_param("p3") else 0)
+        self.quantity_names = qnames + ["G_tread"]
+        self.quantities = ca.Function("quantities", [x, u, p, c], [ca.vertcat(*[ctx.q(n) for n in qnames], g_tread)])
+        self._build_step(sym, u, y)
+        self._build_tread0(sym, u)
 
-        def inp(name: str) -> ca.SX:
-            if name not in input_syms:
-                if name not in CHANNELS and name not in EXTRA_INPUTS:
-                    raise ModelError(
-                        f"input {name!r} is not a telemetry channel; use one of "
-                        f"{', '.join(sorted(set(CHANNELS) | set(EXTRA_INPUTS)))}")
-                input_syms[name] = ca.SX.sym(name)
-            return input_syms[name]
-
-        def par(name: str) -> ca.SX:
-            if name not in pidx:
-                raise ModelError(f"parameter {name!r} is used but not declared by any term; "
-                                 f"declared: {', '.join(self.param_names)}")
-            return p[pidx[name]]
-
-        def con(name: str) -> ca.SX:
-            if name not in cidx:
-                raise ModelError(f"unknown constant {name!r}; known: {', '.join(self.constant_names)}")
-            return c[cidx[name]]
-
-        states = {n: x[i] for i, n in enumerate(self.state_names)}
-        ctx = Context(states, inp, par, con, self.options)
+    def _heat_flows(self, ctx: Context) -> dict[str, ca.SX]:
+        """Every term's heat flow, built once each, in dependency order (``ctx.flow`` reaches another)."""
         heats: dict[str, ca.SX] = {}
         building: set[str] = set()
         by_name = {t.name: t for t in self.terms}
@@ -226,39 +220,32 @@ class BuiltModel:
         ctx._flow_fn = flow
         for t in self.terms:
             flow(t.name)
+        return heats
 
+    def _derivatives(self, sym: Symbols, heats: Mapping[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+        """The state derivative (tread and carcass heat balances, then the sensors' states) and the
+        sensor chain's output."""
         balance = {b: ca.SX(0) for b in BALANCES}
         for t in self.terms:
             for b, sign in t.into.items():
                 balance[b] = balance[b] + sign * heats[t.name]
-        xdot = [balance["tread"] / (con("m_t") * con("c_t")),
-                balance["carcass"] / (con("m_c") * con("c_c"))]
-        signal = x[0]
-        k = 2
+        xdot = [balance["tread"] / (sym.con("m_t") * sym.con("c_t")),
+                balance["carcass"] / (sym.con("m_c") * sym.con("c_c"))]
+        states = sym.states
+        signal = states["tread"]
+        k = len(BALANCES)
         for s in self.sensors:
-            sub = {st: x[k + i] for i, st in enumerate(s.states)}
-            sctx = Context({**states, **sub}, inp, par, con, self.options)
+            sub = {st: sym.x[k + i] for i, st in enumerate(s.states)}
+            sctx = Context({**states, **sub}, sym.inp, sym.par, sym.con, self.options)
             xdot.extend(s.derivatives(sctx, signal))
             signal = s.output(sctx, signal)
             k += len(s.states)
-        y = signal
+        return ca.vertcat(*xdot), signal
 
-        self.input_names = list(input_syms)
-        u = ca.vertcat(*[input_syms[n] for n in self.input_names])
-        self._sym = dict(x=x, u=u, p=p, c=c)
-        xdot = ca.vertcat(*xdot)
-        Q = ca.vertcat(*[heats[t.name] for t in self.terms])
-        self.rhs = ca.Function("rhs", [x, u, p, c], [xdot], ["x", "u", "p", "c"], ["xdot"])
-        self.output = ca.Function("output", [x, u, p, c], [y], ["x", "u", "p", "c"], ["y"])
-        self.flows = ca.Function("flows", [x, u, p, c], [Q], ["x", "u", "p", "c"], ["Q"])
-        # quantities for tables/diagnostics; G_tread: the tread's total conductance to air, track
-        # and carcass [W/K] (eqs. 9-11: G_conv + G_track + p3 A_tot)
-        qnames = ["h_forc", "A_tot", "A_conv", "A_cp", "c_l", "G_conv", "G_track", "sliding_power", "brake_power"]
-        g_tread = ctx.q("G_conv") + ctx.q("G_track") + (par("p3") * ctx.q("A_tot") if "p3" in pidx else 0)
-        self.quantity_names = qnames + ["G_tread"]
-        self.quantities = ca.Function("quantities", [x, u, p, c], [ca.vertcat(*[ctx.q(n) for n in qnames], g_tread)])
-
-        # one RK4 step, inputs linear between the two samples
+    def _build_step(self, sym: Symbols, u: ca.SX, y: ca.SX) -> None:
+        """One RK4 step with inputs linear between the two samples, and its forward sensitivity."""
+        x, p, c = sym.x, sym.p, sym.c
+        nx = x.shape[0]
         u0 = ca.SX.sym("u0", u.shape[0])
         u1 = ca.SX.sym("u1", u.shape[0])
         dt = ca.SX.sym("dt")
@@ -269,32 +256,33 @@ class BuiltModel:
         k3 = f(x + 0.5 * dt * k2, um, p, c)
         k4 = f(x + dt * k3, u1, p, c)
         x1 = x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        x1 = self._sensor_updates(x, x1, u, u0, u1, p, c, dt, inp, par, con)
+        x1 = self._sensor_updates(x, x1, u, u0, u1, p, c, dt, sym.inp, sym.par, sym.con)
         self.step = ca.Function("step", [x, u0, u1, p, c, dt], [x1],
                                 ["x", "u0", "u1", "p", "c", "dt"], ["x1"])
         # forward sensitivity wrt theta = (p, x0)
         ntheta = len(self.param_names) + nx
         S = ca.SX.sym("S", nx, ntheta)
-        Jx = ca.jacobian(x1, x)
-        Jp = ca.jacobian(x1, p)
-        S1 = ca.mtimes(Jx, S) + ca.horzcat(Jp, ca.SX.zeros(nx, nx))
+        S1 = ca.mtimes(ca.jacobian(x1, x), S) + ca.horzcat(ca.jacobian(x1, p), ca.SX.zeros(nx, nx))
         self.step_sens = ca.Function("step_sens", [x, ca.vec(S), u0, u1, p, c, dt], [x1, ca.vec(S1)],
                                      ["x", "S", "u0", "u1", "p", "c", "dt"], ["x1", "S1"])
-        yx = ca.jacobian(y, x)
-        yp = ca.jacobian(y, p)
-        dy = ca.mtimes(yx, S) + ca.horzcat(yp, ca.SX.zeros(1, nx))
+        dy = ca.mtimes(ca.jacobian(y, x), S) + ca.horzcat(ca.jacobian(y, p), ca.SX.zeros(1, nx))
         self.output_sens = ca.Function("output_sens", [x, ca.vec(S), u, p, c], [y, dy],
                                        ["x", "S", "u", "p", "c"], ["y", "dy"])
         self.ntheta = ntheta
-        # initial tread temperature consistent with a first sensor reading y0: the sensor is affine
-        # in the tread temperature at t0 (sensor states start at the tread), y = a T + b
+
+    def _build_tread0(self, sym: Symbols, u: ca.SX) -> None:
+        """The initial tread temperature consistent with a first sensor reading y0: the sensor is affine
+        in the tread temperature at t0 (sensor states start at the tread), y = a T + b."""
+        x, p, c = sym.x, sym.p, sym.c
+        nx = x.shape[0]
         y0 = ca.SX.sym("y0")
-        x_at = lambda T: ca.vertcat(T, x[1], *([T] * (nx - 2)))  # noqa: E731
+        carcass0 = x[self.state_names.index("carcass")]
+        x_at = lambda T: ca.vertcat(T, carcass0, *([T] * (nx - 2)))  # noqa: E731
         b = self.output(x_at(0.0), u, p, c)
         a = self.output(x_at(1.0), u, p, c) - b
         T0 = (y0 - b) / a
         self.tread0_from_reading = ca.Function(
-            "tread0_from_reading", [y0, x[1], u, p, c], [T0, ca.jacobian(T0, p), ca.jacobian(T0, x[1])],
+            "tread0_from_reading", [y0, carcass0, u, p, c], [T0, ca.jacobian(T0, p), ca.jacobian(T0, carcass0)],
             ["y0", "carcass0", "u", "p", "c"], ["T0", "dT0_dp", "dT0_dcarcass0"])
 
     def _sensor_updates(self, x, x1, u, u0, u1, p, c, dt, inp, par, con):
