@@ -20,6 +20,8 @@ LAYERS = {
     "cli": 8, "__main__": 9, "tyrefit": 10,
 }
 MAX_LINES = 520
+#: the longest a function (or method) may be, in lines from its ``def`` to its last line
+MAX_FUNCTION_LINES = 100
 
 
 def _name(path: Path) -> str:
@@ -114,6 +116,26 @@ def test_no_module_imports_the_top_package():
 def test_modules_stay_small():
     long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, long
+
+
+def _long_functions(path: Path) -> list[str]:
+    """Functions and methods of a module longer than :data:`MAX_FUNCTION_LINES` (name: lines)."""
+    tree = ast.parse(path.read_text())
+    return [f"{node.name}: {node.end_lineno - node.lineno + 1}" for node in ast.walk(tree)
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+            and node.end_lineno - node.lineno + 1 > MAX_FUNCTION_LINES]
+
+
+def test_functions_stay_short():
+    long = {m: hits for m, p in MODULES.items() if (hits := _long_functions(p))}
+    assert not long, long
+
+
+def test_the_function_length_rule_sees_a_long_function(tmp_path):
+    body = "".join(f"        x{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))
+    bad = tmp_path / "bad.py"
+    bad.write_text(f"def short():\n    return 1\n\n\nclass A:\n    def long(self):\n{body}        return 0\n")
+    assert _long_functions(bad) == [f"long: {MAX_FUNCTION_LINES + 2}"]
 
 
 #: where the compiled model kernels may be called to integrate the model: the one simulator (its one-step
