@@ -16,15 +16,19 @@ from types import ModuleType
 
 from .exceptions import MissingExtraError
 
-__all__ = ["EXTRAS", "require"]
+__all__ = ["EXTRAS", "PACKAGES", "require"]
 
 #: extra -> what it is for (the message's words)
 EXTRAS = {
-    "games": "game telemetry (F1 and iRacing readers)",
-    "batch": "batch fits and strategies on Dask",
+    "games": "game telemetry (the F1 and iRacing readers)",
+    "batch": "batch fits and strategy searches on Dask",
     "export": "exporting the fitted model (FMU validation with FMPy)",
     "live": "the live estimator's Foxglove server",
 }
+
+
+#: import name -> the name pip installs it by, where they differ
+PACKAGES = {"f1": "f1-packets", "irsdk": "pyirsdk", "distributed": "distributed", "foxglove": "foxglove-sdk"}
 
 
 def require(extra: str, module: str, *, what: str | None = None) -> ModuleType:
@@ -38,5 +42,6 @@ def require(extra: str, module: str, *, what: str | None = None) -> ModuleType:
         missing = getattr(exc, "name", None) or top
         also = "" if missing.split(".")[0] == top else f" (it needs {missing!r})"
         raise MissingExtraError(
-            f"{what or EXTRAS[extra]} needs the optional package {top!r}, which is not installed{also}; "
+            f"{what or EXTRAS[extra]} needs the optional package {PACKAGES.get(top, top)!r}, which is not "
+            f"installed{also}; "
             f"install it with: pip install 'tyrefit[{extra}]'") from None

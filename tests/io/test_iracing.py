@@ -207,3 +207,16 @@ def test_a_variable_whose_values_do_not_fit_its_row_is_a_damaged_file(tmp_path):
     with pytest.raises(FileFormatError, match=r"the iRacing file is damaged: variable 'Speed' declares 268435456 "
                                               r"value\(s\) of type 4 at byte 16 of a \d+-byte row"):
         tio.load(path, inputs=DERIVE_INPUTS)
+
+
+def test_without_pyirsdk_an_ibt_file_names_the_games_extra(tmp_path, monkeypatch, capsys):
+    from tyrefit.cli import main
+
+    path = write_ibt(tmp_path / "run.ibt")
+    monkeypatch.setitem(sys.modules, "irsdk", None)  # import irsdk now fails as if it were not installed
+    with pytest.raises(SystemExit) as info:
+        main(["inspect", str(path)])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "Traceback" not in err
+    assert err.strip() == ("error: reading iRacing .ibt files needs the optional package 'pyirsdk', which is not "
+                           "installed; install it with: pip install 'tyrefit[games]'")

@@ -13,7 +13,6 @@ import pytest
 
 from .conftest import free_port
 
-websockets = pytest.importorskip("websockets")
 SCRIPT = Path(sys.executable).with_name("tyrefit")
 
 
@@ -82,3 +81,18 @@ def test_a_foxglove_port_in_use_is_refused(live_data, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith(f"error: cannot start the Foxglove server on 127.0.0.1:{port}")
     assert "Traceback" not in proc.stderr and not (tmp_path / "x.mcap").exists()
+
+
+def test_without_foxglove_sdk_the_server_names_the_live_extra(live_data, tmp_path, monkeypatch, capsys):
+    from tyrefit.cli import main
+
+    params, stint, _ = live_data
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # import foxglove now fails as if it were not installed
+    with pytest.raises(SystemExit) as info:
+        main(["live", "replay", str(stint.capture), "--params", str(params), "--foxglove", "--no-dashboard",
+              "--speed", "0", "-o", str(tmp_path / "x.mcap")])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "Traceback" not in err
+    assert err.strip() == ("error: the live estimator's Foxglove server needs the optional package 'foxglove-sdk', "
+                           "which is not installed; install it with: pip install 'tyrefit[live]'")
+    assert not (tmp_path / "x.mcap").exists()

@@ -20,8 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..exceptions import TyrefitError
+from ..extras import require
 
-__all__ = ["open_client", "check_tls", "CONNECT_TIMEOUT", "TlsFiles", "WAIT_FOR_WORKERS_S"]
+__all__ = ["open_client", "check_tls", "require_batch", "CONNECT_TIMEOUT", "TlsFiles", "WAIT_FOR_WORKERS_S"]
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,7 @@ class TlsFiles:
 
     def security(self):
         """Dask's ``Security`` for a client with these files, encryption required."""
-        from distributed import Security
-
+        Security = require("batch", "distributed").Security
         return Security(tls_ca_file=self.ca, tls_client_cert=self.cert, tls_client_key=self.key,
                         require_encryption=True)
 
@@ -63,8 +63,7 @@ def check_tls(scheduler: str | None, tls: TlsFiles | None) -> None:
         raise TyrefitError(f"--scheduler {scheduler}: with TLS certificates give the scheduler's tls:// address "
                            "(a tcp:// scheduler is plain and unauthenticated)")
     if tls is None and scheduler and scheduler.startswith("tls://"):
-        import dask
-
+        dask = require("batch", "dask")
         if not dask.config.get("distributed.comm.tls.ca-file", None):
             raise TyrefitError(f"--scheduler {scheduler}: a TLS scheduler needs certificates: give --tls-ca, "
                                "--tls-cert and --tls-key (or set distributed.comm.tls in the Dask configuration)")
@@ -75,12 +74,18 @@ CONNECT_TIMEOUT = "10s"
 WAIT_FOR_WORKERS_S = 120.0
 
 
+def require_batch():
+    """``distributed`` (and pyarrow, which writes the results table) or the message naming ``tyrefit[batch]``."""
+    require("batch", "pyarrow", what="writing the results table (parquet)")
+    return require("batch", "distributed")
+
+
 def open_client(scheduler: str | None, workers: int | None, processes: bool, tls: TlsFiles | None = None):
     """A Dask client (and the LocalCluster it owns, or None) for ``scheduler`` or a local cluster.
 
     ``tls``: the certificates for a ``tls://`` scheduler (without them, Dask's configuration)."""
-    from distributed import Client, LocalCluster
-
+    distributed = require_batch()
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
     check_tls(scheduler, tls)
     security = tls.security() if tls is not None else None  # None: the Dask configuration's
     if scheduler:

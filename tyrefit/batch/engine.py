@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..extras import require
 from ..io.loader import sha256_of
 from ..outputs import atomic_write_bytes, atomic_write_text, check_outputs, output_folder
-from .cluster import TlsFiles, check_tls, open_client
+from .cluster import TlsFiles, check_tls, open_client, require_batch
 from .inputs import MANIFEST, collect_inputs, load_manifest, manifest_text, options_key, params_names, reusable
 from .task import PARAMETERS, TaskOptions, fit_recording
 
@@ -86,6 +87,7 @@ def _table(rows: list[dict]):
 def write_table(rows: list[dict], folder: Path) -> None:
     """``results.parquet`` and ``results.csv`` in ``folder``, each written atomically."""
     df = _table(rows)
+    require("batch", "pyarrow", what="writing the results table (parquet)")
     buf = io.BytesIO()
     df.to_parquet(buf, engine="pyarrow", index=False)
     atomic_write_bytes(folder / RESULTS[0], buf.getvalue())
@@ -105,6 +107,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
     finish.
     """
     t0 = time.perf_counter()
+    require_batch()
     options = options or TaskOptions()
     check_tls(scheduler, tls)
     out = Path(folder)
@@ -161,7 +164,7 @@ def run_batch(inputs: list[str], folder: str | os.PathLike, *, options: TaskOpti
 def _gather(client, futures: dict, paths, shas, names, key, manifest, out: Path, params_dir: Path, counts: dict,
             peaks: dict, progress) -> None:
     """Collect finished tasks as they come: write each parameter file, record it in the manifest."""
-    from distributed import wait
+    wait = require("batch", "distributed").wait
 
     pending = set(futures)
     last_write = time.monotonic()

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..exceptions import TyrefitError
+from ..extras import require
 from ..io.schema import CORNERS
 from .task import PARAMETERS
 
@@ -33,6 +34,8 @@ def read_table(path: str | Path) -> pd.DataFrame:
                            f"batch wrote into it, e.g. {p / 'results.parquet'}")
     if not p.is_file():
         raise TyrefitError(f"{str(p)!r} does not exist (give the results.parquet that tyrefit batch wrote)")
+    if p.suffix.lower() != ".csv":
+        require("batch", "pyarrow", what="reading a parquet results table (or give its results.csv)")
     try:
         df = pd.read_csv(p) if p.suffix.lower() == ".csv" else pd.read_parquet(p, engine="pyarrow")
     except (OSError, ValueError) as exc:  # pyarrow's errors are ValueError/OSError subclasses

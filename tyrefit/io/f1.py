@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import FileFormatError
+from ..extras import require
 from .capture import PacketScanner
 from .channel_map import ChannelMap
 from .games import increasing
@@ -96,7 +97,7 @@ def _header(buf: bytes):
 
 def _decoded(payloads: list[bytes], path: Path, diag: Diagnostics) -> dict[int, list]:
     """Packets by id (those read), decoded with f1-packets; FileFormatError for another year's format."""
-    from f1.packets import resolve
+    resolve = require("games", "f1.packets", what="reading F1 UDP packets").resolve
 
     heads = [h for h in map(_header, payloads) if h is not None]
     if not heads:

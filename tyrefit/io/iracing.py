@@ -60,6 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import FileFormatError
+from ..extras import require
 from .channel_map import ChannelMap
 from .games import add_channel, check_signs, increasing, warn_no_forces, zero_at_rest
 from .raw import Diagnostics, RawRecording, entry_for
@@ -99,7 +100,7 @@ def is_ibt(path: Path, head: bytes) -> bool:
 
 def _open(path: Path):
     """The file opened by pyirsdk, its variable headers, its record count, its whole rows and its tick rate."""
-    import irsdk
+    irsdk = require("games", "irsdk", what="reading iRacing .ibt files")
 
     ibt = irsdk.IBT()
     try:

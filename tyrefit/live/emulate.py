@@ -16,6 +16,7 @@ from typing import Iterator
 import numpy as np
 import pandas as pd
 
+from ..extras import require
 from ..io.f1 import PACKET_FORMAT, WHEELS
 
 __all__ = ["f1_datagrams", "forza_datagrams"]
@@ -30,8 +31,10 @@ def f1_datagrams(frame: pd.DataFrame, *, session_uid: int = 1, player: int = 0, 
                  time_offset: float = 0.0, carcass: bool = False, session_every: int = 10,
                  fmt: int = PACKET_FORMAT) -> Iterator[tuple[float, bytes]]:
     """(session time [s], datagram) per packet of every row of ``frame`` (canonical columns)."""
-    from f1.packets import (PacketCarTelemetryData, PacketHeader, PacketLapData, PacketMotionExData,
-                            PacketSessionData)
+    packets = require("games", "f1.packets", what="encoding F1 UDP packets")
+    PacketCarTelemetryData, PacketHeader, PacketLapData = (packets.PacketCarTelemetryData, packets.PacketHeader,
+                                                           packets.PacketLapData)
+    PacketMotionExData, PacketSessionData = packets.PacketMotionExData, packets.PacketSessionData
 
     def header(pid: int, t: float, k: int) -> PacketHeader:
         return PacketHeader(packet_format=fmt, game_year=fmt % 100, packet_version=1, packet_id=pid,

@@ -248,7 +248,6 @@ class Estimator:
         if dt < 0 or (dt == 0 and not has_reading):
             self.counts["late or repeated"] += 1
             return None
-        m = self.model
         if dt > self._gap_limit:
             self.counts["long gap"] += 1
             events.append(f"gap of {dt:.1f} s (over {self._gap_limit:.0f} s): states carried, uncertainty widened")

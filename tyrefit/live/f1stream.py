@@ -21,6 +21,7 @@ What is dropped or handled is counted (:class:`~tyrefit.live.frames.StreamLog`),
 
 from __future__ import annotations
 
+from ..extras import require
 from ..io.f1 import CAR_TELEMETRY, LAP_DATA, MOTION_EX, PACKET_FORMAT, REST_JITTER, RELEASES, SESSION, WHEELS
 from .frames import Frame, StreamLog
 
@@ -39,13 +40,12 @@ class F1Stream:
     """Feed datagrams with :meth:`feed`; it returns the frames completed so far (:meth:`flush` at the end)."""
 
     def __init__(self, log: StreamLog | None = None) -> None:
-        from f1.packets import (PacketCarTelemetryData, PacketHeader, PacketLapData, PacketMotionExData,
-                                PacketSessionData)
+        packets = require("games", "f1.packets", what="reading the F1 game's UDP stream")
 
         self.log = log or StreamLog()
-        self._header = PacketHeader
-        self._types = {MOTION_EX: PacketMotionExData, CAR_TELEMETRY: PacketCarTelemetryData, LAP_DATA: PacketLapData,
-                       SESSION: PacketSessionData}
+        self._header = packets.PacketHeader
+        self._types = {MOTION_EX: packets.PacketMotionExData, CAR_TELEMETRY: packets.PacketCarTelemetryData,
+                       LAP_DATA: packets.PacketLapData, SESSION: packets.PacketSessionData}
         self._sizes = {k: v.size() for k, v in self._types.items()}
         self.session: int | None = None
         self.player: int | None = None

@@ -27,6 +27,7 @@ from typing import Callable, Mapping, Optional, Protocol, Sequence
 
 import numpy as np
 
+from ..extras import require
 from ..fitting import FittedModel
 from ..vehicle import Track
 from . import limits
@@ -237,7 +238,7 @@ class DaskStintPool:
 
     def __init__(self, client, pf: FittedModel, compounds: Mapping[str, Compound], options: RaceOptions,
                  track: Track | None) -> None:
-        from distributed import as_completed
+        as_completed = require("batch", "distributed").as_completed
 
         self.client = client
         self.workers = max(1, sum(client.nthreads().values()))

@@ -103,8 +103,9 @@ def run_strategy(pf: FittedModel, race_laps: int, compounds: Sequence[str | Comp
     ``tls://`` scheduler), but a local cluster has one
     worker per ``options.ipopt.threads`` cores by default (a solve keeps that many busy).  ``progress`` is called with
     ``{"solved", "running", "status", "last"}`` as each stint finishes."""
-    from ..batch.cluster import check_tls, open_client
+    from ..batch.cluster import check_tls, open_client, require_batch
 
+    require_batch()
     check_tls(scheduler, tls)
     max_stops = limits.max_stops(max_stops, limits.race_laps(race_laps))
     car, car_info = race_car(pf, options.car, source="options.car")
