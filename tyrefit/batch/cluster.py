@@ -76,8 +76,9 @@ WAIT_FOR_WORKERS_S = 120.0
 
 def require_batch():
     """``distributed`` (and pyarrow, which writes the results table) or the message naming ``tyrefit[batch]``."""
+    distributed = require("batch", "distributed")
     require("batch", "pyarrow", what="writing the results table (parquet)")
-    return require("batch", "distributed")
+    return distributed
 
 
 def open_client(scheduler: str | None, workers: int | None, processes: bool, tls: TlsFiles | None = None):
