@@ -27,7 +27,7 @@ REAL = REPO / "telemetry" / "real" / "f1_25_race_start.mcap"
 def _stint(folder: Path, laps: int):
     import tyrefit
     from tyrefit.io import write_mcap
-    from tyrefit.io.f1_capture import write_capture
+    from tyrefit.io.games.f1_capture import write_capture
     from tyrefit.live.emulate import f1_datagrams
     from tyrefit.synth.generator import SensorSpec, generate
 
@@ -44,8 +44,8 @@ def _stint(folder: Path, laps: int):
 
 
 def _frames(capture):
-    from tyrefit.io.capture import PacketScanner
-    from tyrefit.io.f1 import ENCODING
+    from tyrefit.io.games.capture import PacketScanner
+    from tyrefit.io.games.f1 import ENCODING
     from tyrefit.live.f1stream import F1Stream
 
     scan = PacketScanner(Path(capture), ENCODING)

@@ -5,7 +5,7 @@ at 100 Hz, temperatures at 50 Hz, about 1.7 million messages) loads in under
 20 s and under 2 GB of memory.
 
 The file is generated once from seeded smooth demo signals
-(:func:`tyrefit.io.demo.demo_frame`, 30 laps of 80 s) into a temporary
+(:func:`tests.support.demo.demo_frame`, 30 laps of 80 s) into a temporary
 directory (``--dir``, default the system temp dir; reused when present), then
 loaded in a fresh child process so that the peak RSS measured (``VmHWM`` of
 /proc/self/status, else ``ru_maxrss``) is that of the load alone.
@@ -28,7 +28,7 @@ from pathlib import Path
 
 
 def make_file(path: Path, laps: int, lap_time: float, seed: int) -> dict:
-    from tyrefit.io.demo import demo_frame
+    from tests.support.demo import demo_frame
     from tyrefit.io.writers import write_mcap
 
     t = time.perf_counter()

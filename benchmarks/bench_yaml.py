@@ -2,7 +2,7 @@
 
     python benchmarks/bench_yaml.py [--repeat N]
 
-In process (no Python start-up): ``tyrefit.io.yamlfile.parse_yaml`` on a "billion laughs" document
+In process (no Python start-up): ``tyrefit.yamlfile.parse_yaml`` on a "billion laughs" document
 (nine levels of ten aliases: 10^9 values once expanded, 700 bytes), on one nested 40 deep, and on the
 text of a four-corner parameter file written by ``tyrefit fit``; the fastest of N runs each.  The goal:
 a refusal well under a second, and no slower than reading the real file.
@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from tyrefit.exceptions import TyrefitError
-from tyrefit.io.yamlfile import parse_yaml
+from tyrefit.yamlfile import parse_yaml
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -56,8 +56,8 @@ def _set(column: str, value, rows=slice(None)):
 
 def _captures(folder: Path) -> None:
     """200 random datagrams of Forza's and other lengths, as a Forza and as an F1 capture (seeded)."""
-    from tyrefit.io import f1_capture, forza
-    from tyrefit.io.capture import write_capture
+    from tyrefit.io.games import f1_capture, forza
+    from tyrefit.io.games.capture import write_capture
 
     rng = random.Random(1)
     datagrams = [(i * 10_000_000, rng.randbytes(rng.choice((311, 324, 331, 1347, 200)))) for i in range(200)]

@@ -35,7 +35,7 @@ class PlainUnpickler(pickle.Unpickler):
 
 
 def main() -> None:
-    from tyrefit.io.f1_capture import write_capture
+    from tyrefit.io.games.f1_capture import write_capture
 
     ap = argparse.ArgumentParser()
     ap.add_argument("pickle", type=Path)

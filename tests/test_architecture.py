@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[1] / "tyrefit"
 #: lower numbers are lower layers; a module may import only its own package or a lower layer
 LAYERS = {
     "exceptions": 0, "_version": 0, "data": 0,
-    "outputs": 1, "printfuncs": 1, "codegen": 1, "extras": 1,
+    "outputs": 1, "printfuncs": 1, "codegen": 1, "extras": 1, "yamlfile": 1,
     "io": 2,
     "vehicle": 3, "model": 3,
     "fitting": 4, "synth": 4,

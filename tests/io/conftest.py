@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tyrefit.io.demo import demo_frame
+from tests.support.demo import demo_frame
 from tyrefit.io.schema import CORNERS, MODEL_INPUTS
 from tyrefit.io.writers import canonical_frame
 

@@ -21,9 +21,9 @@ import pytest
 
 from tyrefit.exceptions import ChannelMapError, ChannelMissingError, FileFormatError, TyrefitError, TyrefitWarning
 from tyrefit.io import Telemetry, detect_format, load, write_motec_csv
-from tyrefit.io import csv_text
+from tyrefit.io.csv import text as csv_text
 from tyrefit.io import loader as loader_module
-from tyrefit.io.csv_text import MAX_COLUMNS, MAX_HEADER_LINE_BYTES, MAX_LINE_BYTES, name_listing
+from tyrefit.io.csv.text import MAX_COLUMNS, MAX_HEADER_LINE_BYTES, MAX_LINE_BYTES, name_listing
 
 LAP = Path(__file__).resolve().parents[2] / "telemetry" / "lap.csv"
 HEADER_LINE = 5  #: the header row of lap.csv (after four provenance comments)
@@ -269,7 +269,7 @@ def test_header_line_at_the_limit_loads(tmp_path: Path) -> None:
 def test_header_line_past_the_limit_is_refused(tmp_path: Path) -> None:
     message, _ = refused(_with_extra_column(tmp_path, MAX_HEADER_LINE_BYTES + 1))
     assert message.endswith(
-        "wide_header.csv, line 5: header line longer than 1 MiB (limit tyrefit.io.csv_text.MAX_HEADER_LINE_BYTES); "
+        "wide_header.csv, line 5: header line longer than 1 MiB (limit tyrefit.io.csv.text.MAX_HEADER_LINE_BYTES); "
         "no logger export has such lines: the file is damaged (line breaks lost?) or not telemetry"
     )
 
@@ -300,7 +300,7 @@ def test_as_many_columns_as_the_limit_load(tmp_path: Path) -> None:
 def test_more_columns_than_the_limit_are_refused_quickly(tmp_path: Path) -> None:
     message, elapsed = refused(_columns(tmp_path, MAX_COLUMNS + 1))
     assert message.endswith("columns.csv, line 5: the header row names 4097 columns, more than the limit of 4096 "
-                            "(tyrefit.io.csv_text.MAX_COLUMNS); export only the channels you need")
+                            "(tyrefit.io.csv.text.MAX_COLUMNS); export only the channels you need")
     assert elapsed < QUICK
 
 
@@ -331,7 +331,7 @@ def test_data_line_past_the_limit_is_refused(tmp_path: Path) -> None:
     lines = lap_lines(300)
     lines[40] = _pad_speed(lines[40], MAX_LINE_BYTES + 1)
     message, _ = refused(write(tmp_path / "edge.csv", lines))
-    assert message.endswith("edge.csv, line 41: data line longer than 1 MiB (limit tyrefit.io.csv_text.MAX_LINE_BYTES); "
+    assert message.endswith("edge.csv, line 41: data line longer than 1 MiB (limit tyrefit.io.csv.text.MAX_LINE_BYTES); "
                             "no logger export has such lines: the file is damaged (line breaks lost?) or not telemetry")
 
 

@@ -18,8 +18,8 @@ from f1.packets import (PacketCarTelemetryData, PacketHeader, PacketLapData, Pac
 
 import tyrefit.io as tio
 from tyrefit.exceptions import FileFormatError, TelemetryWarning
-from tyrefit.io.f1 import WHEELS
-from tyrefit.io.f1_capture import write_capture
+from tyrefit.io.games.f1 import WHEELS
+from tyrefit.io.games.f1_capture import write_capture
 
 REPO = Path(__file__).resolve().parents[2]
 REAL = REPO / "telemetry" / "real" / "f1_25_race_start.mcap"
@@ -172,7 +172,7 @@ def test_record_captures_live_udp_and_a_crash_loses_at_most_a_second(tmp_path, s
             proc.communicate()
     if stop == "interrupt":
         assert proc.returncode == 0, err
-    from tyrefit.io.f1 import _Packets
+    from tyrefit.io.games.f1 import _Packets
 
     scan = _Packets(path)
     scan.run()

@@ -17,8 +17,8 @@ import pytest
 
 import tyrefit.io as tio
 from tyrefit.exceptions import ChannelMissingError, FileFormatError, TelemetryWarning
-from tyrefit.io.capture import write_capture
-from tyrefit.io.forza import FORMAT
+from tyrefit.io.games.capture import write_capture
+from tyrefit.io.games.forza import FORMAT
 from tyrefit.io.schema import DERIVE_INPUTS
 
 REPO = Path(__file__).resolve().parents[2]

@@ -18,8 +18,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tyrefit.exceptions import TyrefitError, TyrefitWarning
-from tyrefit.io import f1, f1_capture, forza
-from tyrefit.io.capture import PacketScanner, write_capture
+from tyrefit.io.games import f1, f1_capture, forza
+from tyrefit.io.games.capture import PacketScanner, write_capture
 from tyrefit.io.raw import Diagnostics
 
 REAL_F1 = Path(__file__).resolve().parents[2] / "telemetry" / "real" / "f1_25_race_start.mcap"

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from tyrefit.exceptions import TyrefitError, TyrefitWarning
 from tyrefit.io import load, write_mcap
-from tyrefit.io.demo import demo_frame
+from tests.support.demo import demo_frame
 
 LAP = Path(__file__).resolve().parents[2] / "telemetry" / "lap.mcap"
 GENERATED = {

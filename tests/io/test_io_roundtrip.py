@@ -112,7 +112,7 @@ def test_writer_rejects_unknown_columns(frame: pd.DataFrame, tmp_path: Path) -> 
 def test_indexed_fast_path_matches_record_scan(frame: pd.DataFrame, tmp_path: Path,
                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """Chunks grouped from their MessageIndex records give the same data as scanning the records."""
-    from tyrefit.io import mcap as mcap_reader
+    from tyrefit.io.mcap import reader as mcap_reader
 
     used = []
     original = mcap_reader._Scanner._indexed_groups

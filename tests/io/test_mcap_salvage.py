@@ -20,8 +20,8 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 
 from tyrefit.exceptions import FileFormatError, TelemetryWarning, TyrefitError
 from tyrefit.io import load, write_mcap
-from tyrefit.io.demo import demo_frame
-from tyrefit.io.mcap import scan
+from tests.support.demo import demo_frame
+from tyrefit.io.mcap.reader import scan
 
 LAP = Path(__file__).resolve().parents[2] / "telemetry" / "lap.mcap"
 BIG = 2**63

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from tyrefit.io import forza
-from tyrefit.io.capture import PacketScanner, RecorderError, check_port, ipv4_address, record
+from tyrefit.io.games import forza
+from tyrefit.io.games.capture import PacketScanner, RecorderError, check_port, ipv4_address, record
 
 SCRIPT = Path(sys.executable).with_name("tyrefit")
 GAME, OTHER = "127.0.0.1", "127.0.0.2"

@@ -13,7 +13,7 @@ from tyrefit import params as P
 from tyrefit.cli import main
 from tyrefit.exceptions import ChannelMapError, ParamsFileError, TyrefitError
 from tyrefit.io.channel_map import load_channel_map
-from tyrefit.io.yamlfile import MAX_ALIAS_NODES, MAX_DEPTH, MAX_NODES, parse_yaml, short
+from tyrefit.yamlfile import MAX_ALIAS_NODES, MAX_DEPTH, MAX_NODES, parse_yaml, short
 from tyrefit.race.grip import CompoundError, load_compound
 from tyrefit.vehicle import sample_car_path
 

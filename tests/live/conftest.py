@@ -32,7 +32,7 @@ class Stint:
 
 
 def _stint(seed: int, folder: Path, name: str, p1_step: float | None = None) -> Stint:
-    from tyrefit.io.f1_capture import write_capture
+    from tyrefit.io.games.f1_capture import write_capture
     from tyrefit.live.emulate import f1_datagrams
     from tyrefit.model.inputs import frame_inputs
     from tyrefit.model.model import ThermalModel

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tyrefit.io.capture import PacketScanner
-from tyrefit.io.f1 import ENCODING
+from tyrefit.io.games.capture import PacketScanner
+from tyrefit.io.games.f1 import ENCODING
 
 from .conftest import free_port, read_log, start_live_f1
 

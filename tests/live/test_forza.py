@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tyrefit.io.forza import FORMAT
-from tyrefit.io.capture import write_capture
+from tyrefit.io.games.forza import FORMAT
+from tyrefit.io.games.capture import write_capture
 from tyrefit.io.schema import CORNERS
 from tyrefit.live.emulate import forza_datagrams
 from tyrefit.live.forza import ForzaStream

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tyrefit.io.capture import PacketScanner
-from tyrefit.io.f1 import ENCODING
+from tyrefit.io.games.capture import PacketScanner
+from tyrefit.io.games.f1 import ENCODING
 from tyrefit.io.schema import CORNERS
 from tyrefit.live import LiveOptions, run_live
 

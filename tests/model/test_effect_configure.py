@@ -10,7 +10,7 @@ import pytest
 
 import tyrefit.io as tio
 from tyrefit.diagnostics.candidates import library
-from tyrefit.io.demo import demo_frame
+from tests.support.demo import demo_frame
 from tyrefit.model import Parameter, Term, effects
 from tyrefit.model.data import DataContext, NotApplicable
 from tyrefit.synth.generator import truth_model

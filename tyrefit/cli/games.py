@@ -6,20 +6,23 @@ from typing import Optional
 
 import typer
 
+from ..io.games import games, recording_games
 from .app import app, console, print_warnings
 from .common import guard
+
+#: the KIND help of ``import`` and ``record``, from the registered games
+IMPORT_KINDS = ", ".join(f"{g.name} ({g.summary})" for g in games())
+RECORD_KINDS = " or ".join(f"{g.name} ({g.record_summary}, port {g.port})" for g in recording_games())
 
 
 @app.command("import")
 def import_(
-    kind: str = typer.Argument(..., help="Capture kind: f1 (the F1 game's UDP telemetry, tyrefit record f1), "
-                                         "forza (Forza Data Out: tyrefit record forza, or a recorder's CSV), "
-                                         "iracing (an iRacing .ibt file)."),
+    kind: str = typer.Argument(..., help=f"Capture kind: {IMPORT_KINDS}."),
     file: str = typer.Argument(..., help="The capture file."),
     output: str = typer.Option(..., "-o", "--output", help="Canonical MCAP file to write."),
 ) -> None:
     """Turn a game's capture into canonical MCAP (every channel on its own time stamps)."""
-    from ..io.importers import import_file
+    from ..io.games.importers import import_file
 
     guard([file], {"-o": output})
     path, warnings = import_file(kind, file, output)
@@ -29,8 +32,7 @@ def import_(
 
 @app.command()
 def record(
-    kind: str = typer.Argument(..., help="What to record: f1 (the F1 game's UDP telemetry, port 20777) or forza "
-                                         "(Forza Data Out, 'Dash' format, port 5300)."),
+    kind: str = typer.Argument(..., help=f"What to record: {RECORD_KINDS}."),
     output: str = typer.Option(..., "-o", "--output", help="Capture file to write (a new file)."),
     port: Optional[int] = typer.Option(None, "--port", help="UDP port the game sends to, 1-65535 (default: the "
                                                             "game's)."),
@@ -45,12 +47,11 @@ def record(
     import time
 
     from ..exceptions import TyrefitError
-    from ..io import f1_capture, forza
-    from ..io.capture import check_port, ipv4_address
-    from ..io.capture import record as run
+    from ..io.games.capture import check_port, ipv4_address
+    from ..io.games.capture import record as run
     from .app import err_console
 
-    formats = {"f1": (f1_capture.F1, f1_capture.PORT), "forza": (forza.FORMAT, forza.PORT)}
+    formats = {g.name: (g.capture, g.port) for g in recording_games()}
     if kind not in formats:
         raise TyrefitError(f"tyrefit record {kind!r}: unknown kind; tyrefit records: {', '.join(formats)}")
     if seconds is not None and not (math.isfinite(seconds) and seconds > 0):

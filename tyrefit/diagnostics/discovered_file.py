@@ -13,7 +13,7 @@ import hashlib
 from pathlib import Path, PurePath
 
 from ..exceptions import TyrefitError
-from ..io.yamlfile import read_yaml_file
+from ..yamlfile import read_yaml_file
 
 __all__ = ["FILE_NAME", "MAX_SCANNED", "pinned_by", "term_file"]
 

@@ -236,7 +236,7 @@ class FittedModel:
     def loads(cls, text: str, *, base: str | os.PathLike | None = None, trust_terms: bool = False,
               where: str = "parameter file") -> "FittedModel":
         """:meth:`from_dict` of YAML text (parsed safely: no tag runs code)."""
-        from ..io.yamlfile import parse_yaml
+        from ..yamlfile import parse_yaml
 
         try:
             data = parse_yaml(text, where, ParamsFileError)

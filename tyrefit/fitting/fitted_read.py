@@ -10,7 +10,7 @@ from typing import Any
 
 from ..exceptions import FitSetupError, ParamsFileError
 from ..io.schema import CORNERS
-from ..io.yamlfile import check_schema, short
+from ..yamlfile import check_schema, short
 from ..model.constants import INITIAL_TEMP_RANGE_C
 from ..model.model import MODEL_NAME, ThermalModel
 from ..model.parameters import Parameters

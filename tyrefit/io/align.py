@@ -64,7 +64,7 @@ import pandas as pd
 
 from ..exceptions import ChannelMissingError, TelemetryError, UnitError
 from .channel_map import ChannelMap
-from .csv_text import name_listing, suggest
+from .csv.text import name_listing, suggest
 from .plausibility import (check_grid_size, check_lap_durations, check_sample_interval, check_speed,
                            check_tread_range, drop_infinite, fz_reason, fz_unusable, no_corner_usable)
 from .raw import Diagnostics, RawChannel, RawRecording, median_rate

@@ -46,7 +46,7 @@ import yaml
 
 from ..exceptions import ChannelMapError
 from .schema import CHANNELS, CORNERS, canonical_columns
-from .yamlfile import parse_yaml
+from ..yamlfile import parse_yaml
 
 PRESET_DIR = Path(__file__).with_name("presets")
 

@@ -1,9 +1,9 @@
 """``tyrefit.io.load``: one entry point for every telemetry file.
 
 The format is recognised from the content, not the file name, by the readers
-registered in :mod:`tyrefit.io.readers` (MCAP by its magic bytes, a MoTeC i2
-export by its ``Format,MoTeC CSV File`` first line, anything else must be CSV
-text).  Only regular files are read: a folder, a named pipe, a device or a
+registered in :mod:`tyrefit.io.readers` and by the games of
+:mod:`tyrefit.io.games` (MCAP by its magic bytes, a MoTeC i2 export by its
+``Format,MoTeC CSV File`` first line, anything else must be CSV text).  Only regular files are read: a folder, a named pipe, a device or a
 socket is refused before it is opened, and so are broken symbolic links.
 """
 
@@ -20,6 +20,7 @@ from typing import Any, Mapping, Sequence
 from ..exceptions import FileFormatError
 from .align import build_telemetry, convert_units
 from .channel_map import ChannelMap, preset, resolve_channel_map
+from .games import discover
 from .raw import Diagnostics, RawRecording
 from .readers import reader_for
 from .schema import MODEL_INPUTS
@@ -111,6 +112,7 @@ def _open_check(path: Path) -> bytes:
 def detect_format(path: str | Path) -> str:
     """The name of the registered reader that reads the file (``"mcap"``, ``"motec-csv"``, ``"csv"``, ...)."""
     path = Path(path)
+    discover()
     return reader_for(path, _open_check(path)).name
 
 
@@ -123,6 +125,7 @@ def read_raw(path: str | Path, channel_map: ChannelMapSpec = None,
     """
     path = Path(path)
     diag = diag or Diagnostics()
+    discover()
     reader = reader_for(path, _open_check(path))
     if reader.default_map is not None and channel_map is None:
         cmap = preset(reader.default_map).with_defaults()

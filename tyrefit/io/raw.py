@@ -1,6 +1,6 @@
 """What a reader hands to the aligner: channels on their own time stamps.
 
-Readers (:mod:`tyrefit.io.csv`, :mod:`tyrefit.io.mcap`) only find and decode
+Readers (:mod:`tyrefit.io.csv.reader`, :mod:`tyrefit.io.mcap.reader`) only find and decode
 channels; they do not resample.  They return a :class:`RawRecording` holding
 one :class:`RawChannel` per canonical channel found (values still in the unit
 the file declares) and a :class:`SourceEntry` per column/topic/field seen in

@@ -3,8 +3,9 @@
 :func:`tyrefit.io.load` asks the registered readers in turn, highest ``priority``
 first, whether they recognise a file from its first 64 KiB; the first that does
 reads it into a :class:`~tyrefit.io.raw.RawRecording`.  The built-in readers
-(MCAP, MoTeC i2 CSV, canonical CSV) register here through the same
-:func:`register` a user or a later importer calls:
+(MCAP, MoTeC i2 CSV, canonical CSV) register here, and each game's readers
+through its :class:`~tyrefit.io.games.Game` (:mod:`tyrefit.io.games`), all
+through the same :func:`register` a user calls:
 
 >>> from tyrefit.io.readers import Reader, register
 >>> register(Reader("my-logger", "My logger's binary dump",
@@ -27,12 +28,9 @@ from typing import Callable
 
 from ..exceptions import FileFormatError
 from .channel_map import ChannelMap
-from .csv import first_text_line, is_motec, read_csv
-from .csv_text import sniff_text
-from .f1 import is_capture, read_capture
-from . import forza
-from .iracing import is_ibt, read_ibt
-from .mcap import MAGIC, read_mcap
+from .csv.reader import first_text_line, is_motec, read_csv
+from .csv.text import sniff_text
+from .mcap.reader import MAGIC, read_mcap
 from .raw import Diagnostics, RawRecording
 
 Recognise = Callable[[Path, bytes], bool]
@@ -107,13 +105,6 @@ def _read_csv(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
     return read_csv(path, cmap)
 
 
-register(Reader("f1-udp", "F1 game UDP capture (raw packets in MCAP, tyrefit record f1)", is_capture, read_capture,
-                priority=110))
-register(Reader("forza-udp", "Forza Data Out capture (raw Sled/Dash packets in MCAP, tyrefit record forza)",
-                forza.is_capture, forza.read_capture, priority=110))
-register(Reader("forza-csv", "Forza Data Out CSV (a recorder's rows of packet fields: TimestampMS, TireTemp...)",
-                forza.is_csv, forza.read_csv, priority=20))
-register(Reader("iracing-ibt", "iRacing disk telemetry (.ibt, read with pyirsdk)", is_ibt, read_ibt, priority=50))
 register(Reader("mcap", "MCAP (JSON, ROS 2 or protobuf messages)", _is_mcap, read_mcap, priority=100))
 register(Reader("motec-csv", "MoTeC i2 CSV export", _is_motec, _read_csv, priority=10,
                 default_map="motec_example"))

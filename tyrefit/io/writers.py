@@ -27,7 +27,7 @@ import pandas as pd
 
 from ..outputs import atomic_open
 from .channel_map import ChannelMap, preset, resolve_channel_map
-from .mcap_writer import BulkChunkedWriter
+from .mcap.writer import BulkChunkedWriter
 from .schema import CORNERS, canonical_columns, split_column, unit_of
 from .units import convert_from_canonical
 

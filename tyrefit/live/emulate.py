@@ -4,7 +4,7 @@ To test the live path end to end without the game: every row of a canonical fram
 ex packet (wheel forces, slips, the car's speed), a car telemetry packet (the tread readings in
 whole degrees, as the game sends them) and a lap data packet; every tenth row also a session packet
 (air and track temperature, whole degrees).  The packets are built with the pinned ``f1-packets``
-release's own structures, in the wheel order of :data:`tyrefit.io.f1.WHEELS`.  The inner (carcass)
+release's own structures, in the wheel order of :data:`tyrefit.io.games.f1.WHEELS`.  The inner (carcass)
 temperature is sent as zero unless ``carcass`` is given: the filter never reads it.
 """
 
@@ -16,7 +16,7 @@ from typing import Iterator
 import numpy as np
 import pandas as pd
 
-from ..io.f1 import PACKET_FORMAT, WHEELS
+from ..io.games.f1 import PACKET_FORMAT, WHEELS
 
 __all__ = ["f1_datagrams", "forza_datagrams"]
 
@@ -79,7 +79,7 @@ def forza_datagrams(frame: pd.DataFrame, *, race_on: bool = True) -> Iterator[tu
     ``AngularVelocityY = -yaw_rate``), wheel speeds, suspension travel (``damper_C`` on 0.05 m), tread
     temperatures in degF, ``LapNumber = lap - 1`` and ``DistanceTraveled`` over the laps.
     """
-    from ..io.forza import LAYOUTS, WHEELS as FORZA_WHEELS
+    from ..io.games.forza import LAYOUTS, WHEELS as FORZA_WHEELS
 
     dtype = LAYOUTS[331][1]
     rows = frame.to_dict("records")

@@ -1,6 +1,6 @@
 """The F1 game's UDP packets decoded one at a time, causally, into :class:`~tyrefit.live.frames.Frame`\\ s.
 
-The packets and fields are those of the capture reader (:mod:`tyrefit.io.f1`, the pinned
+The packets and fields are those of the capture reader (:mod:`tyrefit.io.games.f1`, the pinned
 ``f1-packets`` release): motion ex (13) gives the wheel forces, slips and the car's forward speed,
 car telemetry (6) the tread (surface) temperatures in whole degrees, lap data (2) the lap and its
 distance, session (1) the air and track temperatures.  Every packet of one game frame carries the
@@ -21,7 +21,7 @@ What is dropped or handled is counted (:class:`~tyrefit.live.frames.StreamLog`),
 
 from __future__ import annotations
 
-from ..io.f1 import CAR_TELEMETRY, LAP_DATA, MOTION_EX, PACKET_FORMAT, REST_JITTER, RELEASES, SESSION, WHEELS
+from ..io.games.f1 import CAR_TELEMETRY, LAP_DATA, MOTION_EX, PACKET_FORMAT, REST_JITTER, RELEASES, SESSION, WHEELS
 from .frames import Frame, StreamLog
 
 __all__ = ["F1Stream", "CHANNELS", "READING_RESOLUTION_C"]

@@ -1,6 +1,6 @@
 """Forza "Data Out" packets decoded one at a time, with the wheel inputs derived causally from the car's motion.
 
-The layout and the field mapping are those of the capture reader (:mod:`tyrefit.io.forza`): speed
+The layout and the field mapping are those of the capture reader (:mod:`tyrefit.io.games.forza`): speed
 ``VelocityZ``, ``accel_x = AccelerationZ``, ``accel_y = -AccelerationX``, ``yaw_rate = -AngularVelocityY``,
 tread ``TireTemp`` in degF, wheel speeds, suspension travel, ``LapNumber + 1`` and the lap distance
 from ``DistanceTraveled``.  Forza sends no loads or forces, so the wheel inputs come from the car
@@ -21,8 +21,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfilt, sosfilt_zi
 
-from ..io.forza import LAYOUTS, WHEELS
-from ..io.games import REST_READINGS, REST_SPEED
+from ..io.games.forza import LAYOUTS, WHEELS
+from ..io.games.common import REST_READINGS, REST_SPEED
 from ..io.schema import CORNERS, MODEL_INPUTS
 from ..vehicle.car import Car
 from ..vehicle.derive import IMU_CUTOFF_HZ, measured_slip_ratio, wheel_inputs

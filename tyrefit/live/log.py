@@ -2,9 +2,9 @@
 
 The channels are those of :mod:`.channels`: canonical topics (so ``tyrefit fit LOG.mcap`` and
 ``tyrefit inspect LOG.mcap`` read the log like any canonical recording) and the ``/live`` topics.
-What has come in is written as one zstd chunk (:class:`~tyrefit.io.mcap_writer.BulkChunkedWriter`,
+What has come in is written as one zstd chunk (:class:`~tyrefit.io.mcap.writer.BulkChunkedWriter`,
 the writer of the synthetic stints) and the file is flushed to disk at least every
-:data:`~tyrefit.io.capture.FLUSH_SECONDS`: a killed run loses at most the last second, and the file,
+:data:`~tyrefit.io.games.capture.FLUSH_SECONDS`: a killed run loses at most the last second, and the file,
 cut anywhere, is salvaged on reading.  The log's clock is the stream's; after a restart (the stream's
 clock starting again) it goes on a second after the last message, so every topic's times increase.  A chunk a second costs a fraction of what a record per
 message does through ``mcap.writer`` (which took half the time of a frame), and compresses.
@@ -22,8 +22,8 @@ import numpy as np
 
 from .._version import __version__
 from ..exceptions import OutputError
-from ..io.capture import FLUSH_SECONDS
-from ..io.mcap_writer import BulkChunkedWriter
+from ..io.games.capture import FLUSH_SECONDS
+from ..io.mcap.writer import BulkChunkedWriter
 from .channels import SCHEMAS, event_message, forecast_messages, frame_messages, topics
 from .estimator import Estimate
 from .forecast import Forecast

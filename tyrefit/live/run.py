@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Callable
 
 from ..exceptions import LiveError
-from ..io.capture import CaptureWriter
-from ..io.f1_capture import F1, PORT as F1_PORT
-from ..io.forza import FORMAT as FORZA, PORT as FORZA_PORT
+from ..io.games.capture import CaptureWriter
+from ..io.games.f1_capture import F1, PORT as F1_PORT
+from ..io.games.forza import FORMAT as FORZA, PORT as FORZA_PORT
 from ..vehicle.carfile import load_car
 from ..outputs import check_outputs
 from .estimator import Tuning

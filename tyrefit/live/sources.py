@@ -25,10 +25,10 @@ from typing import Callable, Iterator
 import numpy as np
 
 from ..exceptions import LiveError, TyrefitWarning
-from ..io.capture import MAX_DATAGRAM, PacketScanner
-from ..io.f1 import ENCODING as F1_ENCODING
-from ..io.forza import ENCODING as FORZA_ENCODING
-from ..io.mcap_records import MAGIC
+from ..io.games.capture import MAX_DATAGRAM, PacketScanner
+from ..io.games.f1 import ENCODING as F1_ENCODING
+from ..io.games.forza import ENCODING as FORZA_ENCODING
+from ..io.mcap.records import MAGIC
 from ..io.schema import CHANNELS, CORNERS, column
 from .frames import Frame, StreamLog
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..exceptions import ModelError, OutputError, ParamsFileError, UntrustedCodeError
-from ..io.yamlfile import short
+from ..yamlfile import short
 from . import effects as _effects
 from .model import MODEL_NAME, MODEL_VERSION, BuiltModel, ThermalModel
 from .options import LEGACY_OPTIONS, ModelOptions

@@ -18,7 +18,7 @@ import types
 from pathlib import Path, PurePath
 
 from ..exceptions import ModelError, UntrustedCodeError
-from ..io.yamlfile import read_small_file
+from ..yamlfile import read_small_file
 from .sensor import Sensor
 from .terms import Term
 

@@ -58,7 +58,7 @@ import numpy as np
 import yaml
 
 from ..exceptions import TyrefitError
-from ..io.yamlfile import parse_yaml, read_yaml_file
+from ..yamlfile import parse_yaml, read_yaml_file
 from ..model.terms import smooth_pos
 from .wear import WearModel
 

@@ -24,7 +24,7 @@ Schema ``tyrefit.car`` version 1 (see ``docs/car.md`` for filling one in from a 
 
 Every quantity is a number in the canonical unit (the unit shown above) or a string
 ``"<number> <unit>"`` in any unit of the same dimension (``"1630 lb"``, ``"300 mm"``,
-``"46 %"``).  Reading uses the bounded safe loader of :mod:`tyrefit.io.yamlfile`: loading a car file never runs code.
+``"46 %"``).  Reading uses the bounded safe loader of :mod:`tyrefit.yamlfile`: loading a car file never runs code.
 Every error is a :class:`~tyrefit.exceptions.CarFileError` naming the file, the key and
 what to write instead.
 """
@@ -42,7 +42,7 @@ from scipy.optimize import brentq
 
 from ..exceptions import CarFileError, UnitError
 from ..io.units import convert
-from ..io.yamlfile import check_schema, read_yaml_file, short
+from ..yamlfile import check_schema, read_yaml_file, short
 from .car import DRIVEN_AXLES, Car
 from .carschema import (CAR_KEYS, SUSPENSION_KEYS, TYRE_COMMON_KEYS, TYRE_MF_KEYS, TYRE_PEAK_KEYS, SCHEMA_NAME,
                         SCHEMA_VERSION, car_to_dict, car_yaml)

@@ -41,19 +41,25 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import FileFormatError
-from .capture import PacketScanner
-from .channel_map import ChannelMap
-from .games import increasing
-from .mcap_records import MAGIC
-from .raw import Diagnostics, RawChannel, RawRecording
-from .telemetry import derived_to_provenance
+from ...exceptions import FileFormatError
+from ..channel_map import ChannelMap
+from ..mcap.records import MAGIC
+from ..raw import Diagnostics, RawChannel, RawRecording
+from ..readers import Reader
+from ..telemetry import derived_to_provenance
+from . import Game, register_game
+from .capture import CaptureFormat, PacketScanner
+from .common import increasing
 
 TOPIC = "f1/udp"
 ENCODING = "f1-udp"
 SCHEMA = "f1-udp-packet"
 #: the packet format the pinned f1-packets release reads
 PACKET_FORMAT = 2026
+#: the F1 game's capture format (:mod:`tyrefit.io.games.capture`)
+F1 = CaptureFormat(TOPIC, ENCODING, SCHEMA, {"packet_format": str(PACKET_FORMAT)})
+#: the F1 game's default UDP port
+PORT = 20777
 #: packet format -> the f1-packets release that reads it
 RELEASES = {2026: "2026.1.x", 2025: "2025.1.x", 2024: "2024.1.0", 2023: "2023.1.0", 2022: "2022.1.x"}
 #: the game's wheel order
@@ -205,4 +211,10 @@ def read_capture(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecordin
     return rec
 
 
-__all__ = ["TOPIC", "ENCODING", "PACKET_FORMAT", "RELEASES", "WHEELS", "is_capture", "read_capture"]
+register_game(Game("f1", "the F1 game's UDP telemetry, tyrefit record f1",
+                   (Reader("f1-udp", "F1 game UDP capture (raw packets in MCAP, tyrefit record f1)", is_capture,
+                           read_capture, priority=110),),
+                   "record one with `tyrefit record f1`", capture=F1, port=PORT,
+                   record_summary="the F1 game's UDP telemetry"))
+
+__all__ = ["TOPIC", "ENCODING", "PACKET_FORMAT", "F1", "PORT", "RELEASES", "WHEELS", "is_capture", "read_capture"]

@@ -1,4 +1,4 @@
-"""What the game readers (:mod:`~tyrefit.io.f1`, :mod:`~tyrefit.io.forza`, :mod:`~tyrefit.io.iracing`) share.
+"""What the game readers (:mod:`~tyrefit.io.games.f1`, :mod:`~tyrefit.io.games.forza`, :mod:`~tyrefit.io.games.iracing`) share.
 
 * :func:`increasing`: which samples to keep when a game's clock repeats or runs backwards;
 * :func:`add_channel`: one raw canonical channel, with its source entry for ``tyrefit inspect``;
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .raw import Diagnostics, RawChannel, RawRecording, entry_for
-from .schema import CORNERS
+from ..raw import Diagnostics, RawChannel, RawRecording, entry_for
+from ..schema import CORNERS
 
 #: below this speed [m/s] the car is at rest (the static ride height of :func:`zero_at_rest`)
 REST_SPEED = 0.5

@@ -2,7 +2,7 @@
 
 Every parser raises :class:`Corrupt` (never ``struct.error``,
 ``UnicodeDecodeError`` or ``IndexError``) when a body does not hold what its
-record type requires; :mod:`tyrefit.io.mcap_scan` turns that into a warning.
+record type requires; :mod:`tyrefit.io.mcap.scan` turns that into a warning.
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ each, without the file name) or :attr:`RecordScanner.truncated`:
 
 No allocation is sized by an unvalidated length: record bodies are read only
 when they fit in the file, and chunks are decompressed by
-:class:`~tyrefit.io.mcap_records.Inflater`.
+:class:`~tyrefit.io.mcap.records.Inflater`.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from typing import Any, BinaryIO, Sequence
 
 import numpy as np
 
-from ..exceptions import FileFormatError
-from .mcap_records import (INDEX_HEAD, MAGIC, MAX_PARSED, MAX_RECORD, MSG, MSG_HEAD, OP_CHANNEL, OP_CHUNK,
+from ...exceptions import FileFormatError
+from .records import (INDEX_HEAD, MAGIC, MAX_PARSED, MAX_RECORD, MSG, MSG_HEAD, OP_CHANNEL, OP_CHUNK,
                            OP_DATA_END, OP_FOOTER, OP_MESSAGE, OP_MESSAGE_INDEX, OP_METADATA, OP_SCHEMA, PARSERS,
                            REC, RECORD_NAMES, U16, ChannelRec, ChunkHead, Corrupt, Groups, Inflater, SchemaRec,
                            Unsupported, gather, index_matches, parse_channel, parse_chunk_head, parse_header,

@@ -3,7 +3,7 @@
 A capture stores each datagram unchanged as one MCAP message on the format's topic, with the
 format's message encoding and the receive time as log time; metadata ``capture`` names the format.
 Nothing is decoded on the way in, so no datagram is lost to a decoding error.  The formats are
-:data:`tyrefit.io.f1_capture.F1` (the F1 game) and :data:`tyrefit.io.forza.FORMAT` (Forza "Data Out").
+:data:`tyrefit.io.games.f1_capture.F1` (the F1 game) and :data:`tyrefit.io.games.forza.FORMAT` (Forza "Data Out").
 
 A live capture (``live=True``, what :func:`record` writes) puts each datagram in its own record,
 unchunked, and flushes the file to disk at least every :data:`FLUSH_SECONDS`, so a crash or a power
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO, Callable, Iterable, Mapping
 
-from ..exceptions import OutputError, TyrefitError
-from .mcap_scan import RecordScanner
+from ...exceptions import OutputError, TyrefitError
+from ..mcap.scan import RecordScanner
 
 #: chunk size of a capture written whole [bytes]
 CHUNK_BYTES = 64 * 1024

@@ -1,8 +1,8 @@
 """Writing F1 UDP captures: raw datagrams as MCAP messages, from a list or live from a socket.
 
-A capture is what :mod:`tyrefit.io.f1` reads; the writer, the live recorder and their crash
-guarantees are the generic ones of :mod:`tyrefit.io.capture` (a crash loses at most the last
-:data:`~tyrefit.io.capture.FLUSH_SECONDS`), with the F1 format :data:`F1`.
+A capture is what :mod:`tyrefit.io.games.f1` reads; the writer, the live recorder and their crash
+guarantees are the generic ones of :mod:`tyrefit.io.games.capture` (a crash loses at most the last
+:data:`~tyrefit.io.games.capture.FLUSH_SECONDS`), with the F1 format :data:`F1`.
 """
 
 from __future__ import annotations
@@ -11,13 +11,8 @@ from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
 from . import capture
-from .capture import CHUNK_BYTES, FLUSH_SECONDS, CaptureFormat
-from .f1 import ENCODING, PACKET_FORMAT, SCHEMA, TOPIC
-
-#: the F1 game's capture format
-F1 = CaptureFormat(TOPIC, ENCODING, SCHEMA, {"packet_format": str(PACKET_FORMAT)})
-#: the F1 game's default UDP port
-PORT = 20777
+from .capture import CHUNK_BYTES, FLUSH_SECONDS
+from .f1 import F1, PORT
 
 
 class CaptureWriter(capture.CaptureWriter):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .schema import CORNERS
+from tyrefit.io.schema import CORNERS
 
 
 def demo_frame(duration: float = 5.0, rate: float = 100.0, temp_rate: float = 50.0, *,

@@ -18,10 +18,10 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from ..exceptions import FileFormatError
+from ...exceptions import FileFormatError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .csv import _Layout
+    from .reader import _Layout
 
 MAX_HEADER_LINE_BYTES = 1 << 20
 """Longest line accepted before the data (bytes, line break not counted): comment
@@ -60,7 +60,7 @@ def split_line(line: str, path: Path | None = None, line_no: int = 0) -> list[st
 
 def too_long(path: Path, line_no: int, limit: int, what: str, name: str) -> FileFormatError:
     return FileFormatError(
-        f"{path}, line {line_no}: {what} longer than {limit // _MIB} MiB (limit tyrefit.io.csv_text.{name}); "
+        f"{path}, line {line_no}: {what} longer than {limit // _MIB} MiB (limit tyrefit.io.csv.text.{name}); "
         "no logger export has such lines: the file is damaged (line breaks lost?) or not telemetry"
     )
 

@@ -1,6 +1,7 @@
 """Importers: a game's or a logger's own capture turned into the canonical MCAP layout.
 
-``import_file(kind, path, out)`` reads the capture with the kind's reader, converts units, and
+``import_file(kind, path, out)`` reads the capture with the readers of the registered game ``kind``
+(:class:`~tyrefit.io.games.Game`), converts units, and
 writes every channel on its own time stamps (nothing resampled, nothing cut: the loader of the
 written file decides that, as for any recording).  The file's provenance names the source, the
 reader and, per channel, where it came from.
@@ -13,20 +14,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..exceptions import FileFormatError
-from .align import convert_units
-from .loader import _open_check, sha256_of
-from .raw import Diagnostics, RawRecording
-from .readers import readers
-
-
-#: importer kind -> the readers that read its captures (or files)
-KINDS: dict[str, tuple[str, ...]] = {"f1": ("f1-udp",), "forza": ("forza-udp", "forza-csv"),
-                                     "iracing": ("iracing-ibt",)}
-#: how a kind's files are made, for the refusal of a wrong file
-MADE_BY = {"f1": "record one with `tyrefit record f1`",
-           "forza": "record one with `tyrefit record forza` or a recorder's CSV of the Data Out fields",
-           "iracing": "iRacing writes .ibt files to Documents/iRacing/telemetry (Alt-L in the car)"}
+from ...exceptions import FileFormatError
+from ..align import convert_units
+from ..loader import _open_check, sha256_of
+from ..raw import Diagnostics, RawRecording
+from . import game, games
 
 
 def raw_frame(rec: RawRecording) -> pd.DataFrame:
@@ -41,18 +33,19 @@ def raw_frame(rec: RawRecording) -> pd.DataFrame:
 
 
 def import_file(kind: str, path: str | Path, out: str | Path) -> tuple[Path, list[str]]:
-    """Convert a capture of ``kind`` (:data:`KINDS`) to canonical MCAP at ``out``; the path and the warnings."""
-    from .writers import write_mcap
+    """Convert a capture of the game ``kind`` to canonical MCAP at ``out``; the path and the warnings."""
+    from ..writers import write_mcap
 
-    if kind not in KINDS:
-        raise FileFormatError(f"unknown capture kind {kind!r}; tyrefit imports: {', '.join(KINDS)}")
+    found = game(kind)
+    if found is None:
+        raise FileFormatError(f"unknown capture kind {kind!r}; tyrefit imports: {', '.join(g.name for g in games())}")
     path = Path(path)
-    candidates = [r for r in readers() if r.name in KINDS[kind]]
+    candidates = sorted(found.readers, key=lambda r: -r.priority)
     head = _open_check(path)
     reader = next((r for r in candidates if r.recognise(path, head)), None)
     if reader is None:
         raise FileFormatError(f"{path}: not a {kind} capture ({' or '.join(r.description for r in candidates)}); "
-                              f"{MADE_BY[kind]}")
+                              f"{found.made_by}")
     diag = Diagnostics()
     rec = reader.read(path, None, diag)
     convert_units(rec)
@@ -63,4 +56,4 @@ def import_file(kind: str, path: str | Path, out: str | Path) -> tuple[Path, lis
     return Path(out), diag.warnings
 
 
-__all__ = ["KINDS", "MADE_BY", "import_file", "raw_frame"]
+__all__ = ["import_file", "raw_frame"]

@@ -24,7 +24,7 @@ from typing import Any
 
 import yaml
 
-from ..exceptions import ParamsFileError, TyrefitError
+from .exceptions import ParamsFileError, TyrefitError
 
 __all__ = ["MAX_ALIAS_NODES", "MAX_DEPTH", "MAX_NODES", "MAX_YAML_BYTES", "check_schema",
            "parse_yaml", "read_small_file", "read_yaml_file", "short"]

@@ -28,13 +28,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..exceptions import ChannelMissingError, FileFormatError, TimestampError, UnitError
-from .channel_map import ChannelMap
-from .csv_text import (MAX_COLUMNS, MAX_HEADER_LINE_BYTES, name_listing, row_length_error, scan_lines, split_line,
+from ...exceptions import ChannelMissingError, FileFormatError, TimestampError, UnitError
+from ..channel_map import ChannelMap
+from .text import (MAX_COLUMNS, MAX_HEADER_LINE_BYTES, name_listing, row_length_error, scan_lines, split_line,
                        suggest, too_long)
-from .raw import RawChannel, RawRecording, entry_for
-from .schema import unit_of
-from .units import convert, same_unit
+from ..raw import RawChannel, RawRecording, entry_for
+from ..schema import unit_of
+from ..units import convert, same_unit
 
 #: pandas < 3 needs float_precision="round_trip" to parse repr floats exactly; pandas 3 does by default
 _PRECISION = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
@@ -276,7 +276,7 @@ def read_csv(path: str | Path, cmap: ChannelMap) -> RawRecording:
     if len(names) > MAX_COLUMNS:
         raise FileFormatError(
             f"{path}, line {header_line}: the header row names {len(names)} columns, more than the limit of "
-            f"{MAX_COLUMNS} (tyrefit.io.csv_text.MAX_COLUMNS); export only the channels you need"
+            f"{MAX_COLUMNS} (tyrefit.io.csv.text.MAX_COLUMNS); export only the channels you need"
         )
     dup = sorted(n for n, k in Counter(names).items() if k > 1)
     if dup:

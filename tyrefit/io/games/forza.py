@@ -18,7 +18,7 @@ bytes    layout
 =======  ==================================================================================
 
 **The capture.** ``tyrefit record forza --port 5300`` stores each datagram unchanged as one MCAP
-message on topic :data:`TOPIC`, message encoding :data:`ENCODING` (:mod:`tyrefit.io.capture`).
+message on topic :data:`TOPIC`, message encoding :data:`ENCODING` (:mod:`tyrefit.io.games.capture`).
 **CSV files** that recorders write from the packets are recognised by a header that names the
 packet fields (``TimestampMS`` and ``TireTempFrontLeft`` ... in any case, with or without
 underscores, ``FrontLeft`` or ``FL``), separated by commas, semicolons or tabs.
@@ -38,7 +38,7 @@ canonical           field                               unit, sign
                                                         about Y (up) turns Z towards X: to the right
 ``wheel_speed_C``   ``WheelRotationSpeed<Wheel>``       rad/s (documented)
 ``damper_C``        ``SuspensionTravelMeters<Wheel>``   m ("actual suspension travel in meters"),
-                                                        zeroed at rest (:func:`~tyrefit.io.games.zero_at_rest`)
+                                                        zeroed at rest (:func:`~tyrefit.io.games.common.zero_at_rest`)
 ``tread_temp_C``    ``TireTemp<Wheel>``                 degF (the documentation gives no unit; the
                                                         values, about 165 on the grid, are degF)
 ``lap``             ``LapNumber`` + 1                   the documentation gives no origin: taken as
@@ -51,7 +51,7 @@ not a slip ratio nor an angle in radians, so they are kept as source entries (``
 and the slips are derived (slip ratio from ``wheel_speed_C``).  ``Steer`` is the input in -127..127,
 not an angle.  Forza sends no tyre loads or forces: the reader says so, and ``--car`` derives them
 (:func:`tyrefit.vehicle.derive.derive_file`).  The signs of ``accel_y`` and ``yaw_rate`` are checked
-against each other on the recording (:func:`~tyrefit.io.games.check_signs`).
+against each other on the recording (:func:`~tyrefit.io.games.common.check_signs`).
 """
 
 from __future__ import annotations
@@ -61,19 +61,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import FileFormatError
+from ...exceptions import FileFormatError
+from ..channel_map import ChannelMap
+from ..mcap.records import MAGIC
+from ..raw import Diagnostics, RawRecording, entry_for
+from ..readers import Reader
+from . import Game, register_game
 from .capture import CaptureFormat, PacketScanner
-from .channel_map import ChannelMap
-from .games import add_channel, check_signs, increasing, warn_no_forces, zero_at_rest
-from .mcap_records import MAGIC
-from .raw import Diagnostics, RawRecording, entry_for
+from .common import add_channel, check_signs, increasing, warn_no_forces, zero_at_rest
 
 TOPIC = "forza/udp"
 ENCODING = "forza-dash"
 SCHEMA = "forza-data-out-packet"
 #: the default "Data Out IP Port" recorders use
 PORT = 5300
-#: the capture format (:mod:`tyrefit.io.capture`)
+#: the capture format (:mod:`tyrefit.io.games.capture`)
 FORMAT = CaptureFormat(TOPIC, ENCODING, SCHEMA, {"layout": "Forza Data Out (Sled/Dash)"})
 
 WHEELS = {"FrontLeft": "FL", "FrontRight": "FR", "RearLeft": "RL", "RearRight": "RR"}
@@ -331,13 +333,22 @@ def _recording(f: dict[str, np.ndarray], path: Path, fmt: str, source: str, diag
     warn_no_forces("Forza Data Out", rec, diag)
     if not any(k.startswith("TireTemp") for k in f):
         raise FileFormatError(f"{path}: no TireTemp field: the file holds no tyre temperature")
-    rec.provenance.update({"source": source, "reader": "tyrefit.io.forza (the published Data Out layout)",
+    rec.provenance.update({"source": source, "reader": "tyrefit.io.games.forza (the published Data Out layout)",
                            "normalised_slips": "TireSlipRatio/TireSlipAngle/TireCombinedSlip are normalised by "
                                                "the peak slip (|x| > 1: beyond grip) and are not mapped"})
     if field("CarOrdinal") is not None:
         rec.provenance["car_ordinal"] = str(int(f["CarOrdinal"][0]))
     return rec
 
+
+register_game(Game(
+    "forza", "Forza Data Out: tyrefit record forza, or a recorder's CSV",
+    (Reader("forza-udp", "Forza Data Out capture (raw Sled/Dash packets in MCAP, tyrefit record forza)", is_capture,
+            read_capture, priority=110),
+     Reader("forza-csv", "Forza Data Out CSV (a recorder's rows of packet fields: TimestampMS, TireTemp...)", is_csv,
+            read_csv, priority=20)),
+    "record one with `tyrefit record forza` or a recorder's CSV of the Data Out fields", capture=FORMAT, port=PORT,
+    record_summary="Forza Data Out, 'Dash' format"))
 
 __all__ = ["TOPIC", "ENCODING", "FORMAT", "PORT", "LAYOUTS", "WHEELS", "is_capture", "is_csv", "decode",
            "read_capture", "read_csv"]

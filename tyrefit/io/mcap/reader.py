@@ -6,8 +6,8 @@ indexes only speed up the grouping.  This one path covers indexed, unindexed
 and chunkless files.  A truncated file simply ends early: every complete chunk
 and record is salvaged and the caller is told how many seconds were recovered.
 Corrupt chunks are skipped and corrupt record lengths are stepped over (see
-:mod:`tyrefit.io.mcap_scan`, records and decompression in
-:mod:`tyrefit.io.mcap_records`); each is reported as a
+:mod:`tyrefit.io.mcap.scan`, records and decompression in
+:mod:`tyrefit.io.mcap.records`); each is reported as a
 :class:`~tyrefit.exceptions.TelemetryWarning` naming its byte offset.
 
 Speed.  The plain ``mcap`` reader decodes message by message (about 15 µs a
@@ -36,12 +36,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..exceptions import FileFormatError, TimestampError
-from .channel_map import ChannelMap
-from .mcap_records import MAGIC, ChannelRec, Groups, SchemaRec
-from .mcap_scan import RecordScanner
-from .raw import Diagnostics, RawChannel, RawRecording, entry_for
-from .schema import unit_of
+from ...exceptions import FileFormatError, TimestampError
+from ..channel_map import ChannelMap
+from ..raw import Diagnostics, RawChannel, RawRecording, entry_for
+from ..schema import unit_of
+from .records import MAGIC, ChannelRec, Groups, SchemaRec
+from .scan import RecordScanner
 
 
 # ----------------------------------------------------------------------------- decoding
@@ -231,7 +231,7 @@ class McapContent:
     metadata: dict[str, dict[str, str]]
     profile: str
     truncated: str  #: "" or where the file ends early
-    issues: list[str]  #: damage that was skipped (see :mod:`tyrefit.io.mcap_scan`)
+    issues: list[str]  #: damage that was skipped (see :mod:`tyrefit.io.mcap.scan`)
     unsupported: str = ""  #: why chunks could not be decompressed at all ("" if none)
 
 

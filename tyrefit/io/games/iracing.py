@@ -43,7 +43,7 @@ balance).  The zones stay as ``tread_temp_inner/middle/outer_C``.
 
 **Signs.** The SDK's descriptions give no sign; ``LatAccel``, ``YawRate`` and
 ``SteeringWheelAngle`` are taken as positive to the left (the car frame x forward, y left, z up)
-and checked against each other on the recording (:func:`~tyrefit.io.games.check_signs`).
+and checked against each other on the recording (:func:`~tyrefit.io.games.common.check_signs`).
 **Not mapped:** ``<W>speed`` is the wheel's speed in m/s, not an angular speed (its rad/s needs
 the rolling radius of a car description).  iRacing logs no tyre loads or forces: the reader says
 so, and ``--car`` derives them (:func:`tyrefit.vehicle.derive.derive_file`).
@@ -59,10 +59,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import FileFormatError
-from .channel_map import ChannelMap
-from .games import add_channel, check_signs, increasing, warn_no_forces, zero_at_rest
-from .raw import Diagnostics, RawRecording, entry_for
+from ...exceptions import FileFormatError
+from ..channel_map import ChannelMap
+from ..raw import Diagnostics, RawRecording, entry_for
+from ..readers import Reader
+from . import Game, register_game
+from .common import add_channel, check_signs, increasing, warn_no_forces, zero_at_rest
 
 #: iRacing wheel prefix -> corner
 WHEELS = {"LF": "FL", "RF": "FR", "LR": "RL", "RR": "RR"}
@@ -211,5 +213,10 @@ def read_ibt(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
                            "tread_temp": "mean of the surface zones L, M, R; zones in tread_temp_inner/middle/outer"})
     return rec
 
+
+register_game(Game("iracing", "an iRacing .ibt file",
+                   (Reader("iracing-ibt", "iRacing disk telemetry (.ibt, read with pyirsdk)", is_ibt, read_ibt,
+                           priority=50),),
+                   "iRacing writes .ibt files to Documents/iRacing/telemetry (Alt-L in the car)"))
 
 __all__ = ["WHEELS", "is_ibt", "read_ibt"]

@@ -1,0 +1,1 @@
+"""Helpers that several test folders and the benchmarks share (data generators, not tests)."""
