@@ -18,15 +18,16 @@ Steps (each documented where it happens):
    holds no reading at all is left out (``meta.unusable_corners`` + warning);
    so is a corner with Fz <= 0 on more than half of its readings.  If no
    corner is left a :class:`TelemetryError` is raised.
-3. **Grid**: uniform, at the rate of the fastest required linear channel of
-   the usable corners (or ``grid_rate``), from the latest start to the earliest
-   end of those channels.  A median sample interval of that fastest channel
+3. **Grid** (steps 3 to 5 are :mod:`tyrefit.io.grid`'s): uniform, at the rate
+   of the fastest required linear channel of the usable corners (or
+   ``grid_rate``), from the latest start to the earliest end of those channels.  A median sample interval of that fastest channel
    outside 0.1 ms … 1 s (time not in seconds) or a grid of more than
    :data:`~tyrefit.io.plausibility.MAX_GRID_ROWS` rows is a :class:`TimestampError`.
 4. **Gaps** in linear input channels (NaN values or missing messages, i.e.
    consecutive values more than 1.5 sample periods apart): a gap of up to
-   :data:`MAX_INTERP_GAP` = 0.2 s (:data:`SLOW_INTERP_GAP` = 120 s for air and
-   track temperature) is interpolated linearly (one warning per kind of gap,
+   :data:`~tyrefit.io.grid.MAX_INTERP_GAP` = 0.2 s
+   (:data:`~tyrefit.io.grid.SLOW_INTERP_GAP` = 120 s for air and track
+   temperature) is interpolated linearly (one warning per kind of gap,
    naming the channels that share it, the times and lengths); a longer gap in a model input (speed, ambient and
    track temperature, the per-corner inputs of usable corners) is **cut out**
    of the grid: the rows inside it are removed and the data splits into
@@ -65,23 +66,17 @@ import pandas as pd
 from ..exceptions import ChannelMissingError, TelemetryError, UnitError
 from .channel_map import ChannelMap
 from .csv.text import name_listing, suggest
-from .plausibility import (check_grid_size, check_lap_durations, check_sample_interval, check_speed,
-                           check_tread_range, drop_infinite, fz_reason, fz_unusable, no_corner_usable)
-from .raw import Diagnostics, RawChannel, RawRecording, median_rate
-from .schema import CHANNELS, CORNERS, MODEL_INPUTS, canonical_columns, interpolation_of, split_column, unit_of
-from .telemetry import ChannelInfo, GapInfo, LapInfo, Telemetry, TelemetryMeta
+from .grid import MAX_INTERP_GAP, SLOW_INTERP_GAP, cut_gaps, find_gaps, grid_span, resample
+from .plausibility import (check_lap_durations, check_speed, check_tread_range, drop_infinite, fz_reason,
+                           fz_unusable, no_corner_usable)
+from .raw import Diagnostics, RawChannel, RawRecording
+from .schema import CHANNELS, CORNERS, MODEL_INPUTS, canonical_columns, split_column, unit_of
+from .telemetry import LapInfo, Telemetry, TelemetryMeta
 from .units import convert, road_speeds_apart
 
-#: longest gap [s] in an input channel that is interpolated; longer gaps are cut out
-MAX_INTERP_GAP = 0.2
-#: channels that change over minutes (air and track temperature, often sent every few seconds)
-SLOW_CHANNELS = frozenset({"ambient_temp", "track_temp"})
-#: longest gap [s] in a slow channel that is interpolated
-SLOW_INTERP_GAP = 120.0
 #: medians above this [°C] look like Kelvin
 KELVIN_MEDIAN = 200.0
 _TEMPERATURE_CHECKED = ("tread_temp", "carcass_temp", "ambient_temp", "track_temp")
-_EPS = 1e-9
 
 
 # ----------------------------------------------------------------------------- units
@@ -171,36 +166,6 @@ def check_required(rec: RawRecording, cmap: ChannelMap, inputs: Sequence[str] = 
     )
 
 
-# ----------------------------------------------------------------------------- gaps
-def find_gaps(t: np.ndarray, v: np.ndarray) -> tuple[list[tuple[float, float, float]], float]:
-    """Gaps of one channel: list of (t_before, t_after, duration) and the nominal period.
-
-    A gap is a pair of consecutive valid values more than 1.5 nominal periods
-    apart (nominal period: median spacing of all the channel's time stamps);
-    its duration is the time without a value, ``t_after - t_before - period``.
-    """
-    if t.size < 2:
-        return [], float("nan")
-    period = float(np.median(np.diff(t)))
-    ok = np.isfinite(v)
-    tv = t[ok]
-    if tv.size < 2:
-        return [], period
-    d = np.diff(tv)
-    idx = np.flatnonzero(d > 1.5 * period)
-    return [(float(tv[i]), float(tv[i + 1]), float(d[i] - period)) for i in idx], period
-
-
-def _fmt_names(names: list[str], limit: int = 4) -> str:
-    shown = ", ".join(names[:limit])
-    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")
-
-
-def _fmt_gaps(gaps: list[tuple[float, float, float]], limit: int = 3) -> str:
-    shown = ", ".join(f"{dur:.3g} s at t = {a:.3f} s" for a, _b, dur in gaps[:limit])
-    return shown + (f" and {len(gaps) - limit} more" if len(gaps) > limit else "")
-
-
 # ----------------------------------------------------------------------------- laps
 def laps_from_lap_channel(t: np.ndarray, lap: np.ndarray, distance: np.ndarray | None,
                           period: float) -> list[LapInfo]:
@@ -269,6 +234,32 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     """
     if grid_rate is not None and not (np.isfinite(grid_rate) and grid_rate > 0):
         raise ValueError(f"grid_rate must be a positive number of Hz, got {grid_rate!r}")
+    chans = _checked_channels(rec, cmap, inputs, diag)
+    usable, unusable, fz_dead = _usable_corners(chans, rec, cmap, diag)
+    cut_set = _cut_set(chans, inputs, usable)
+    grid = grid_span(chans, cut_set, rec, cmap, grid_rate, diag)
+    cut = cut_gaps(chans, cut_set, grid, diag)
+    data, measured, infos = resample(chans, grid, cut, diag)
+    grid_kept = grid.kept
+    index = pd.Index(grid_kept, name="time")
+    df = pd.DataFrame(data, index=index)
+    meas = pd.DataFrame(measured, index=index)
+    flags_df = pd.DataFrame(_flags(df, grid_kept, fz_dead, cut.interp_rows[grid.rows], diag), index=index)
+    laps = _laps(df, grid_kept, 1.0 / grid.rate, diag)
+    constants = _constants(df, ambient_temp, track_temp, diag)
+    meta = TelemetryMeta(
+        source=rec.source, sha256=rec.sha256, format=rec.format, channel_map=rec.channel_map,
+        grid_rate_hz=grid.rate, channels=infos,
+        source_channels={e.name: _describe(e) for e in rec.entries},
+        laps=laps, segments=grid.segments(), unusable_corners=unusable, warnings=diag.warnings,
+        constants=constants, gaps=cut.gaps, info=diag.info, provenance=dict(rec.provenance),
+    )
+    return Telemetry(df, meas, flags_df, meta)
+
+
+def _checked_channels(rec: RawRecording, cmap: ChannelMap, inputs: Sequence[str],
+                      diag: Diagnostics) -> dict[str, RawChannel]:
+    """The recording's channels after the required-channel and plausibility checks (empty optional ones dropped)."""
     check_required(rec, cmap, inputs)
     chans = dict(rec.channels)
     drop_infinite(chans, diag)
@@ -279,8 +270,12 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         if n not in required and not np.isfinite(chans[n].v).any():
             diag.note(f"optional channel {n} ({chans[n].source}) holds no value: ignored")
             del chans[n]
+    return chans
 
-    # -- corners with a usable tread channel
+
+def _usable_corners(chans: dict[str, RawChannel], rec: RawRecording, cmap: ChannelMap,
+                    diag: Diagnostics) -> tuple[list[str], dict[str, str], dict[str, float]]:
+    """The corners with a usable tread channel and Fz, why the others are left out, and those left out for Fz."""
     unusable: dict[str, str] = {}
     for c in CORNERS:
         tread = chans.get(f"tread_temp_{c}")
@@ -301,159 +296,19 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
         raise no_corner_usable(rec, {c: unusable[c] for c in CORNERS}, fz_dead)
     for c, why in unusable.items():
         diag.warn(f"corner {c} left out: {why}")
-    usable = [c for c in CORNERS if c not in unusable]
+    return [c for c in CORNERS if c not in unusable], unusable, fz_dead
 
-    # -- the channels that define the grid and whose long gaps are cut
+
+def _cut_set(chans: dict[str, RawChannel], inputs: Sequence[str], usable: list[str]) -> list[str]:
+    """The channels that define the grid and whose long gaps are cut."""
     cut_set = ["speed"] + [n for b in inputs for n in ([f"{b}_{c}" for c in usable] if CHANNELS[b].per_corner
                                                       else [b]) if n in chans or b in MODEL_INPUTS]
-    cut_set += [n for n in ("ambient_temp", "track_temp") if n in chans]
-    linear = [n for n in chans if interpolation_of(n) == "linear"]
-    check_sample_interval(chans, cut_set, rec, cmap)
+    return cut_set + [n for n in ("ambient_temp", "track_temp") if n in chans]
 
-    rate = float(grid_rate) if grid_rate else max(median_rate(chans[n].t[np.isfinite(chans[n].v)])
-                                                   for n in cut_set if n in chans)
-    if not np.isfinite(rate) or rate <= 0:
-        raise TelemetryError(f"{rec.source}: cannot find a sample rate: the input channels hold fewer "
-                             "than two values each")
-    period = 1.0 / rate
 
-    starts, ends = [], []
-    for n in cut_set:
-        ch = chans[n]
-        ok = np.isfinite(ch.v)
-        if not ok.any():
-            raise TelemetryError(f"{rec.source}: input channel {n} ({ch.source}) holds no value at all")
-        if n in SLOW_CHANNELS:
-            continue  # held at its first and last value up to SLOW_INTERP_GAP beyond its ends
-        starts.append((float(ch.t[ok][0]), n))
-        ends.append((float(ch.t[ok][-1]), n))
-    t0, n_start = max(starts)
-    t1, n_end = min(ends)
-    if t1 <= t0:
-        raise TelemetryError(f"{rec.source}: the input channels do not overlap in time "
-                             f"({n_start} starts at {t0:.3f} s after {n_end} ends at {t1:.3f} s)")
-    first_any = min(s for s, _ in starts)
-    last_any = max(e for e, _ in ends)
-    if t0 - first_any > MAX_INTERP_GAP:
-        diag.warn(f"{n_start} starts at t = {t0:.3f} s: the first {t0 - first_any:.2f} s of the recording "
-                  "are dropped because it has no value there")
-    if last_any - t1 > MAX_INTERP_GAP:
-        diag.warn(f"{n_end} ends at t = {t1:.3f} s: the last {last_any - t1:.2f} s of the recording "
-                  "are dropped because it has no value there")
-    check_grid_size(t0, t1, rate, rec)
-    n_rows = int(np.floor((t1 - t0) * rate + 1e-6)) + 1
-    grid = np.minimum(t0 + np.arange(n_rows) / rate, t1)  # the last row within 1e-6 periods of t1 ends at t1
-
-    # -- gaps
-    gaps: list[GapInfo] = []
-    cuts: list[tuple[float, float]] = []
-    interp_rows = np.zeros(n_rows, dtype=bool)
-    nan_spans: dict[str, list[tuple[float, float]]] = {}
-    said: dict[tuple, list[str]] = {}  # (kind, gaps) -> channels, so that each kind is said once
-    for n in linear:
-        ch = chans[n]
-        found, _per = find_gaps(ch.t, ch.v)
-        limit = SLOW_INTERP_GAP if n in SLOW_CHANNELS else MAX_INTERP_GAP
-        short = [g for g in found if g[2] <= limit + _EPS]
-        long_ = [g for g in found if g[2] > limit + _EPS]
-        for a, b, dur in short:
-            gaps.append(GapInfo(n, a, b, dur, "interpolated"))
-            if n in cut_set:
-                interp_rows |= (grid > a + _EPS) & (grid < b - _EPS)
-        if short:
-            said.setdefault((f"of up to {limit:g} s interpolated linearly", tuple(short)), []).append(n)
-        if long_:
-            action = "cut" if n in cut_set else "left NaN"
-            for a, b, dur in long_:
-                gaps.append(GapInfo(n, a, b, dur, action))
-                if action == "cut":
-                    cuts.append((a, b))
-                else:
-                    nan_spans.setdefault(n, []).append((a, b))
-            kind = (f"longer than {limit:g} s cut out of the grid (the data is split into segments there)"
-                    if action == "cut" else f"longer than {limit:g} s left as NaN")
-            said.setdefault((kind, tuple(long_)), []).append(n)
-    for (kind, found), names in said.items():
-        who = (f"{names[0]} ({chans[names[0]].source})" if len(names) == 1 else
-               f"{len(names)} channels ({_fmt_names(names)})")
-        diag.warn(f"{who}: {len(found)} gap(s) {kind}: {_fmt_gaps(list(found))}")
-    keep = np.ones(n_rows, dtype=bool)
-    for a, b in cuts:
-        keep &= ~((grid > a + _EPS) & (grid < b - _EPS))
-    rows = np.flatnonzero(keep)
-    grid_kept = grid[rows]
-    new_pos = np.full(n_rows, -1, dtype=np.int64)
-    new_pos[rows] = np.arange(rows.size)
-    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
-    seg_starts = np.r_[0, breaks]
-    seg_stops = np.r_[breaks, rows.size]
-    segments = [(int(a), int(b)) for a, b in zip(seg_starts, seg_stops)]
-
-    # -- interpolation
-    data: dict[str, np.ndarray] = {}
-    measured: dict[str, np.ndarray] = {}
-    infos: dict[str, ChannelInfo] = {}
-    dropped_notes = []
-    for n in canonical_columns():
-        if n == "time" or n not in chans:
-            continue
-        ch = chans[n]
-        ok = np.isfinite(ch.v)
-        tv, vv = ch.t[ok], ch.v[ok]
-        kind = interpolation_of(n)
-        if kind == "linear":
-            held = n in SLOW_CHANNELS and tv.size and grid_kept.size
-            left = vv[0] if held and tv[0] - grid_kept[0] <= SLOW_INTERP_GAP else np.nan
-            right = vv[-1] if held and grid_kept[-1] - tv[-1] <= SLOW_INTERP_GAP else np.nan
-            col = np.interp(grid_kept, tv, vv, left=left, right=right) if tv.size else np.full(rows.size, np.nan)
-            for a, b in nan_spans.get(n, []):
-                col[(grid_kept > a + _EPS) & (grid_kept < b - _EPS)] = np.nan
-            rate_src = median_rate(ch.t)
-        elif kind == "step":
-            i = np.searchsorted(tv, grid_kept + _EPS, side="right") - 1
-            col = np.where(i >= 0, vv[np.clip(i, 0, None)] if vv.size else np.nan, np.nan)
-            rate_src = median_rate(ch.t)
-        else:  # sampled: real readings at their nearest row, never invented
-            col = np.full(rows.size, np.nan)
-            mask = np.zeros(rows.size, dtype=bool)
-            k = np.rint((tv - t0) * rate).astype(np.int64)
-            inside = (k >= 0) & (k < n_rows)
-            k_in = k[inside]
-            on_row = np.zeros(k.shape, dtype=bool)
-            on_row[inside] = keep[k_in]
-            pos = np.full(k.shape, -1, dtype=np.int64)
-            pos[on_row] = new_pos[k[on_row]]
-            sel = np.flatnonzero(on_row)
-            # nearest reading wins when two fall on one row
-            dist = np.abs(tv[sel] - grid[k[sel]])
-            order = np.lexsort((dist, pos[sel]))
-            sel_sorted = sel[order]
-            first = np.r_[True, np.diff(pos[sel_sorted]) != 0] if sel_sorted.size else np.zeros(0, bool)
-            winners = sel_sorted[first]
-            col[pos[winners]] = vv[winners]
-            mask[pos[winners]] = True
-            measured[n] = mask
-            n_out = int(tv.size - on_row.sum())
-            n_dup = int(sel.size - winners.size)
-            if n_out:
-                dropped_notes.append(f"{n}: {n_out} reading(s) outside the grid or inside a cut gap not used")
-            if n_dup:
-                dropped_notes.append(f"{n}: sampled faster than the {rate:g} Hz grid; {n_dup} reading(s) "
-                                     "sharing a row with a nearer one not used")
-            rate_src = median_rate(tv)
-        data[n] = col
-        missing = float(1.0 - (measured[n].mean() if n in measured else np.isfinite(col).mean())) \
-            if rows.size else 1.0
-        infos[n] = ChannelInfo(n, ch.source, ch.unit if ch.unit is not None else unit_of(n), rate_src,
-                               int(ok.sum()), missing)
-    for note in dropped_notes:
-        diag.note(note)
-
-    index = pd.Index(grid_kept, name="time")
-    df = pd.DataFrame(data, index=index)
-    meas = pd.DataFrame(measured, index=index)
-
-    # -- flags
+def _flags(df: pd.DataFrame, grid_kept: np.ndarray, fz_dead: dict[str, float], interpolated: np.ndarray,
+           diag: Diagnostics) -> dict[str, np.ndarray]:
+    """``fz_nonpositive_C`` per corner (said once each, except for a corner left out for its Fz) and ``gap_interpolated``."""
     flags = {}
     for c in CORNERS:
         n = f"fz_{c}"
@@ -466,10 +321,12 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
             first = float(grid_kept[np.flatnonzero(bad)[0]])
             diag.warn(f"{n}: Fz <= 0 on {int(bad.sum())} row(s) ({100 * bad.mean():.2g} % of the data, first at "
                       f"t = {first:.3f} s): kerb or airborne; flagged in flags['fz_nonpositive_{c}']")
-    flags["gap_interpolated"] = interp_rows[rows]
-    flags_df = pd.DataFrame(flags, index=index)
+    flags["gap_interpolated"] = interpolated
+    return flags
 
-    # -- laps
+
+def _laps(df: pd.DataFrame, grid_kept: np.ndarray, period: float, diag: Diagnostics) -> list[LapInfo]:
+    """The laps, from the lap channel or else from the distance wrapping back to 0."""
     dist = df["distance"].to_numpy() if "distance" in df.columns else None
     if "lap" in df.columns:
         laps = laps_from_lap_channel(grid_kept, df["lap"].to_numpy(), dist, period)
@@ -480,8 +337,12 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
     else:
         laps = []
     check_lap_durations(laps, diag)
+    return laps
 
-    # -- constants
+
+def _constants(df: pd.DataFrame, ambient_temp: float | None, track_temp: float | None,
+               diag: Diagnostics) -> dict[str, float]:
+    """The air and track temperatures given for a file without their channels."""
     constants: dict[str, float] = {}
     for name, given in (("ambient_temp", ambient_temp), ("track_temp", track_temp)):
         if name in df.columns:
@@ -493,15 +354,7 @@ def build_telemetry(rec: RawRecording, cmap: ChannelMap, diag: Diagnostics, *,
             continue
         constants[name] = float(given)
         diag.note(f"no {name} channel in the file: constant {float(given):g} °C used (given)")
-
-    meta = TelemetryMeta(
-        source=rec.source, sha256=rec.sha256, format=rec.format, channel_map=rec.channel_map,
-        grid_rate_hz=rate, channels=infos,
-        source_channels={e.name: _describe(e) for e in rec.entries},
-        laps=laps, segments=segments, unusable_corners=unusable, warnings=diag.warnings,
-        constants=constants, gaps=gaps, info=diag.info, provenance=dict(rec.provenance),
-    )
-    return Telemetry(df, meas, flags_df, meta)
+    return constants
 
 
 def _describe(e) -> str:  # noqa: ANN001 - SourceEntry
@@ -512,5 +365,5 @@ def _describe(e) -> str:  # noqa: ANN001 - SourceEntry
     return f"{e.kind}{extra}{unit}, {e.n_samples} samples, {rate}{mapped}"
 
 
-__all__ = ["build_telemetry", "convert_units", "check_required", "find_gaps", "MAX_INTERP_GAP",
+__all__ = ["build_telemetry", "convert_units", "check_required", "find_gaps", "MAX_INTERP_GAP", "SLOW_INTERP_GAP",
            "CHANNELS"]
