@@ -26,8 +26,13 @@ import tempfile
 import time
 from pathlib import Path
 
+#: the repository root, for the test-data generator in tests/support (not shipped with the package)
+REPO = Path(__file__).resolve().parents[1]
+
 
 def make_file(path: Path, laps: int, lap_time: float, seed: int) -> dict:
+    if str(REPO) not in sys.path:
+        sys.path.insert(0, str(REPO))
     from tests.support.demo import demo_frame
     from tyrefit.io.writers import write_mcap
 
