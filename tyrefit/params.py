@@ -51,9 +51,9 @@ from pathlib import Path
 
 from .fitting import FitResult, FittedModel
 from .fitting.fitted import SCHEMA_NAME, SCHEMA_VERSION
-from .yamlfile import read_yaml_file
 from .model.spec import check_term_file, model_options_from_spec, model_spec, thermal_model_from_spec, user_terms
 from .outputs import atomic_write_text
+from .yamlfile import read_yaml_file
 
 
 def write(fitted: FittedModel | FitResult, path: str | os.PathLike, *, command: str | None = None,

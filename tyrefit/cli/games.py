@@ -22,7 +22,7 @@ def import_(
     output: str = typer.Option(..., "-o", "--output", help="Canonical MCAP file to write."),
 ) -> None:
     """Turn a game's capture into canonical MCAP (every channel on its own time stamps)."""
-    from ..io.games.importers import import_file
+    from ..io.importers import import_file
 
     guard([file], {"-o": output})
     path, warnings = import_file(kind, file, output)

@@ -10,11 +10,11 @@ from typing import Any
 
 from ..exceptions import FitSetupError, ParamsFileError
 from ..io.schema import CORNERS
-from ..yamlfile import check_schema, short
 from ..model.constants import INITIAL_TEMP_RANGE_C
 from ..model.model import MODEL_NAME, ThermalModel
 from ..model.parameters import Parameters
 from ..model.simulator import GapPolicy
+from ..yamlfile import check_schema, short
 
 SCHEMA_NAME = "tyrefit.params"
 SCHEMA_VERSION = 1

@@ -11,6 +11,8 @@ Public API
     channel maps (YAML) that say where each canonical channel is in a file.
 ``inspect_file``
     what ``tyrefit inspect`` shows, as a dict.
+``Game``, ``register_game``
+    the games (:mod:`tyrefit.io.games`): one module each, registering its readers and its captures.
 """
 
 from .schema import CHANNELS, CORNERS, Channel, column
@@ -21,12 +23,13 @@ _LAZY = {
     "inspect_file": "inspect", "detect_format": "loader", "load": "loader",
     "ChannelInfo": "telemetry", "GapInfo": "telemetry", "LapInfo": "telemetry", "Telemetry": "telemetry",
     "TelemetryMeta": "telemetry", "write_csv": "writers", "write_mcap": "writers", "write_motec_csv": "writers",
+    "Game": "games", "register_game": "games",
 }
 
 __all__ = [
     "CHANNELS", "CORNERS", "Channel", "column", "Telemetry", "TelemetryMeta", "LapInfo", "ChannelInfo",
     "GapInfo", "load", "detect_format", "write_csv", "write_motec_csv", "write_mcap", "ChannelMap",
-    "resolve_channel_map", "list_presets", "inspect_file",
+    "resolve_channel_map", "list_presets", "inspect_file", "Game", "register_game",
 ]
 
 

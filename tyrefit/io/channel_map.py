@@ -45,8 +45,8 @@ from typing import Any, Mapping
 import yaml
 
 from ..exceptions import ChannelMapError
-from .schema import CHANNELS, CORNERS, canonical_columns
 from ..yamlfile import parse_yaml
+from .schema import CHANNELS, CORNERS, canonical_columns
 
 PRESET_DIR = Path(__file__).with_name("presets")
 

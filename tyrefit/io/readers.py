@@ -28,7 +28,6 @@ from typing import Callable
 
 from ..exceptions import FileFormatError
 from .channel_map import ChannelMap
-from .csv.reader import first_text_line, is_motec, read_csv
 from .csv.text import sniff_text
 from .mcap.reader import MAGIC, read_mcap
 from .raw import Diagnostics, RawRecording
@@ -89,6 +88,8 @@ def _is_mcap(path: Path, head: bytes) -> bool:
 
 
 def _is_motec(path: Path, head: bytes) -> bool:
+    from .csv.reader import first_text_line, is_motec  # pandas, loaded when a file is read
+
     try:
         sniff_text(path, head)
     except FileFormatError:
@@ -102,6 +103,8 @@ def _is_text(path: Path, head: bytes) -> bool:
 
 
 def _read_csv(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
+    from .csv.reader import read_csv
+
     return read_csv(path, cmap)
 
 

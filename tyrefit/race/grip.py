@@ -58,8 +58,8 @@ import numpy as np
 import yaml
 
 from ..exceptions import TyrefitError
-from ..yamlfile import parse_yaml, read_yaml_file
 from ..model.terms import smooth_pos
+from ..yamlfile import parse_yaml, read_yaml_file
 from .wear import WearModel
 
 __all__ = ["GripModel", "Compound", "CompoundError", "load_compound", "compound_names", "compound_figure"]

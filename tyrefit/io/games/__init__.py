@@ -10,8 +10,8 @@ module ends with::
 
 The games are found by importing every module of this package (:func:`discover`, through
 :mod:`pkgutil`), so adding a game is adding one module here; nothing else names it.  The
-modules that are no game (:mod:`.common`, :mod:`.capture`, :mod:`.importers`, ...) register
-nothing.
+modules that are no game (:mod:`.common`, :mod:`.capture`, :mod:`.f1_capture`) register nothing;
+they stay light, since the CLI imports every module here to list the games in its help.
 """
 
 from __future__ import annotations

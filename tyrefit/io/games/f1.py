@@ -46,7 +46,6 @@ from ..channel_map import ChannelMap
 from ..mcap.records import MAGIC
 from ..raw import Diagnostics, RawChannel, RawRecording
 from ..readers import Reader
-from ..telemetry import derived_to_provenance
 from . import Game, register_game
 from .capture import CaptureFormat, PacketScanner
 from .common import increasing
@@ -151,6 +150,8 @@ def _monotonic(packets: list, what: str, diag: Diagnostics) -> tuple[np.ndarray,
 
 def read_capture(path: Path, cmap: ChannelMap, diag: Diagnostics) -> RawRecording:
     """Read an F1 UDP capture into raw canonical channels (the player's car)."""
+    from ..telemetry import derived_to_provenance  # pandas, loaded when a capture is read, not at registration
+
     scan = _Packets(Path(path))
     scan.run()
     if scan.truncated:

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...exceptions import FileFormatError
-from ..align import convert_units
-from ..loader import _open_check, sha256_of
-from ..raw import Diagnostics, RawRecording
-from . import game, games
+from ..exceptions import FileFormatError
+from .align import convert_units
+from .games import game, games
+from .loader import _open_check, sha256_of
+from .raw import Diagnostics, RawRecording
 
 
 def raw_frame(rec: RawRecording) -> pd.DataFrame:
@@ -34,7 +34,7 @@ def raw_frame(rec: RawRecording) -> pd.DataFrame:
 
 def import_file(kind: str, path: str | Path, out: str | Path) -> tuple[Path, list[str]]:
     """Convert a capture of the game ``kind`` to canonical MCAP at ``out``; the path and the warnings."""
-    from ..writers import write_mcap
+    from .writers import write_mcap
 
     found = game(kind)
     if found is None:
