@@ -171,6 +171,13 @@ def test_car_derives_the_missing_inputs_like_fit_car(tmp_path):
         ref = tyrefit.fit(derive(load(root / "club.mcap", inputs=DERIVE_INPUTS), load_car(car)))
     for c in CORNERS:
         assert df.loc[c, "p1"] == pytest.approx(ref[c].params["p1"].value, rel=1e-9)
+    # the parameter file keeps the car that derived its inputs, as tyrefit fit --car writes it
+    import hashlib
+
+    fitted = tyrefit.params.load(tmp_path / "out" / "params" / "club.mcap.params.yaml")
+    assert fitted.car() == load_car(car)
+    assert fitted.extras["car"]["sha256"] == hashlib.sha256(car.read_bytes()).hexdigest()
+    assert "slip_angle_FL" in fitted.extras["car"]["derived_channels"]
     # the same car again: resumed; an edited car file: refitted
     assert _batch(root, tmp_path / "out", options=TaskOptions(car=str(car))).resumed == 1
     car.write_text(car.read_text() + "\n# edited\n")
