@@ -34,7 +34,7 @@ from tyrefit.fitting import fit
 from tyrefit.io import load, write_csv
 from tyrefit.io.schema import CORNERS
 from tyrefit.race.grip import load_compound
-from tyrefit.race.car_choice import CarMismatchWarning, race_car
+from tyrefit.race.car_choice import CarMismatchWarning, car_summary, race_car
 from tyrefit.race.errors import RaceError
 from tyrefit.race.model import RaceModel
 from tyrefit.synth.generator import generate
@@ -213,6 +213,19 @@ def test_race_uses_the_recorded_car_and_warns_naming_the_keys_of_another(cli_fit
                                       "in mass, tyre.peak_slip_angle; the fitted p1-p3 belong to the recorded car's "
                                       "slips")
     assert car is other and info["differs_in"] == ["mass", "tyre.peak_slip_angle"]
+
+
+def test_a_race_run_from_the_parameter_file_races_the_recorded_car(cli_fit, tmp_path):
+    """``tyrefit race`` with no --car: the race it solves and writes is that of the car the fit derived with."""
+    out = tmp_path / "race"
+    res = CliRunner().invoke(app, ["race", "--params", str(cli_fit["params"]), "--laps", "1", "--grid", "50",
+                                   "--no-wear", "--check", "0", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    doc = yaml.safe_load((out / "race.yaml").read_text())
+    pf = params.load(cli_fit["params"])
+    assert doc["car"]["source"] == f"recorded in {pf.source}" and doc["car"]["differs_in"] == []
+    assert doc["car"]["sha256"] == car_summary(DESCRIBED)["sha256"] != car_summary(Car())["sha256"]
+    assert len(doc["laps"]) == 1
 
 
 def test_race_refuses_a_slip_law_it_has_no_smooth_inverse_for(cli_fit):
