@@ -1,22 +1,26 @@
-"""The tread temperature over the next 30 s, from the filter's state and the last lap's inputs.
+"""The tread temperature over the next 30 s, from the filter's state and the inputs of the last laps.
 
 :class:`LapMemory` keeps every sample's inputs of the lap being driven and of the last complete
-one, with their lap distance.  :func:`forecast` starts from the filter's current state and runs the
-model (the compiled simulation loop, with forward sensitivities) on the last lap's inputs from the
-current lap distance on, wrapping to the start of that lap when it runs out, as if the car drove
-the coming seconds as it drove them a lap ago.
+ones (:data:`LAPS_KEPT`), with their lap distance.  :func:`forecast` starts from the filter's current
+state and runs the model (the compiled simulation loop, with forward sensitivities) on each kept lap's
+inputs from the current lap distance on, wrapping to the start of that lap when it runs out, as if the
+car drove the coming seconds as it drove them on that lap.  The forecast is the mean of these runs:
+laps driven differently disagree on the coming seconds, and their mean is nearer the next lap than any
+one of them.
 
-**The band** (one standard deviation) has two parts.  The state's uncertainty is carried by the
+**The band** (one standard deviation) has three parts.  The state's uncertainty is carried by the
 sensitivities of the forecast to the initial state (and to p1, with the p1 scale's variance when
 it is tracked): ``G P G'``.  The tread's process noise that the filter assumes keeps entering over
 the horizon; for a tread that forgets at its time constant ``tau`` it adds
-``q_tread tau / 2 (1 - exp(-2 h / tau))`` at horizon ``h``.  The band does not know how the coming
-lap will differ from the last one: that is the forecast's own error, measured in docs/live.md.
+``q_tread tau / 2 (1 - exp(-2 h / tau))`` at horizon ``h``.  With two laps kept or more, the spread of
+their runs (their sample variance, times ``1 + 1/n`` for the mean's own error) says how much the
+coming lap may differ from the laps before; with one, the band cannot know that (docs/live.md).
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,12 +28,14 @@ import numpy as np
 from ..model.simulator import Simulator
 from .estimator import Estimator
 
-__all__ = ["LapMemory", "Forecast", "forecast", "HORIZON_S"]
+__all__ = ["LapMemory", "Forecast", "forecast", "HORIZON_S", "LAPS_KEPT"]
 
 #: how far ahead the forecast looks [s]
 HORIZON_S = 30.0
 #: fewest samples of a lap to forecast from
 MIN_LAP_SAMPLES = 20
+#: how many complete laps the forecast runs on (the most recent ones)
+LAPS_KEPT = 3
 
 
 @dataclass(frozen=True)
@@ -68,16 +74,24 @@ class Forecast:
 
 
 class LapMemory:
-    """The inputs of the lap being driven and of the last complete one, with lap distance and time."""
+    """The inputs of the lap being driven and of the last complete ones, with lap distance and time."""
 
-    def __init__(self, corners: tuple[str, ...]) -> None:
+    def __init__(self, corners: tuple[str, ...], laps: int = LAPS_KEPT) -> None:
+        if laps < 1:
+            raise ValueError(f"a lap memory keeps at least one lap, not {laps}")
         self.corners = corners
+        self.laps_kept = int(laps)
         self.reset()
 
     def reset(self) -> None:
         self.lap: int | None = None
         self._rows: list[tuple[float, float, list[np.ndarray]]] = []
-        self.last: tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]] | None = None
+        self.laps: deque[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = deque(maxlen=self.laps_kept)
+
+    @property
+    def last(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]] | None:
+        """The last complete lap (times, distances, inputs per corner), or None."""
+        return self.laps[-1] if self.laps else None
 
     def add(self, t: float, lap: int | None, distance: float | None, inputs: dict[str, np.ndarray]) -> None:
         if lap is None or distance is None or not math.isfinite(distance):
@@ -88,25 +102,32 @@ class LapMemory:
                 U = {c: np.ascontiguousarray(np.vstack([r[2][k] for r in self._rows]))
                      for k, c in enumerate(self.corners)}
                 keep = np.r_[True, np.diff(t_) > 0]
-                self.last = (t_[keep], d_[keep], {c: u[keep] for c, u in U.items()})
+                self.laps.append((t_[keep], d_[keep], {c: u[keep] for c, u in U.items()}))
+            elif lap != self.lap + 1:  # a lap skipped or driven again: the laps kept are not the coming ones
+                self.laps.clear()
             self._rows = []
         self.lap = lap
         self._rows.append((t, distance, [inputs[c] for c in self.corners]))
 
-    def ahead(self, corner: str, distance: float, horizon: float = HORIZON_S) -> tuple[np.ndarray, np.ndarray] | None:
-        """Time steps (N-1,) and inputs (N, nu) of the last lap from ``distance`` on, ``horizon`` seconds long."""
-        if self.last is None:
-            return None
-        t, d, U = self.last
-        U = U[corner]
-        i0 = int(np.clip(np.searchsorted(d, distance), 0, t.size - 1))
-        step = float(np.median(np.diff(t)))
-        tt, uu = t[i0:] - t[i0], U[i0:]
-        while tt[-1] < horizon:  # wrap: the lap again from its start
-            tt = np.r_[tt, tt[-1] + step + (t - t[0])]
-            uu = np.vstack([uu, U])
-        n = int(np.searchsorted(tt, horizon)) + 1
-        return np.ascontiguousarray(np.diff(tt[:n])), np.ascontiguousarray(uu[:n])
+    def ahead(self, corner: str, distance: float, horizon: float = HORIZON_S
+              ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per kept lap, newest first: time steps (N-1,) and inputs (N, nu) from ``distance`` on, ``horizon``
+        seconds long; empty before the first complete lap."""
+        return [_from(lap, corner, distance, horizon) for lap in reversed(self.laps)]
+
+
+def _from(lap, corner: str, distance: float, horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """One lap's time steps and inputs from ``distance`` on, wrapped to the lap's start, ``horizon`` long."""
+    t, d, U = lap
+    U = U[corner]
+    i0 = int(np.clip(np.searchsorted(d, distance), 0, t.size - 1))
+    step = float(np.median(np.diff(t)))
+    tt, uu = t[i0:] - t[i0], U[i0:]
+    while tt[-1] < horizon:  # wrap: the lap again from its start
+        tt = np.r_[tt, tt[-1] + step + (t - t[0])]
+        uu = np.vstack([uu, U])
+    n = int(np.searchsorted(tt, horizon)) + 1
+    return np.ascontiguousarray(np.diff(tt[:n])), np.ascontiguousarray(uu[:n])
 
 
 def forecast(est: Estimator, memory: LapMemory, distance: float | None,
@@ -114,24 +135,30 @@ def forecast(est: Estimator, memory: LapMemory, distance: float | None,
     """The tread forecast of ``est``'s corner from its current state; None without a last lap or a state."""
     if not est.started or distance is None:
         return None
-    got = memory.ahead(est.corner, distance, horizon)
-    if got is None:
+    laps = memory.ahead(est.corner, distance, horizon)
+    if not laps:
         return None
-    dt, U = got
     m = est.model
     nx, npar = m.nx, m.np
     x0 = est.z[:nx].copy()
     S0 = np.zeros((nx, m.ntheta))
     S0[:, npar:] = np.eye(nx)
     p = est.p_effective()
-    h = np.r_[0.0, np.cumsum(dt)]
-    run = Simulator(m).run_arrays(est.corner, h, U, p, x0, S0)
-    Y, DY = run.output, run.output_sens
+    h = np.r_[0.0, np.cumsum(laps[0][0])]  # the newest lap's times; the others are read at them
+    sim = Simulator(m)
+    Ys, DYs = [], []
+    for dt, U in laps:
+        hk = np.r_[0.0, np.cumsum(dt)]
+        run = sim.run_arrays(est.corner, hk, U, p, x0, S0)
+        Ys.append(np.interp(h, hk, run.output))
+        DYs.append(np.column_stack([np.interp(h, hk, col) for col in run.output_sens.T]))
+    Y, DY = np.mean(Ys, axis=0), np.mean(DYs, axis=0)
     G = DY[:, npar:]
-    P = est.P
     if est.track_p1:
         G = np.hstack([G, DY[:, [est.i_p1]] * est.p[est.i_p1]])
-    var = np.einsum("ij,jk,ik->i", G, P, G)
+    var = np.einsum("ij,jk,ik->i", G, est.P, G)
     tau = est.tread_tau
     var = var + est.tuning.q_tread * tau / 2 * (1 - np.exp(-2 * h / tau))
-    return Forecast(float(est.t), est.corner, h, Y.copy(), np.sqrt(np.maximum(var, 0.0)))
+    if len(Ys) > 1:
+        var = var + np.var(Ys, axis=0, ddof=1) * (1 + 1 / len(Ys))
+    return Forecast(float(est.t), est.corner, h, Y, np.sqrt(np.maximum(var, 0.0)))
