@@ -10,19 +10,9 @@ import pytest
 import yaml
 
 from tyrefit import params as P
-from tyrefit.cli import main
+from tests.support.cli import run
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def run(args, capsys):
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_fit_writes_loadable_parameters_and_plots(synth_cache, tmp_path, capsys):

@@ -15,21 +15,18 @@ import pytest
 
 from tyrefit.cli import main
 
+from tests.support.cli import one_line
+from tests.support.cli import run as run_cli
+
 ROOT = Path(__file__).resolve().parents[1]
 F1_CAPTURE = ROOT / "telemetry" / "real" / "f1_25_race_start.mcap"
 LAP = ROOT / "telemetry" / "lap.mcap"
 
 
 def run(args, capsys) -> tuple[int, str]:
-    try:
-        main([str(a) for a in args])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    _, err = capsys.readouterr()
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return code, lines[0]
+    """The command's exit code and its one line of error."""
+    code, _, err = run_cli(args, capsys)
+    return code, one_line(err)
 
 
 def hide(monkeypatch, *modules: str) -> None:

@@ -16,7 +16,7 @@ import yaml
 
 import tyrefit.io as tio
 import tyrefit.io.games as games_pkg
-from tyrefit.cli import main
+from tests.support.cli import run
 from tyrefit.io.games import Game, game, games, unregister_game
 from tyrefit.io.readers import Reader, readers
 
@@ -54,16 +54,6 @@ TOY_MODULE = textwrap.dedent('''
                                                              priority=120),),
                        "export one from the toy logger's menu"))
 ''')
-
-
-def run(args, capsys):
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = exc.code if isinstance(exc.code, int) else 1
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture
