@@ -65,9 +65,11 @@ def test_a_strategy_search_without_dask_names_the_batch_extra(tmp_path, capsys, 
     params = tmp_path / "p.yaml"
     code = main_fit(params)
     assert code == 0
+    capsys.readouterr()  # the fit's own table
     hide(monkeypatch, "distributed")
-    code, line = run(["strategy", "--params", params, "--race-laps", "3", "-o", tmp_path / "strategy"], capsys)
-    assert code == 2 and line.endswith("pip install 'tyrefit[batch]'"), line
+    code, out, err = run_cli(["strategy", "--params", params, "--race-laps", "3", "-o", tmp_path / "strategy"],
+                             capsys)
+    assert code == 2 and one_line(err).endswith("pip install 'tyrefit[batch]'") and not out.strip(), (out, err)
     assert not (tmp_path / "strategy").exists()
 
 

@@ -117,8 +117,11 @@ def strategy(
     """Choose pit lap(s) and compounds: optimal stints per length, then the split minimising race time."""
     tls = tls_files(scheduler, tls_ca, tls_cert, tls_key)
     from .. import params as P
+    from ..batch.cluster import require_batch
     from ..race import RaceOptions, limits
     from ..race.stint_search import SearchSettings
+
+    require_batch()
     from ..race.strategy_run import STRATEGY_FILES, run_strategy, write_strategy
 
     max_stops = limits.max_stops(max_stops, limits.race_laps(race_laps))
