@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -47,11 +47,13 @@ from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .discovered_file import FILE_NAME, term_file
-from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
-                                module_source, term_source)
+from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, expression, module_source,
+                                term_source)
+from .discovery import Discovery
 from .features import Feature, FeatureSampler, feature_library
+from .library import Screen, composed_library, screen
 from .reading import FormChoice, choose_form, reading_library, reading_sampler
-from .sparse import physical_coefficients, prune, refine_shapes, sparse_regression
+from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,74 +75,6 @@ JACOBIAN_TOL = 1e-3
 BOUND_FACTOR = 10.0
 #: a feature whose refitted heat is below this share of the largest one's (RMS) is dropped
 MIN_CONTRIBUTION_SHARE = 0.05
-
-
-@dataclass(frozen=True)
-class Discovery:
-    """What :func:`discover` found for one corner (``summary()`` is its JSON block)."""
-
-    corner: str
-    #: the heat flow (``kind="term"``) or the reading's offset (``kind="sensor"``) with named
-    #: coefficients, e.g. ``k_load_sq * ((x.q("fz_pos") / 1000.0) ** 2)``
-    expression: str
-    class_name: str
-    file: str | None
-    #: the selected features' names (library names)
-    features: tuple[str, ...]
-    #: channels the selected features read
-    channels: tuple[str, ...]
-    #: coefficients and shape values after the refit, by parameter name
-    coefficients: dict[str, float]
-    #: coefficients from the sparse regression (the refit's start)
-    regression_coefficients: dict[str, float]
-    refit_rmse_C: float
-    holdout_rmse_C: float
-    baseline_rmse_C: float
-    baseline_holdout_rmse_C: float
-    noise_floor_C: float
-    kept: bool
-    why: str
-    cv_error_W: float = math.nan
-    cv_error_empty_W: float = math.nan
-    fit_laps: tuple[int, ...] = ()
-    holdout_laps: tuple[int, ...] = ()
-    #: features the regression chose that the refit left with a negligible share of the heat
-    dropped: tuple[str, ...] = ()
-    #: "term" (a tread heat) or "sensor" (an offset of the reading): the form written
-    kind: str = "term"
-    #: lap-wise cross-validated error of each form on what the reading misses [degC]:
-    #: {"term": ..., "sensor": ..., "none": ...} (the lower of term and sensor is the form written)
-    form_cv_error_C: dict[str, float] = field(default_factory=dict)
-    #: what the class is written from (None when nothing was refitted)
-    spec: TermSpec | None = field(default=None, repr=False, compare=False)
-    #: when the folder had a ``discovered.py`` already: that it was kept, and where the term went instead
-    file_note: str = ""
-
-    def describe(self) -> str:
-        """Plain text: the expression, its named coefficients and the held-out verdict."""
-        if not self.features:
-            return f"corner {self.corner}: nothing discovered ({self.why})"
-        units = {}
-        if self.spec is not None:
-            for f in self.spec.features:
-                units[coefficient_name(f)] = coefficient_unit(f, self.spec.kind)
-                units.update({sp.name: sp.unit for sp in f.shape})
-        values = ", ".join(f"{k} = {v:.6g} {units.get(k, '')}".rstrip() for k, v in self.coefficients.items())
-        verdict = "kept" if self.kept else "NOT kept"
-        lhs = "reading = T_tread + " if self.kind == "sensor" else "Q_discovered = "
-        return (f"corner {self.corner}: {lhs}{self.expression}\n  {values}\n"
-                f"  refit RMSE {self.refit_rmse_C:.3f} degC (baseline {self.baseline_rmse_C:.3f}), held-out "
-                f"{self.holdout_rmse_C:.3f} degC (baseline {self.baseline_holdout_rmse_C:.3f}, noise floor "
-                f"{self.noise_floor_C:.3f}): {verdict}: {self.why}")
-
-    def summary(self) -> dict:
-        return {"kind": self.kind, "expression": self.expression, "file": self.file, "class": self.class_name,
-                "refit_rmse_C": self.refit_rmse_C, "holdout_rmse_C": self.holdout_rmse_C,
-                "baseline_holdout_rmse_C": self.baseline_holdout_rmse_C, "noise_floor_C": self.noise_floor_C,
-                "kept": self.kept, "why": self.why, "features": list(self.features),
-                "coefficients": dict(self.coefficients), "fit_laps": list(self.fit_laps),
-                "holdout_laps": list(self.holdout_laps), "form_cv_error_C": dict(self.form_cv_error_C),
-                "file_note": self.file_note}
 
 
 def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:
@@ -197,7 +131,8 @@ def _base(params: FittedModel | FitResult, corner: str) -> FittedModel:
 def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
              fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
              max_terms: int = 3, features: Sequence[Feature] | None = None,
-             reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE) -> Discovery:
+             reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE,
+             compose: bool = True) -> Discovery:
     """Discover what ``corner``'s model misses (a tread heat or a sensor effect), refit it, judge it on held-out laps.
 
     ``params``: the fitted baseline (a :class:`~tyrefit.fitting.FittedModel`, as a parameter file
@@ -208,7 +143,8 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     :func:`~.reading.reading_library`; empty: no sensor form).  ``min_cv_share``: the share of
     the missing heat's (the missed reading's) variance a form's regression must explain in
     lap-wise cross-validation before it is proposed (0: always propose the best support and
-    let the held-out laps decide).
+    let the held-out laps decide).  ``compose``: add the composed library of :mod:`.library` (bases
+    times modulations, screened lap-wise) to both libraries.
     """
     if isinstance(max_terms, bool) or not isinstance(max_terms, int) or max_terms < 1:
         raise TyrefitError(f"max_terms {max_terms!r}: give a whole number of at least 1")
@@ -225,11 +161,20 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
     base_hold = holdout_rmse(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
+    screens: dict[str, Screen] = {}
+    if compose:
+        lib = _screened(sampler, lib, "term", screens)
+    runners: dict[str, tuple[list[Feature], float]] = {}
     kind, chosen, smp, choice, cv_err, cv_empty = _propose(tel, base, corner, fl, sampler, lib, rlib, max_terms,
-                                                           min_cv_share)
+                                                           min_cv_share, screens if compose else None, runners)
+    runner, runner_err = runners.get(kind, ([], math.nan))
     common = dict(corner=corner, class_name=CLASS_NAME, baseline_rmse_C=cf.rmse, baseline_holdout_rmse_C=base_hold,
                   noise_floor_C=floor, cv_error_W=cv_err, cv_error_empty_W=cv_empty, fit_laps=tuple(fl),
-                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {})
+                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {},
+                  library={k: {"generated": v.generated, "surviving": v.surviving} for k, v in screens.items()},
+                  runner_up={"features": [f.name for f in runner], "law": " + ".join(f.symbol or f.name for f in runner),
+                             "cv_error": runner_err} if runner else {},
+                  estimated_inputs=tuple(sorted(tel.meta.derived)))
     if not chosen:
         what = "the missing heat or the missed reading" if rlib else "the missing heat"
         return Discovery(expression="", file=None, features=(), channels=(), coefficients={},
@@ -249,7 +194,7 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     with _TermFile(folder) as (path, note):
         bounds = _bounds(chosen, [start[coefficient_name(f)] for f in chosen])
         atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind))
-        values, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
+        values, stderr, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
                                                      fl, hl)
         share = _contribution_shares(smp, chosen, values)
         small = [f for f, sh in zip(chosen, share) if sh < MIN_CONTRIBUTION_SHARE]
@@ -270,26 +215,44 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     return Discovery(expression=expression(chosen), file=str(path) if folder is not None else None,
                      features=tuple(f.name for f in chosen), channels=channels,
                      coefficients={k: values[k] for k in start}, regression_coefficients=regression,
+                     stderr={k: stderr.get(k) for k in start},
                      refit_rmse_C=refit_rmse, holdout_rmse_C=hold, kept=kept, why=why, dropped=tuple(dropped),
                      spec=spec, file_note=note if folder is not None else "", **common)
 
 
+def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen]) -> list[Feature]:
+    """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in ``screens``)."""
+    found = screen(sampler, composed_library(sampler, form))
+    screens[form] = found
+    names = {f.name for f in lib}
+    return lib + [f for f in found.kept if f.name not in names]
+
+
 def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int], sampler: FeatureSampler,
-             lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float
+             lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float,
+             screens: dict[str, Screen] | None = None, notes: dict | None = None
              ) -> tuple[str, list[Feature], FeatureSampler, FormChoice | None, float, float]:
     """The form to write, its features (shapes refined), its sampler, the comparison of the forms
     (None without a sensor library) and the tread regression's cross-validated errors [W].
+    ``screens`` receives the screens of the composed sensor library, ``notes`` each form's runner-up.
 
     The shapes are refined only for a form that may win (:meth:`~.reading.FormChoice.contenders`);
     when a form refined alone falls behind the other, the other is refined too and they are
     compared again.
     """
-    heat, cv_err, cv_empty = _support(sampler, lib, max_terms, min_cv_share)
+    heat, cv_err, cv_empty, runner = _support(sampler, lib, max_terms, min_cv_share)
+    if notes is not None:
+        notes["term"] = runner
     if not rlib:
         heat, cv_err = _refine(sampler, heat, cv_err)
         return "term", heat, sampler, None, cv_err, cv_empty
     reading = reading_sampler(sampler, _reading_jacobian(tel, base, corner, fit_laps))
-    found = {"term": heat, "sensor": _support(reading, rlib, max_terms, min_cv_share)[0]}
+    if screens is not None:
+        rlib = _screened(reading, rlib, "sensor", screens)
+    sensor, _, _, runner = _support(reading, rlib, max_terms, min_cv_share)
+    if notes is not None:
+        notes["sensor"] = runner
+    found = {"term": heat, "sensor": sensor}
     samplers = {"term": sampler, "sensor": reading}
     choice = choose_form(reading, sampler, found["term"], found["sensor"])
     todo, refined = set(choice.contenders()), set()
@@ -304,11 +267,13 @@ def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[in
 
 
 def _support(sampler: FeatureSampler, lib: Sequence[Feature], max_terms: int, min_cv_share: float
-             ) -> tuple[list[Feature], float, float]:
+             ) -> tuple[list[Feature], float, float, tuple[list[Feature], float]]:
     """The features the sparse regression of ``sampler``'s target chooses from ``lib``, its lap-wise
-    cross-validated error and that of the empty model (in the target's unit)."""
-    support, _, cv_err, cv_empty = sparse_regression(sampler.data(lib), max_terms, min_cv_share)
-    return [lib[j] for j in support], cv_err, cv_empty
+    cross-validated error, that of the empty model (in the target's unit) and the runner-up (its
+    features and error)."""
+    choice = sparse_choice(sampler.data(lib), max_terms, min_cv_share)
+    runner = ([lib[j] for j in choice.runner_up], choice.runner_up_error)
+    return [lib[j] for j in choice.support], choice.cv_error, choice.cv_error_empty, runner
 
 
 def _refine(sampler: FeatureSampler, chosen: list[Feature], cv_err: float) -> tuple[list[Feature], float]:
@@ -350,16 +315,19 @@ def _judge(converged: bool, base_hold: float, hold: float, floor: float) -> tupl
 
 
 def _refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, start: dict[str, float],
-           fit_laps: list[int], holdout_laps: list[int]) -> tuple[dict[str, float], float, float, bool]:
-    """Refit the baseline's free parameters with the discovered term (or sensor); its values, RMSEs, convergence."""
+           fit_laps: list[int], holdout_laps: list[int]
+           ) -> tuple[dict[str, float], dict[str, float | None], float, float, bool]:
+    """Refit the baseline's free parameters with the discovered term (or sensor); its values, their standard
+    errors, the RMSEs and convergence."""
     fixed = base.held(corner)
     model = base.model.add(term).build()
     res = fit(tel, model=model, corners=[corner], laps=fit_laps,
               options=FitOptions(fix=fixed, start={**base.values(corner), **start}, estimate_tread0=True, gaps=base.gaps,
                                  tol=REFIT_TOL, threads=1))[corner]
     values = {n: e.value for n, e in res.params.items()}
+    stderr = {n: e.stderr for n, e in res.params.items()}
     hold = holdout_rmse(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
-    return values, res.rmse, hold, res.converged
+    return values, stderr, res.rmse, hold, res.converged
 
 
 def _replay_values(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, values: dict[str, float],

@@ -15,6 +15,10 @@ from typing import Sequence
 from ..exceptions import TyrefitError
 from .features import Feature
 
+#: the paper's terms by name, as a sensor's expression writes their heat (``Friction().heat(x)``)
+SENSOR_FLOW_CLASSES = {"friction": "Friction", "convection": "Convection", "track_conduction": "TrackConduction",
+                       "tread_carcass": "TreadCarcass", "deflection": "Deflection"}
+
 #: class name of a discovered term or sensor
 CLASS_NAME = "Discovered"
 #: the forms a discovered effect is written in
@@ -44,7 +48,30 @@ def coefficient_name(feature: Feature) -> str:
 
 
 def coefficient_unit(feature: Feature, kind: str = "term") -> str:
+    """The unit of a feature's coefficient: the form's unit over the feature's (pint for composed features)."""
+    if feature.group == "composed":
+        from .library import unit_of
+
+        return unit_of(COEFFICIENT_UNIT[kind], divide=feature.unit)
     return f"{COEFFICIENT_UNIT[kind]} per {feature.unit}"
+
+
+def law(spec: "TermSpec") -> list[str]:
+    """The discovered law in symbols and words, one line per coefficient and shape value, with units."""
+    lhs = "reading = T_tread + " if spec.kind == "sensor" else "Q = "
+    out = [lhs + " + ".join(f"{coefficient_name(f)} * {f.symbol or f.name}" for f in spec.features)]
+    for f in spec.features:
+        k = coefficient_name(f)
+        out.append(f"{k} = {spec.values[k]:.4g} {coefficient_unit(f, spec.kind)}: {f.note or f.name}")
+        out.extend(f"{sp.name} = {spec.values[sp.name]:.4g} {sp.unit}: {sp.description}" for sp in f.shape)
+    return out
+
+
+def _docstring(first: str, spec: "TermSpec") -> str:
+    """A class docstring: ``first`` and the law (:func:`law`), safe inside triple quotes."""
+    lines = "\n".join(f"    {line}" for line in law(spec))
+    text = f"{first}\n\n{lines}\n    ".replace("\\", "/").replace('"', "'")
+    return f'    """{text}"""\n'
 
 
 def expression(features: Sequence[Feature]) -> str:
@@ -67,12 +94,13 @@ def class_source(spec: TermSpec, class_name: str = CLASS_NAME) -> str:
                                     for f in spec.features)
     summary = " + ".join(coefficient_name(f) + " * " + f.name for f in spec.features)
     if spec.kind == "sensor":
-        head = (f'class {class_name}(Sensor):\n    """Discovered sensor reading of corner {spec.corner}: the '
-                f'reading exceeds the tread by {summary}."""\n\n    name = "discovered_{spec.corner}"\n')
+        doc = _docstring(f"Discovered sensor reading of corner {spec.corner}: the reading exceeds the tread by "
+                         f"{summary}.", spec)
+        head = f'class {class_name}(Sensor):\n{doc}\n    name = "discovered_{spec.corner}"\n'
         method = f"    def output(self, x, signal):\n        return signal + ({body})\n"
     else:
-        head = (f'class {class_name}(Term):\n    """Discovered tread heat of corner {spec.corner}: {summary}."""'
-                f'\n\n    name = "discovered_{spec.corner}"\n    into = {{"tread": +1}}\n')
+        doc = _docstring(f"Discovered tread heat of corner {spec.corner}: {summary}.", spec)
+        head = f'class {class_name}(Term):\n{doc}\n    name = "discovered_{spec.corner}"\n    into = {{"tread": +1}}\n'
         method = f"    def heat(self, x):\n        return ({body})\n"
     return f"{head}    parameters = (\n{chr(10).join(params)}\n    )\n\n{method}"
 
@@ -80,12 +108,15 @@ def class_source(spec: TermSpec, class_name: str = CLASS_NAME) -> str:
 def module_source(classes: Sequence[tuple[TermSpec, str]], header: str) -> str:
     """The text of a ``discovered.py`` holding the given (spec, class name) pairs."""
     blocks = "\n\n".join(class_source(spec, name) for spec, name in classes)
+    used = sorted({cls for spec, _ in classes for f in spec.features for cls in SENSOR_FLOW_CLASSES.values()
+                   if f"{cls}().heat(x)" in f.expr})
+    terms = f"from tyrefit.model.terms import {', '.join(used)}\n" if used else ""
     return f'''"""{header}"""
 
 import casadi as ca
 
 from tyrefit.model import Parameter, Sensor, Term
-
+{terms}
 
 {blocks}'''
 

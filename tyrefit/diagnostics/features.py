@@ -36,12 +36,14 @@ from typing import TYPE_CHECKING, ClassVar, Sequence
 import casadi as ca
 
 import numpy as np
+from scipy.signal import savgol_coeffs
+from scipy.sparse import csr_matrix
 
 from ..exceptions import ModelError, TyrefitError
 from ..model.model import ThermalModel
 from ..model.parameters import Parameter
 from ..model.simulate import model_inputs
-from ..model.terms import Context, Term
+from ..model.terms import Context, Convection, Deflection, Friction, Term, TrackConduction, TreadCarcass
 from .heat import missing_heat, smooth, smoothing_window
 from .sparse import RegressionData
 
@@ -76,6 +78,8 @@ MIN_SAMPLES = 200
 ABSORB_STEP = 1e-6
 #: the smoothed series are used every this many seconds [s] (the filter window is 0.5 s)
 DECIMATE_S = 0.1
+#: factor values the sampler keeps before it forgets them all
+MAX_CACHED_FACTORS = 400
 #: samples further apart than this many median steps start a new segment (filters restart)
 SEGMENT_GAP = 5.0
 
@@ -97,6 +101,16 @@ class Feature:
     channels: tuple[str, ...]
     shape: tuple[Parameter, ...] = ()
     note: str = ""
+    #: the printed law, e.g. ``Q_friction * (u - 45 m/s)`` (empty: the expression)
+    symbol: str = ""
+    #: the features whose product this one is (:mod:`.library`); evaluated apart and multiplied
+    factors: tuple["Feature", ...] = ()
+
+    @property
+    def reads_model(self) -> bool:
+        """Whether the expression reads the model's parameters or flows (beyond its own shape values)."""
+        src = self.source()
+        return "x.p(" in src or "x.flow(" in src or ".heat(x)" in src
 
     def source(self, values: dict[str, float] | None = None, symbolic: bool = False) -> str:
         """The expression with shape placeholders as numbers (``values`` or the start) or ``x.p(...)``."""
@@ -112,8 +126,10 @@ class Feature:
         return _PLACEHOLDER.sub(sub, self.expr)
 
 
-#: the names an expression may use besides ``x``
-EXPR_GLOBALS = {"ca": ca, "__builtins__": {}}
+#: the names an expression may use besides ``x`` (the paper's terms: a sensor's feature computes a flow
+#: as its term's heat, a sensor's Context having no ``x.flow``)
+EXPR_GLOBALS = {"ca": ca, "__builtins__": {}, "Friction": Friction, "Convection": Convection,
+                "TrackConduction": TrackConduction, "TreadCarcass": TreadCarcass, "Deflection": Deflection}
 
 
 def evaluate(expr: str, x: Context) -> ca.SX:
@@ -339,7 +355,10 @@ class FeatureSampler:
             ok[seg[np.arange(seg.size) % every != 0]] = False
         #: mapped flow functions by built model (the model is held so its id stays unique)
         self._maps: dict[object, tuple] = {}
+        #: values of the composed features' factors, by expression (shape values as numbers)
+        self._factor_cache: dict[str, np.ndarray] = {}
         self.ok = ok
+        self._smoother = None
         self.target = target[ok]
         self.absorbed = D[ok]
         self.laps = res["lap"].to_numpy()[ok]
@@ -373,11 +392,41 @@ class FeatureSampler:
     def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
         """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned."""
         out = np.zeros((self.t.size, len(features)))
-        own = [i for i, f in enumerate(features) if "x.p(" not in f.source()]
-        rest = [i for i in range(len(features)) if i not in own]
+        shape = shape or {}
+        composed = [i for i, f in enumerate(features) if f.factors]
+        if composed:
+            out[:, composed] = self._products([features[i] for i in composed], shape)
+        plain = [i for i, f in enumerate(features) if not f.factors]
+        own = [i for i in plain if not features[i].reads_model]
+        rest = [i for i in plain if features[i].reads_model]
         for group, alone in ((own, True), (rest, False)):
             if group:
-                out[:, group] = self._values([features[i] for i in group], shape or {}, alone)
+                out[:, group] = self._values([features[i] for i in group], shape, alone)
+        return out
+
+    def _products(self, features: Sequence[Feature], shape: dict[str, float]) -> np.ndarray:
+        """Values of composed features: each distinct factor (at its shape values) evaluated once, cached."""
+        cache = self._factor_cache
+        if len(cache) > MAX_CACHED_FACTORS:
+            cache.clear()
+        wanted: dict[str, Feature] = {}
+        keys = []
+        for f in features:
+            row = []
+            for part in f.factors:
+                src = part.source({sp.name: shape.get(sp.name, sp.value) for sp in part.shape})
+                row.append(src)
+                if src not in cache and src not in wanted:
+                    wanted[src] = Feature(f"factor{len(cache) + len(wanted)}", src, part.unit, "factor", ())
+            keys.append(row)
+        todo = list(wanted.values())
+        if todo:
+            vals = self.values(todo)
+            cache.update({f.expr: vals[:, i] for i, f in enumerate(todo)})
+        out = np.ones((self.t.size, len(features)))
+        for j, row in enumerate(keys):
+            for src in row:
+                out[:, j] *= cache[src]
         return out
 
     def _values(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:
@@ -394,14 +443,26 @@ class FeatureSampler:
         return Q[:, [built.term_names.index(term.name) for term in terms]]
 
     def usable(self, v: np.ndarray) -> np.ndarray:
-        """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0."""
-        out = self.smooth(v)[self.ok]
+        """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0.
+
+        Usable rows lie a half window inside their segment, where the Savitzky-Golay filter is one
+        fixed dot product: a sparse matrix of those rows gives the same numbers as :meth:`smooth`
+        without smoothing the rows left out."""
+        if self._smoother is None:
+            half = self.win // 2
+            rows = np.flatnonzero(self.ok)
+            coef = savgol_coeffs(self.win, 2, use="dot")
+            cols = rows[:, None] + np.arange(-half, half + 1)[None, :]
+            self._smoother = csr_matrix((np.tile(coef, rows.size), (np.repeat(np.arange(rows.size), coef.size),
+                                                                     cols.ravel())), shape=(rows.size, self.t.size))
+        out = self._smoother @ np.asarray(v, dtype=float)
         return np.where(np.isfinite(out), out, 0.0)
 
     def with_target(self, target: np.ndarray, absorbed: np.ndarray, tread: np.ndarray) -> "FeatureSampler":
         """This sampler with another target and absorbed directions (every sample of the fit laps,
         smoothed here) and features evaluated along another tread temperature."""
         view = copy.copy(self)
+        view._factor_cache = {}
         view.tread = np.asarray(tread, dtype=float)
         view.target = self.usable(np.asarray(target, dtype=float)[:, None])[:, 0]
         view.absorbed = self.usable(np.asarray(absorbed, dtype=float).reshape(self.t.size, -1))
@@ -415,7 +476,10 @@ class FeatureSampler:
         order of the features' ``shape``), from the built model's flows and their exact Jacobian.
         """
         terms = [FeatureTerm(f) for f in features]
-        built = ThermalModel(terms, options=self.base.model.options).build(compile=False)
+        if any(f.reads_model for f in features):
+            built = self.base.model.add(*terms).build(compile=False)
+        else:
+            built = ThermalModel(terms, options=self.base.model.options).build(compile=False)
         names = [sp.name for f in features for sp in f.shape]
         values = {n: float(shape[n]) for n in names}
         U, p, cvec = self._arrays(built, values)

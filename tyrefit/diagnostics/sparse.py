@@ -58,16 +58,20 @@ def stlsq(A: np.ndarray, b: np.ndarray, threshold: float, ridge: float = RIDGE,
 
 
 def _stlsq_gram(AtA: np.ndarray, Atb: np.ndarray, n: int, threshold: float, ridge: float = RIDGE,
-                iterations: int = STLSQ_ITERATIONS) -> np.ndarray:
+                iterations: int = STLSQ_ITERATIONS, full: np.ndarray | None = None) -> np.ndarray:
+    """STLSQ from the normal equations; ``full``: the solution on every column (the same at every threshold)."""
     m = AtA.shape[0]
     active = np.ones(m, dtype=bool)
     coef = np.zeros(m)
-    for _ in range(iterations):
+    for it in range(iterations):
         coef = np.zeros(m)
         if not active.any():
             break
-        sub = np.ix_(active, active)
-        coef[active] = np.linalg.solve(AtA[sub] + ridge * n * np.eye(int(active.sum())), Atb[active])
+        if it == 0 and full is not None:
+            coef = full.copy()
+        else:
+            sub = np.ix_(active, active)
+            coef[active] = np.linalg.solve(AtA[sub] + ridge * n * np.eye(int(active.sum())), Atb[active])
         keep = np.abs(coef) >= threshold
         if np.array_equal(keep, active):
             break
@@ -128,14 +132,36 @@ def project_out(D: np.ndarray, M: np.ndarray) -> np.ndarray:
     return M - D @ coef
 
 
+@dataclass(frozen=True)
+class SparseChoice:
+    """What :func:`sparse_choice` chose: the support, its coefficients and cross-validated errors, and the
+    runner-up (the best support sharing no feature with the chosen one, and its error)."""
+
+    support: tuple[int, ...]
+    coef: np.ndarray
+    cv_error: float
+    cv_error_empty: float
+    runner_up: tuple[int, ...] = ()
+    runner_up_error: float = math.nan
+
+
 def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float = 0.0
                       ) -> tuple[tuple[int, ...], np.ndarray, float, float]:
-    """Support, physical coefficients, cross-validated RMS error and that of the empty model.
+    """Support, physical coefficients, cross-validated RMS error and that of the empty model
+    (:func:`sparse_choice`)."""
+    c = sparse_choice(data, max_terms, min_cv_share)
+    return c.support, c.coef, c.cv_error, c.cv_error_empty
+
+
+def sparse_choice(data: RegressionData, max_terms: int, min_cv_share: float = 0.0) -> SparseChoice:
+    """The support chosen by STLSQ and greedy forward selection, scored by lap-wise cross-validation.
 
     Nothing is chosen unless the best support explains more than ``min_cv_share`` of the
     target's variance in cross-validation.  The directions a refit of the baseline
     absorbs are projected out of the features and the target
-    first (Frisch-Waugh-Lovell), so a feature the baseline already has is not chosen.
+    first (Frisch-Waugh-Lovell), so a feature the baseline already has is not chosen.  Of the
+    supports that explain all but ``PARSIMONY`` of the best one's explained variance, the
+    smallest wins (the simpler of two equally good explanations).
     """
     laps = data.laps
     raw_scale = np.sqrt(np.mean(data.Phi ** 2, axis=0))
@@ -148,8 +174,9 @@ def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float 
     b_scale = float(np.sqrt(np.mean(target ** 2))) or 1.0
     supports: set[tuple[int, ...]] = set()
     AtA, Atb = A.T @ A, A.T @ (target / b_scale)
+    full = np.linalg.solve(AtA + RIDGE * A.shape[0] * np.eye(AtA.shape[0]), Atb)
     for th in THRESHOLDS:
-        coef = _stlsq_gram(AtA, Atb, A.shape[0], th)
+        coef = _stlsq_gram(AtA, Atb, A.shape[0], th, full=full)
         s = tuple(int(j) for j in np.flatnonzero(coef))
         if 0 < len(s) <= max_terms:
             supports.add(s)
@@ -158,13 +185,18 @@ def sparse_regression(data: RegressionData, max_terms: int, min_cv_share: float 
     empty = _cv_error(A_raw, target, (), folds)
     scored = sorted((_cv_error(A_raw, target, s, folds), len(s), s) for s in supports)
     if not scored or empty ** 2 - scored[0][0] ** 2 <= min_cv_share * empty ** 2:
-        return (), np.zeros(0), scored[0][0] if scored else empty, empty
+        return SparseChoice((), np.zeros(0), scored[0][0] if scored else empty, empty)
     best = scored[0][0]
     # the smallest support that explains all but PARSIMONY of the best one's explained variance
     enough = empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2)
     err, support = min(((e, s) for e, n, s in scored if e ** 2 <= enough), key=lambda es: (len(es[1]), es[0]))
     coef, *_ = np.linalg.lstsq(A_raw[:, list(support)], target, rcond=None)
-    return support, coef, err, empty
+    # the runner-up: the best explanation without any of the chosen features
+    A_other = A.copy()
+    A_other[:, list(support)] = 0.0
+    others = [(_cv_error(A_raw, target, s, folds), s) for s in _forward(A_other, target / b_scale, len(support))]
+    other = min(others, default=(math.nan, ()))
+    return SparseChoice(support, coef, err, empty, other[1], other[0])
 
 
 def _projected(data: RegressionData) -> tuple[np.ndarray, np.ndarray]:
