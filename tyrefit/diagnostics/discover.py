@@ -48,11 +48,11 @@ from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .discovered_file import FILE_NAME, term_file
 from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, expression, module_source,
-                                term_source)
+                                printed, term_source)
 from .discovery import Discovery
 from .features import Feature, FeatureSampler, feature_library
 from .library import Screen, composed_library, screen
-from .reading import FormChoice, choose_form, reading_library, reading_sampler
+from .reading import FormChoice, ResponseSampler, choose_form, reading_library, reading_sampler
 from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN, noise_floor
 
@@ -162,8 +162,6 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     base_hold = holdout_rmse(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
     screens: dict[str, Screen] = {}
-    if compose:
-        lib = _screened(sampler, lib, "term", screens)
     runners: dict[str, tuple[list[Feature], float]] = {}
     kind, chosen, smp, choice, cv_err, cv_empty = _propose(tel, base, corner, fl, sampler, lib, rlib, max_terms,
                                                            min_cv_share, screens if compose else None, runners)
@@ -172,7 +170,7 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
                   noise_floor_C=floor, cv_error_W=cv_err, cv_error_empty_W=cv_empty, fit_laps=tuple(fl),
                   holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {},
                   library={k: {"generated": v.generated, "surviving": v.surviving} for k, v in screens.items()},
-                  runner_up={"features": [f.name for f in runner], "law": " + ".join(f.symbol or f.name for f in runner),
+                  runner_up={"features": [f.name for f in runner], "law": " + ".join(printed(f) for f in runner),
                              "cv_error": runner_err} if runner else {},
                   estimated_inputs=tuple(sorted(tel.meta.derived)))
     if not chosen:
@@ -240,20 +238,23 @@ def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[in
     when a form refined alone falls behind the other, the other is refined too and they are
     compared again.
     """
-    heat, cv_err, cv_empty, runner = _support(sampler, lib, max_terms, min_cv_share)
+    reading = reading_sampler(sampler, _reading_jacobian(tel, base, corner, fit_laps))
+    response = ResponseSampler(sampler, reading)
+    if screens is not None:
+        lib = _screened(response, lib, "term", screens)
+    heat, cv_err, cv_empty, runner = _support(response, lib, max_terms, min_cv_share)
     if notes is not None:
         notes["term"] = runner
     if not rlib:
-        heat, cv_err = _refine(sampler, heat, cv_err)
-        return "term", heat, sampler, None, cv_err, cv_empty
-    reading = reading_sampler(sampler, _reading_jacobian(tel, base, corner, fit_laps))
+        heat, cv_err = _refine(response, heat, cv_err)
+        return "term", heat, response, None, cv_err, cv_empty
     if screens is not None:
         rlib = _screened(reading, rlib, "sensor", screens)
     sensor, _, _, runner = _support(reading, rlib, max_terms, min_cv_share)
     if notes is not None:
         notes["sensor"] = runner
     found = {"term": heat, "sensor": sensor}
-    samplers = {"term": sampler, "sensor": reading}
+    samplers = {"term": response, "sensor": reading}
     choice = choose_form(reading, sampler, found["term"], found["sensor"])
     todo, refined = set(choice.contenders()), set()
     while todo:

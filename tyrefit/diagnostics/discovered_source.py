@@ -9,12 +9,16 @@ refits them.
 
 from __future__ import annotations
 
+import math
+import re
 from dataclasses import dataclass
 from typing import Sequence
 
 from ..exceptions import TyrefitError
 from .features import Feature
+from .units import unit_of
 
+_PLACEHOLDER = re.compile(r"\{(\w+)\}")
 #: the paper's terms by name, as a sensor's expression writes their heat (``Friction().heat(x)``)
 SENSOR_FLOW_CLASSES = {"friction": "Friction", "convection": "Convection", "track_conduction": "TrackConduction",
                        "tread_carcass": "TreadCarcass", "deflection": "Deflection"}
@@ -50,16 +54,21 @@ def coefficient_name(feature: Feature) -> str:
 def coefficient_unit(feature: Feature, kind: str = "term") -> str:
     """The unit of a feature's coefficient: the form's unit over the feature's (pint for composed features)."""
     if feature.group == "composed":
-        from .library import unit_of
-
         return unit_of(COEFFICIENT_UNIT[kind], divide=feature.unit)
     return f"{COEFFICIENT_UNIT[kind]} per {feature.unit}"
+
+
+def printed(feature: Feature, values: dict[str, float] | None = None) -> str:
+    """The feature's printed symbol (its name without one), shape values from ``values`` or its start."""
+    given = {sp.name: sp.value for sp in feature.shape}
+    given.update(values or {})
+    return _PLACEHOLDER.sub(lambda m: f"{given.get(m.group(1), math.nan):.4g}", feature.symbol or feature.name)
 
 
 def law(spec: "TermSpec") -> list[str]:
     """The discovered law in symbols and words, one line per coefficient and shape value, with units."""
     lhs = "reading = T_tread + " if spec.kind == "sensor" else "Q = "
-    out = [lhs + " + ".join(f"{coefficient_name(f)} * {f.symbol or f.name}" for f in spec.features)]
+    out = [lhs + " + ".join(f"{coefficient_name(f)} * {printed(f, spec.values)}" for f in spec.features)]
     for f in spec.features:
         k = coefficient_name(f)
         out.append(f"{k} = {spec.values[k]:.4g} {coefficient_unit(f, spec.kind)}: {f.note or f.name}")

@@ -437,10 +437,19 @@ class FeatureSampler:
         values = {sp.name: float(shape.get(sp.name, sp.value)) for f in features for sp in f.shape}
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
-        if id(built) not in self._maps:
-            self._maps[id(built)] = (built, built.flows.map(X.shape[0]))
-        Q = np.asarray(self._maps[id(built)][1](X.T, U.T, p, cvec)).T
-        return Q[:, [built.term_names.index(term.name) for term in terms]]
+        fn = self._selected(built, [built.term_names.index(term.name) for term in terms], None, X.shape[0])
+        return np.asarray(fn(X.T, U.T, p, cvec)).T
+
+    def _selected(self, built, idx: list[int], pidx: list[int] | None, n: int):
+        """The flows ``idx`` of ``built`` (and, with ``pidx``, their Jacobian to those parameters) mapped over
+        ``n`` samples: only what is asked for is computed and converted."""
+        key = (id(built), tuple(idx), None if pidx is None else tuple(pidx), n)
+        if key not in self._maps:
+            sym = [ca.SX.sym(name, built.flows.size1_in(i)) for i, name in enumerate(("x", "u", "p", "c"))]
+            Q = built.flows(*sym)[idx]
+            outs = [Q] if pidx is None else [Q, ca.jacobian(Q, sym[2])[:, pidx]]
+            self._maps[key] = (built, ca.Function("selected_flows", sym, outs).map(n))
+        return self._maps[key][1]
 
     def usable(self, v: np.ndarray) -> np.ndarray:
         """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0.
@@ -475,6 +484,13 @@ class FeatureSampler:
         Returns ``Phi`` (rows x features) and ``dPhi`` (rows x features x shape values, in the
         order of the features' ``shape``), from the built model's flows and their exact Jacobian.
         """
+        Q, J = self.raw_with_jacobian(features, shape)
+        n, k, m = J.shape
+        return self.usable(Q), self.usable(J.reshape(n, -1)).reshape(-1, k, m)
+
+    def raw_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`evaluate_with_jacobian` at every sample of the fit laps, neither smoothed nor thinned."""
         terms = [FeatureTerm(f) for f in features]
         if any(f.reads_model for f in features):
             built = self.base.model.add(*terms).build(compile=False)
@@ -484,17 +500,11 @@ class FeatureSampler:
         values = {n: float(shape[n]) for n in names}
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
-        key = ("jac", id(built))
-        if key not in self._maps:
-            fj = built.flows.factory("flows_jac", ["x", "u", "p", "c"], ["Q", "jac:Q:p"])
-            self._maps[key] = (built, fj.map(X.shape[0]))
-        Q, J = self._maps[key][1](X.T, U.T, p, cvec)
-        n, nt, npar = X.shape[0], len(built.term_names), len(built.param_names)
+        n = X.shape[0]
         idx = [built.term_names.index(term.name) for term in terms]
         pidx = [built.param_names.index(m) for m in names]
-        Q = np.asarray(Q).T[:, idx]
-        J = np.asarray(J).reshape(nt, n, npar)[idx][:, :, pidx].transpose(1, 0, 2)
-        return self.usable(Q), self.usable(J.reshape(n, -1)).reshape(-1, len(idx), len(pidx))
+        Q, J = self._selected(built, idx, pidx, n)(X.T, U.T, p, cvec)
+        return np.asarray(Q).T, np.asarray(J).reshape(len(idx), n, len(pidx)).transpose(1, 0, 2)
 
     def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:
         return RegressionData(self.evaluate(features, shape), self.target, self.laps, self.absorbed)

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
@@ -43,6 +42,7 @@ from ..model.parameters import Parameter
 from .discovered_source import SENSOR_FLOW_CLASSES
 from .features import Feature
 from .sparse import project_out
+from .units import unit_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from .features import FeatureSampler
@@ -57,6 +57,8 @@ RAMP_QUANTILES = (0.33, 0.67)
 FALLING_QUANTILE = 0.33
 #: width of a ramp's smooth kink, as a share of the variable's 5-95 % spread
 RAMP_EPS_SHARE = 0.02
+#: the widest onset of a ramp's kink, as a share of the variable's 5-95 % spread
+RAMP_WIDTH_MAX = 0.5
 #: a variable whose 5-95 % spread on the fit laps is below this share of its typical size is not varied
 MIN_SPREAD_SHARE = 1e-3
 #: composed features kept by the screen
@@ -65,24 +67,13 @@ SCREEN_KEEP = 40
 SCREEN_DUPLICATE = 0.995
 
 
-@lru_cache(maxsize=1)
-def _registry():
-    import pint
-
-    return pint.UnitRegistry()
-
-
-@lru_cache(maxsize=4096)
-def unit_of(*units: str, divide: str | None = None) -> str:
-    """The product of ``units`` (pint spellings, "1" dimensionless), over ``divide``, in pint's short form."""
-    ureg = _registry()
-    q = ureg.Quantity(1.0, "")
-    for u in units:
-        q = q * ureg.Quantity(1.0, u)
-    if divide is not None:
-        q = q / ureg.Quantity(1.0, divide)
-    text = f"{q.units:~C}"
-    return text or "1"
+def _times(a: str, b: str) -> str:
+    """The pint expression of the product of two units (simplified by :func:`unit_of` when printed)."""
+    if a == "1":
+        return b
+    if b == "1":
+        return a
+    return f"({a}) * ({b})"
 
 
 @dataclass(frozen=True)
@@ -105,7 +96,8 @@ class Factor:
     def renamed(self, old: str, new: str) -> "Factor":
         """This factor with the shape value ``old`` called ``new`` (in its expression and its parts)."""
         swap = (lambda sp: sp.with_(name=new) if sp.name == old else sp)
-        return Factor(self.name, self.expr.replace("{" + old + "}", "{" + new + "}"), self.unit, self.symbol,
+        sub = (lambda text: text.replace("{" + old + "}", "{" + new + "}"))
+        return Factor(self.name, sub(self.expr), self.unit, sub(self.symbol),
                       self.phrase, self.channels, tuple(swap(sp) for sp in self.shape),
                       tuple(p.renamed(old, new) for p in self.parts))
 
@@ -118,7 +110,7 @@ class Factor:
         for sp in other.shape:
             if sp.name in mine:
                 other = other.renamed(sp.name, f"{sp.name}{len(mine) + 1}")
-        return Factor(f"{self.name}_x_{other.name}", f"({self.expr}) * ({other.expr})", unit_of(self.unit, other.unit),
+        return Factor(f"{self.name}_x_{other.name}", f"({self.expr}) * ({other.expr})", _times(self.unit, other.unit),
                       f"{self.symbol} * {other.symbol}", f"{self.phrase} x {other.phrase}",
                       tuple(dict.fromkeys(self.channels + other.channels)), self.shape + other.shape,
                       (self.parts or (self,)) + (other.parts or (other,)))
@@ -310,21 +302,25 @@ class Linear(Modulation):
 
 class Ramps(Modulation):
     """``max(z - z0, 0)`` from the quantiles ``RAMP_QUANTILES`` and ``max(z0 - z, 0)``: an effect above (below)
-    a threshold ``z0``, a shape value the refit moves within the variable's range on the fit laps."""
+    a threshold ``z0``.  Both the threshold and the width ``w`` of the smooth kink (``smooth_pos``, a
+    hyperbola whose asymptotes are the ramp) are shape values the refit moves: a wide kink turns the
+    ramp into a gradual onset."""
 
     def factors(self, ctx: LibraryContext) -> list[Factor]:
         out = []
         for v, (med, lo, hi, starts, fall) in self._varied(ctx):
-            eps = RAMP_EPS_SHARE * (hi - lo)
+            spread = float(hi - lo)
+            width = Parameter("w", RAMP_EPS_SHARE * spread, (RAMP_EPS_SHARE * spread, RAMP_WIDTH_MAX * spread),
+                              v.unit, f"width of the {v.phrase} threshold's onset")
             for i, z0 in enumerate(starts):
                 th = Parameter("th", float(z0), (float(lo), float(hi)), v.unit, f"{v.phrase} threshold")
-                out.append(Factor(f"up{i}_{v.name}", f"x.smooth_pos({v.expr} - {{th}}, {eps!r})", v.unit,
-                                  f"max({v.symbol} - {v.name}_0, 0)", f"the {v.phrase} above a threshold",
-                                  v.channels, (th,)))
+                out.append(Factor(f"up{i}_{v.name}", f"x.smooth_pos({v.expr} - {{th}}, {{w}})", v.unit,
+                                  f"max({v.symbol} - {{th}} {v.unit}, 0)", f"the {v.phrase} above a threshold",
+                                  v.channels, (th, width)))
             th = Parameter("th", float(fall), (float(lo), float(hi)), v.unit, f"{v.phrase} threshold")
-            out.append(Factor(f"down_{v.name}", f"x.smooth_pos({{th}} - {v.expr}, {eps!r})", v.unit,
-                              f"max({v.name}_0 - {v.symbol}, 0)", f"the {v.phrase} below a threshold", v.channels,
-                              (th,)))
+            out.append(Factor(f"down_{v.name}", f"x.smooth_pos({{th}} - {v.expr}, {{w}})", v.unit,
+                              f"max({{th}} {v.unit} - {v.symbol}, 0)", f"the {v.phrase} below a threshold", v.channels,
+                              (th, width)))
         return out
 
 
@@ -411,29 +407,24 @@ def screen(sampler: "FeatureSampler", features: Sequence[Feature], keep: int = S
     yc = [target[m] - target[m].mean() for m in masks]
     yn = [np.linalg.norm(y) or 1.0 for y in yc]
     scores = np.zeros(len(features))
+    #: every feature's projected, centred, unit column (float32: a few MB), for the duplicate test
+    unit = np.zeros((target.size, len(features)), dtype=np.float32)
     for a in range(0, len(features), chunk):
-        part = features[a:a + chunk]
-        Phi = project_out(sampler.absorbed, sampler.evaluate(part))
+        Phi = project_out(sampler.absorbed, sampler.evaluate(features[a:a + chunk]))
         per = []
         for m, y, n in zip(masks, yc, yn):
             P = Phi[m] - Phi[m].mean(axis=0)
             norm = np.linalg.norm(P, axis=0)
             per.append(np.where(norm > 0, (y @ P) / (np.where(norm > 0, norm, 1.0) * n), 0.0))
         scores[a:a + chunk] = np.abs(np.mean(per, axis=0))
-    order = np.argsort(-scores)
+        P = Phi - Phi.mean(axis=0)
+        norm = np.linalg.norm(P, axis=0)
+        unit[:, a:a + chunk] = np.where(norm > 0, P / np.where(norm > 0, norm, 1.0), 0.0)
     kept: list[int] = []
-    cols: list[np.ndarray] = []
-    for j in order:
+    for j in np.argsort(-scores):
         if len(kept) >= keep or scores[j] <= 0:
             break
-        col = project_out(sampler.absorbed, sampler.evaluate([features[j]]))[:, 0]
-        col = col - col.mean()
-        norm = np.linalg.norm(col)
-        if norm == 0:
-            continue
-        col = col / norm
-        if any(abs(float(col @ c)) > SCREEN_DUPLICATE for c in cols):
+        if kept and float(np.max(np.abs(unit[:, kept].T @ unit[:, j]))) > SCREEN_DUPLICATE:
             continue
         kept.append(int(j))
-        cols.append(col)
     return Screen(tuple(features[j] for j in kept), len(features), len(kept), tuple(float(scores[j]) for j in kept))

@@ -105,6 +105,11 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray) -> np.ndarray:
     carcass and ``G_c`` that to the carcass; the tread step is exact for ``Q`` and ``dC`` held
     over a sample step.  Both start from 0 in every segment (the absorbed initial states
     take the rest).
+
+    The step is ``s_j = M_j s_(j-1) + b_j q_j`` with ``s = (dT, dC)``.  It is solved block by
+    block (``RESPONSE_BLOCK`` steps): within a block ``s_j = P_j (s_0 + sum_(i<=j) P_i^-1 b_i q_i)``
+    with ``P_j = M_j ... M_1`` (well conditioned over a block), for every block and heat at once;
+    the blocks are then chained.
     """
     Q = np.asarray(Q, dtype=float).reshape(sampler.t.size, -1)
     G, mc = sampler.conductance, sampler.heat_capacity
@@ -112,14 +117,49 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray) -> np.ndarray:
     out = np.zeros_like(Q)
     for seg in sampler.segs:
         h = np.diff(sampler.t[seg], prepend=sampler.t[seg[0]])
-        decay = np.exp(-G[seg] * h / mc)
-        dT = np.zeros(Q.shape[1])
-        dC = np.zeros(Q.shape[1])
-        for j, i in enumerate(seg):
-            dT = decay[j] * dT + (1.0 - decay[j]) * (Q[i] + gc * dC) / G[i]
-            dC = dC + h[j] * gc * (dT - dC) / mcc
-            out[i] = dT
+        a = np.exp(-G[seg] * h / mc)
+        b = (1.0 - a) / G[seg]
+        c = h * gc / mcc
+        M = np.empty((seg.size, 2, 2))
+        M[:, 0, 0], M[:, 0, 1] = a, b * gc
+        M[:, 1, 0], M[:, 1, 1] = c * a, 1.0 - c + c * b * gc
+        B = np.column_stack([b, c * b])
+        for lo in range(0, Q.shape[1], RESPONSE_COLUMNS):
+            out[seg, lo:lo + RESPONSE_COLUMNS] = _chained(M, B, Q[seg, lo:lo + RESPONSE_COLUMNS])
     return out
+
+
+#: steps per block of :func:`tread_response`, and heats answered at once
+RESPONSE_BLOCK = 64
+RESPONSE_COLUMNS = 128
+
+
+def _chained(M: np.ndarray, B: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """dT of ``s_j = M_j s_(j-1) + B_j q_j`` from ``s = 0`` (``M``: n x 2 x 2, ``B``: n x 2, ``q``: n x k)."""
+    n, k = q.shape
+    L = RESPONSE_BLOCK
+    nb = -(-n // L)
+    pad = nb * L - n
+    eye = np.broadcast_to(np.eye(2), (pad, 2, 2))
+    Mb = np.concatenate([M, eye]).reshape(nb, L, 2, 2)
+    Bb = np.concatenate([B, np.zeros((pad, 2))]).reshape(nb, L, 2)
+    qb = np.concatenate([q, np.zeros((pad, k))]).reshape(nb, L, k)
+    P = np.empty_like(Mb)
+    P[:, 0] = Mb[:, 0]
+    for j in range(1, L):
+        P[:, j] = Mb[:, j] @ P[:, j - 1]
+    W = np.linalg.solve(P, Bb[..., None])[..., 0]
+    C0 = np.cumsum(W[:, :, 0, None] * qb, axis=1)
+    C1 = np.cumsum(W[:, :, 1, None] * qb, axis=1)
+    # s_j = P_j (s_0 + C_j): chain the blocks' start states
+    s0 = np.zeros((nb, k))
+    s1 = np.zeros((nb, k))
+    for i in range(1, nb):
+        e0, e1 = C0[i - 1, -1] + s0[i - 1], C1[i - 1, -1] + s1[i - 1]
+        s0[i] = P[i - 1, -1, 0, 0] * e0 + P[i - 1, -1, 0, 1] * e1
+        s1[i] = P[i - 1, -1, 1, 0] * e0 + P[i - 1, -1, 1, 1] * e1
+    dT = P[:, :, 0, 0, None] * (C0 + s0[:, None]) + P[:, :, 0, 1, None] * (C1 + s1[:, None])
+    return dT.reshape(nb * L, k)[:n]
 
 
 @dataclass(frozen=True)
@@ -157,3 +197,38 @@ def choose_form(reading: FeatureSampler, heat: FeatureSampler, term: Sequence[Fe
         sensor_err = cv_errors(reading.data(sensor))[0]
     kind = "sensor" if sensor and sensor_err < term_err else "term"
     return FormChoice(kind, term_err, sensor_err, empty)
+
+
+class ResponseSampler:
+    """The tread form seen in the reading: heat features through the tread's linearised answer.
+
+    The tread form's features are heats [W]; what they must explain is what the reading misses
+    [degC].  This sampler gives the heat features of ``heat`` as the reading's answer to them
+    (:func:`tread_response`), with the target, laps and absorbed directions of ``reading`` (the
+    reading's exact sensitivities to the free parameters and initial states).  A coefficient here
+    is the heat's own (the answer is linear in the heat).  The missing heat ``m_t c_t de/dt + G e``
+    along the measured tread would be simpler, but it also carries the carcass's lagged answer to
+    the tread's error, which no heat feature should explain; the reading does not.
+    """
+
+    def __init__(self, heat: FeatureSampler, reading: FeatureSampler) -> None:
+        self.heat, self.reading = heat, reading
+        self.target, self.absorbed, self.laps = reading.target, reading.absorbed, reading.laps
+        self.base, self.tel, self.corner, self.ok, self.t = heat.base, heat.tel, heat.corner, heat.ok, heat.t
+
+    def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
+        """The heat features at every sample of the fit laps [W] (as :meth:`FeatureSampler.values`)."""
+        return self.heat.values(features, shape)
+
+    def evaluate(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
+        return self.reading.usable(tread_response(self.heat, self.heat.values(features, shape)))
+
+    def evaluate_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
+                               ) -> tuple[np.ndarray, np.ndarray]:
+        Q, J = self.heat.raw_with_jacobian(features, shape)
+        n, k, m = J.shape
+        answer = self.reading.usable(tread_response(self.heat, np.column_stack([Q, J.reshape(n, -1)])))
+        return answer[:, :k], answer[:, k:].reshape(-1, k, m)
+
+    def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:
+        return RegressionData(self.evaluate(features, shape), self.target, self.laps, self.absorbed)

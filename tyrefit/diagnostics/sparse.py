@@ -18,12 +18,19 @@ import numpy as np
 from scipy.optimize import least_squares
 
 #: the smallest support that explains all but this share of the variance the best support
-#: explains (in lap-wise cross-validation) wins
+#: explains (in lap-wise cross-validation), and whose error is within ``PARSIMONY_ERROR`` of the best
+#: one's, wins: two supports that close explain the held-out laps equally well, within the
+#: cross-validated error's own uncertainty (a few per cent for thousands of correlated rows)
 PARSIMONY = 0.05
+PARSIMONY_ERROR = 0.05
 #: STLSQ thresholds on the standardised coefficients
 THRESHOLDS = tuple(np.logspace(-3, 0, 25))
 #: ridge weight of the STLSQ least-squares steps (on standardised features)
 RIDGE = 1e-6
+#: supports of each size the cross-validated beam search keeps
+BEAM_WIDTH = 6
+#: relative ridge of the beam search's fold solves (on standardised features)
+BEAM_RIDGE = 1e-9
 #: STLSQ iterations at one threshold
 STLSQ_ITERATIONS = 25
 #: a feature keeping less than this share of its spread once the absorbed directions are
@@ -98,6 +105,48 @@ def _forward(A: np.ndarray, b: np.ndarray, max_terms: int) -> list[tuple[int, ..
             break
         chosen.append(best)
         out.append(tuple(sorted(chosen)))
+    return out
+
+
+def _beam(A: np.ndarray, b: np.ndarray, folds: list[np.ndarray], max_terms: int, width: int = BEAM_WIDTH
+          ) -> list[tuple[int, ...]]:
+    """Supports reached by a beam search scored by lap-wise cross-validation (``width`` kept per size).
+
+    Greedy forward selection by the fit's error can start from a feature that correlates best
+    alone and then miss the pair that explains the target; the beam keeps the best few supports of
+    each size by their held-out error, computed from per-fold Gram matrices.
+    """
+    G = [A[m].T @ A[m] for m in folds]
+    g = [A[m].T @ b[m] for m in folds]
+    yy = [float(b[m] @ b[m]) for m in folds]
+    Gt, gt = sum(G), sum(g)
+    live = np.array([j for j in range(A.shape[1]) if Gt[j, j] > 0], dtype=int)
+
+    def grown(S: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Every support ``S + (j,)`` (rows) and its lap-wise cross-validated squared error."""
+        new = live[~np.isin(live, S)]
+        idx = np.column_stack([np.tile(np.array(S, dtype=int), (new.size, 1)), new])
+        sse = np.zeros(new.size)
+        r, c = idx[:, :, None], idx[:, None, :]
+        for Gf, gf, yf in zip(G, g, yy):
+            Gtr = Gt[r, c] - Gf[r, c]
+            ridge = BEAM_RIDGE * np.trace(Gtr, axis1=1, axis2=2)[:, None, None] / idx.shape[1]
+            coef = np.linalg.solve(Gtr + ridge * np.eye(idx.shape[1]), (gt[idx] - gf[idx])[..., None])[..., 0]
+            sse += yf - 2.0 * np.sum(coef * gf[idx], axis=1) + np.einsum("si,sij,sj->s", coef, Gf[r, c], coef)
+        return idx, sse
+
+    beam: list[tuple[int, ...]] = [()]
+    out: list[tuple[int, ...]] = []
+    for _ in range(max_terms):
+        scored: dict[tuple[int, ...], float] = {}
+        for S in beam:
+            idx, sse = grown(S)
+            for row, e in zip(idx, sse):
+                scored.setdefault(tuple(sorted(int(v) for v in row)), float(e))
+        if not scored:
+            break
+        beam = sorted(scored, key=scored.get)[:width]
+        out.extend(beam)
     return out
 
 
@@ -182,13 +231,13 @@ def sparse_choice(data: RegressionData, max_terms: int, min_cv_share: float = 0.
             supports.add(s)
     supports.update(_forward(A, target / b_scale, max_terms))
     folds = _folds(laps)
+    supports.update(_beam(A, target / b_scale, folds, max_terms))
     empty = _cv_error(A_raw, target, (), folds)
     scored = sorted((_cv_error(A_raw, target, s, folds), len(s), s) for s in supports)
     if not scored or empty ** 2 - scored[0][0] ** 2 <= min_cv_share * empty ** 2:
         return SparseChoice((), np.zeros(0), scored[0][0] if scored else empty, empty)
     best = scored[0][0]
-    # the smallest support that explains all but PARSIMONY of the best one's explained variance
-    enough = empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2)
+    enough = _enough(empty, best)
     err, support = min(((e, s) for e, n, s in scored if e ** 2 <= enough), key=lambda es: (len(es[1]), es[0]))
     coef, *_ = np.linalg.lstsq(A_raw[:, list(support)], target, rcond=None)
     # the runner-up: the best explanation without any of the chosen features
@@ -197,6 +246,11 @@ def sparse_choice(data: RegressionData, max_terms: int, min_cv_share: float = 0.
     others = [(_cv_error(A_raw, target, s, folds), s) for s in _forward(A_other, target / b_scale, len(support))]
     other = min(others, default=(math.nan, ()))
     return SparseChoice(support, coef, err, empty, other[1], other[0])
+
+
+def _enough(empty: float, best: float) -> float:
+    """The largest squared cross-validated error of a support as good as the best (see ``PARSIMONY``)."""
+    return min(empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2), ((1.0 + PARSIMONY_ERROR) * best) ** 2)
 
 
 def _projected(data: RegressionData) -> tuple[np.ndarray, np.ndarray]:
@@ -223,7 +277,7 @@ def prune(data: RegressionData) -> tuple[tuple[int, ...], float]:
     scored = [(_cv_error(Phi, target, sub, folds), sub) for n in range(1, m + 1)
               for sub in itertools.combinations(range(m), n)]
     best = min(e for e, _ in scored)
-    enough = empty ** 2 - (1.0 - PARSIMONY) * (empty ** 2 - best ** 2)
+    enough = _enough(empty, best)
     err, sub = min(((e, sub) for e, sub in scored if e ** 2 <= enough), key=lambda es: (len(es[1]), es[0]))
     return sub, err
 
