@@ -105,7 +105,7 @@ class SqrtFlashSensor(Sensor):
 EFFECTS = {
     "speed_partition": ("share depends on an input", [(SpeedPartition(), {"k_speed_partition": 0.25})]),
     "load_partition": ("share depends on an input", [(LoadPartition(), {"k_load_partition": 0.6})]),
-    "slip_speed": ("share depends on an input", [(SlipSpeedProduct(), {"k_slip_speed": 2000.0})]),
+    "slip_speed": ("share depends on an input", [(SlipSpeedProduct(), {"k_slip_speed": 150.0})]),
     "hot_grip": ("flow depends on a tyre state", [(HotGrip(), {"k_hot_grip": 0.3})]),
     "warm_convection": ("flow depends on a tyre state", [(WarmConvection(), {"k_warm_convection": 0.4})]),
     "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 3.0})]),
