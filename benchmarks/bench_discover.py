@@ -1,14 +1,20 @@
-"""Discovery speed (issue 14, item 6): a 4-lap stint, 4 corners, fit laps 1-3, lap 4 held out.
+"""Discovery speed (issues 14 and 24): a 4-lap stint, 4 corners, fit laps 1-3, lap 4 held out.
 
-    python benchmarks/bench_discover.py
+    python benchmarks/bench_discover.py [--whole-only]
 
-Prints, per hidden effect, the time of :func:`tyrefit.diagnostics.discover.discover_corners`
-(the corners in threads, as ``diagnose`` runs them) and of ``diagnose`` itself, and what was
-found.  Target: diagnose with discovery within 20 s.
+First the whole process, as a user runs it: ``tyrefit diagnose FILE --params P --discover DIR
+--no-stability`` in a fresh interpreter (imports, loading, the diagnosis and discovery with the
+composed library), wall and CPU seconds, per hidden effect.  Target: <= 20 s.  Then, in process,
+how the time splits: :func:`tyrefit.diagnostics.discover.discover_corners` (first and warm) and
+``diagnose`` without discovery, and what was found.
 """
 
 from __future__ import annotations
 
+import os
+import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -53,8 +59,24 @@ class SpeedReading(Sensor):
         return signal + x.p("k_bench_reading") * x.smooth_pos(x.u("speed") - 55.0, 0.5)
 
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def whole_process(path: Path, params: Path, out: Path) -> tuple[float, float]:
+    """Wall and CPU seconds of ``tyrefit diagnose PATH --params PARAMS --discover OUT`` in a new process."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "tyrefit", "diagnose", str(path), "--params", str(params),
+                    "--no-stability", "--discover", str(out)], check=True, env=env, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
 def main() -> None:
     import tyrefit.io as tio
+    import tyrefit.params as tparams
     from tyrefit.diagnostics import diagnose
     from tyrefit.diagnostics.discover import discover_corners
     from tyrefit.fitting import fit
@@ -69,6 +91,13 @@ def main() -> None:
         generate(4, seed=3, extra_terms=extra).write(path, truth_file=False)
         tel = tio.load(path)
         res = fit(tel, laps=[1, 2, 3])
+        params = tmp / f"{label}.yaml"
+        tparams.write(res, params)
+        wall, cpu = whole_process(path, params, tmp / f"{label}_cli")
+        print(f"hidden effect {label:13s}: tyrefit diagnose --discover, whole process {wall:.1f} s wall, "
+              f"{cpu:.1f} s CPU   target <= 20 s")
+        if "--whole-only" in sys.argv:
+            continue
         times = []
         for _ in range(2):
             t0 = time.perf_counter()

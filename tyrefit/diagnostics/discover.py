@@ -53,6 +53,7 @@ from .discovery import Discovery
 from .features import Feature, FeatureSampler, feature_library
 from .library import Screen, composed_library, screen
 from .reading import FormChoice, ResponseSampler, choose_form, reading_library, reading_sampler
+from .rounds import header, merged, named as named_classes, param_names, revalued, round_summary, with_shape
 from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN, noise_floor
 
@@ -75,6 +76,8 @@ JACOBIAN_TOL = 1e-3
 BOUND_FACTOR = 10.0
 #: a feature whose refitted heat is below this share of the largest one's (RMS) is dropped
 MIN_CONTRIBUTION_SHARE = 0.05
+#: most rounds of discovery on what the kept effects leave
+MAX_ROUNDS = 3
 
 
 def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:
@@ -132,8 +135,63 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
              fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
              max_terms: int = 3, features: Sequence[Feature] | None = None,
              reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE,
-             compose: bool = True) -> Discovery:
+             compose: bool = True, rounds: int = MAX_ROUNDS) -> Discovery:
     """Discover what ``corner``'s model misses (a tread heat or a sensor effect), refit it, judge it on held-out laps.
+
+    When a kept effect leaves a structured residual (held-out RMSE more than ``FLOOR_MARGIN`` above
+    the noise floor), discovery runs again on the baseline with the effect, up to ``rounds`` rounds;
+    a round is kept only when it passes the same held-out rule against the previous round, and a
+    kept round of the same form joins the written class (one class, the features of every kept
+    round, all refitted together in the last round).  ``rounds`` lists every round.
+    """
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+        raise TyrefitError(f"rounds {rounds!r}: give a whole number of at least 1")
+    kw = dict(fit_laps=fit_laps, holdout_laps=holdout_laps, max_terms=max_terms, features=features,
+              reading_features=reading_features, min_cv_share=min_cv_share, compose=compose)
+    result = _discover_round(tel, params, corner, out_dir=out_dir, **kw)
+    history = [round_summary(1, result)]
+    base = _base(params, corner)
+    import tempfile
+
+    companions: list[TermSpec] = []
+    with tempfile.TemporaryDirectory(prefix="tyrefit-rounds-") as tmp:
+        for r in range(2, rounds + 1):
+            if not (result.kept and result.spec is not None and result.holdout_rmse_C > (1.0 + FLOOR_MARGIN)
+                    * result.noise_floor_C):
+                break
+            path = Path(tmp) / f"round{r}.py"
+            named = named_classes(result.spec, companions, CLASS_NAME)
+            atomic_write_text(path, module_source(named, f"discovery round {r - 1}"))
+            model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
+            nxt = _discover_round(tel, base.with_corner(corner, model, result.refit_values), corner, out_dir=None,
+                                  name=f"discovered_{corner}_{r}", **kw)
+            history.append(round_summary(r, nxt))
+            taken = set().union(*(param_names(sp.features) for sp, _ in named))
+            if not nxt.kept or nxt.spec is None or taken & param_names(nxt.spec.features):
+                break
+            companions = [revalued(sp, nxt.refit_values) for sp in companions]
+            if nxt.kind == result.kind:
+                result = merged(result, nxt, r)
+            else:
+                companions.append(nxt.spec)
+                result = merged(result, nxt, r, join=False)
+    result = replace(result, rounds=tuple(history), companions=tuple(companions))
+    if companions or len(history) > 1:
+        result = replace(result, coefficients={**result.coefficients, **{
+            k: result.refit_values[k] for sp in companions for k in sp.values}})
+    if len(history) > 1 and out_dir is not None and result.file is not None:
+        atomic_write_text(Path(result.file), module_source(named_classes(result.spec, companions, CLASS_NAME),
+                                                           header(result)))
+    return result
+
+
+def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
+                    fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
+                    max_terms: int = 3, features: Sequence[Feature] | None = None,
+                    reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE,
+                    compose: bool = True, name: str | None = None) -> Discovery:
+    """One round of :func:`discover`: the effect (named ``name``, default ``discovered_<corner>``) found
+    on ``params``, refitted and judged.
 
     ``params``: the fitted baseline (a :class:`~tyrefit.fitting.FittedModel`, as a parameter file
     loads, or a fit result).  ``out_dir``: the folder that
@@ -152,8 +210,9 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
         raise TyrefitError(f"min_cv_share {min_cv_share!r}: give a share from 0 to below 1")
     fl, hl = _check_laps(tel, fit_laps, holdout_laps)
     base = _base(params, corner)
-    if f"discovered_{corner}" in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
-        raise TyrefitError(f"the baseline already has a term or sensor discovered_{corner}: discover on a baseline "
+    name = name or f"discovered_{corner}"
+    if name in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
+        raise TyrefitError(f"the baseline already has a term or sensor {name}: discover on a baseline "
                            "without it (the new one would replace it, not add to it)")
     lib = list(features) if features is not None else feature_library(tel.lap_length())
     rlib = list(reading_features) if reading_features is not None else reading_library(tel.lap_length())
@@ -191,7 +250,7 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     dropped: list[str] = []
     with _TermFile(folder) as (path, note):
         bounds = _bounds(chosen, [start[coefficient_name(f)] for f in chosen])
-        atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind))
+        atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind, name=name))
         values, stderr, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
                                                      fl, hl)
         share = _contribution_shares(smp, chosen, values)
@@ -200,12 +259,12 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
             # a feature the refit leaves with a negligible share of the effect is dropped; the others
             # keep their refitted values, replayed without it
             dropped = [f.name for f in small]
-            chosen = [_with_shape(f, values) for f in chosen if f not in small]
+            chosen = [with_shape(f, values) for f in chosen if f not in small]
             start = {k: values[k] for f in chosen for k in [coefficient_name(f), *(sp.name for sp in f.shape)]}
             bounds = {coefficient_name(f): bounds[coefficient_name(f)] for f in chosen}
-            atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind))
+            atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind, name=name))
             refit_rmse, hold = _replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values, fl, hl)
-        spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind)
+        spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind, name)
         if folder is not None:
             atomic_write_text(path, module_source([(spec, CLASS_NAME)], header))
     kept, why = _judge(converged, base_hold, hold, floor)
@@ -213,7 +272,7 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     return Discovery(expression=expression(chosen), file=str(path) if folder is not None else None,
                      features=tuple(f.name for f in chosen), channels=channels,
                      coefficients={k: values[k] for k in start}, regression_coefficients=regression,
-                     stderr={k: stderr.get(k) for k in start},
+                     stderr={k: stderr.get(k) for k in start}, refit_values=dict(values), refit_stderr=dict(stderr),
                      refit_rmse_C=refit_rmse, holdout_rmse_C=hold, kept=kept, why=why, dropped=tuple(dropped),
                      spec=spec, file_note=note if folder is not None else "", **common)
 
@@ -285,7 +344,7 @@ def _refine(sampler: FeatureSampler, chosen: list[Feature], cv_err: float) -> tu
     shape = refine_shapes(sampler, chosen)
     keep, cv_err = prune(sampler.data(chosen, shape))
     # the shapes of the features kept stay as refined together: the refit moves them on
-    return [_with_shape(chosen[j], shape) for j in keep], cv_err
+    return [with_shape(chosen[j], shape) for j in keep], cv_err
 
 
 def _reading_jacobian(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int]) -> np.ndarray:
@@ -348,14 +407,6 @@ def _contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], v
     return [r / top if top > 0 else 0.0 for r in rms]
 
 
-def _with_shape(feature: Feature, shape: dict[str, float]) -> Feature:
-    """``feature`` with its shape parameters starting at the values in ``shape``."""
-    if not feature.shape:
-        return feature
-    new = tuple(sp.with_(value=float(np.clip(shape.get(sp.name, sp.value), *sp.bounds))) for sp in feature.shape)
-    return replace(feature, shape=new)
-
-
 class _TermFile:
     """The path of the term file and what was kept (:func:`~.discovered_file.term_file`) in ``folder``, or
     ``discovered.py`` in a temporary folder removed afterwards."""
@@ -413,11 +464,12 @@ def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners:
     named = [(c, d, f"{CLASS_NAME}{c}") for c, d in found.items() if d.spec is not None]
     if not named:
         return found
+    classes = [pair for _, d, name in named for pair in named_classes(d.spec, d.companions, name)]
     path, note = term_file(folder)
     header = (f"Discovered by tyrefit (sparse regressions of the missing tread heat and of the missed reading), "
               f"corners {', '.join(c for c, _, _ in named)}, fit laps {sorted(fit_laps)}, "
               f"held-out laps {sorted(holdout_laps)}.")
-    atomic_write_text(path, module_source([(d.spec, name) for _, d, name in named], header))
+    atomic_write_text(path, module_source(classes, header))
     for c, d, name in named:
         resolve(f"{path}:{name}")
         found[c] = replace(d, file=str(path), class_name=name, file_note=note)

@@ -41,6 +41,12 @@ class TermSpec:
     values: dict[str, float]
     bounds: dict[str, tuple[float, float]]
     kind: str = "term"
+    #: the term's (sensor's) name in the model; default ``discovered_<corner>``
+    name: str = ""
+
+    @property
+    def term_name(self) -> str:
+        return self.name or f"discovered_{self.corner}"
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -105,11 +111,11 @@ def class_source(spec: TermSpec, class_name: str = CLASS_NAME) -> str:
     if spec.kind == "sensor":
         doc = _docstring(f"Discovered sensor reading of corner {spec.corner}: the reading exceeds the tread by "
                          f"{summary}.", spec)
-        head = f'class {class_name}(Sensor):\n{doc}\n    name = "discovered_{spec.corner}"\n'
+        head = f'class {class_name}(Sensor):\n{doc}\n    name = "{spec.term_name}"\n'
         method = f"    def output(self, x, signal):\n        return signal + ({body})\n"
     else:
         doc = _docstring(f"Discovered tread heat of corner {spec.corner}: {summary}.", spec)
-        head = f'class {class_name}(Term):\n{doc}\n    name = "discovered_{spec.corner}"\n    into = {{"tread": +1}}\n'
+        head = f'class {class_name}(Term):\n{doc}\n    name = "{spec.term_name}"\n    into = {{"tread": +1}}\n'
         method = f"    def heat(self, x):\n        return ({body})\n"
     return f"{head}    parameters = (\n{chr(10).join(params)}\n    )\n\n{method}"
 
@@ -132,7 +138,7 @@ from tyrefit.model import Parameter, Sensor, Term
 
 def term_source(corner: str, features: Sequence[Feature], values: dict[str, float],
                 bounds: dict[str, tuple[float, float]], header: str, class_name: str = CLASS_NAME,
-                kind: str = "term") -> str:
+                kind: str = "term", name: str = "") -> str:
     """The text of a ``discovered.py`` holding one class, ``Discovered`` unless named."""
-    spec = TermSpec(corner, tuple(features), dict(values), dict(bounds), kind)
+    spec = TermSpec(corner, tuple(features), dict(values), dict(bounds), kind, name)
     return module_source([(spec, class_name)], header)

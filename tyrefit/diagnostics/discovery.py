@@ -59,21 +59,39 @@ class Discovery:
     estimated_inputs: tuple[str, ...] = ()
     #: standard errors of the refitted coefficients and shape values (None where the fit gave none)
     stderr: dict[str, float | None] = field(default_factory=dict)
+    #: every round of discovery (the first, and those run on what a kept effect left)
+    rounds: tuple[dict, ...] = ()
+    #: kept rounds of the other form (a sensor beside a term, or the reverse), written as classes
+    #: ``<class_name>_2``, ... beside the main one
+    companions: tuple[TermSpec, ...] = field(default=(), repr=False, compare=False)
+    #: every value of the refit (p1-p3 with the effect's), and their standard errors
+    refit_values: dict[str, float] = field(default_factory=dict, repr=False, compare=False)
+    refit_stderr: dict[str, float | None] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def specs(self) -> tuple[TermSpec, ...]:
+        """The written effects: the main class's and its companions'."""
+        return ((self.spec,) if self.spec is not None else ()) + tuple(self.companions)
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        """The class names in ``file``: the main one, then its companions'."""
+        return (self.class_name, *(f"{self.class_name}_{i + 2}" for i in range(len(self.companions))))
 
     @property
     def units(self) -> dict[str, str]:
         """The unit of every coefficient and shape value, by parameter name."""
         units: dict[str, str] = {}
-        if self.spec is not None:
-            for f in self.spec.features:
-                units[coefficient_name(f)] = coefficient_unit(f, self.spec.kind)
+        for spec in self.specs:
+            for f in spec.features:
+                units[coefficient_name(f)] = coefficient_unit(f, spec.kind)
                 units.update({sp.name: sp.unit for sp in f.shape})
         return units
 
     @property
     def law(self) -> list[str]:
         """The law in symbols and words with the refitted values and units (:func:`~.discovered_source.law`)."""
-        return law(self.spec) if self.spec is not None else []
+        return [line for spec in self.specs for line in law(spec)]
 
     def describe(self) -> str:
         """Plain text: the expression, its named coefficients and the held-out verdict."""
@@ -102,6 +120,10 @@ class Discovery:
                 f"{form} {v['generated']} generated, {v['surviving']} past the screen" for form, v in self.library.items())
         if self.runner_up:
             out += f"\n  runner-up: {self.runner_up['law']} (cross-validated error {self.runner_up['cv_error']:.4g})"
+        if len(self.rounds) > 1:
+            out += "\n  rounds: " + "; ".join(
+                f"{r['round']}: {r['kind']} {'kept' if r['kept'] else 'not kept'}, held-out {r['holdout_rmse_C']:.3f} degC"
+                for r in self.rounds)
         if self.estimated_inputs:
             out += (f"\n  estimated inputs (derived from the car's motion, not measured): "
                     f"{', '.join(self.estimated_inputs)}; an error there can read as missing physics")
@@ -116,4 +138,5 @@ class Discovery:
                 "holdout_laps": list(self.holdout_laps), "form_cv_error_C": dict(self.form_cv_error_C),
                 "file_note": self.file_note, "library": {k: dict(v) for k, v in self.library.items()},
                 "units": self.units, "stderr": dict(self.stderr), "law": self.law, "runner_up": dict(self.runner_up),
-                "estimated_inputs": list(self.estimated_inputs)}
+                "estimated_inputs": list(self.estimated_inputs), "rounds": [dict(r) for r in self.rounds],
+                "classes": list(self.classes)}

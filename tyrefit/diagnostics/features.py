@@ -390,43 +390,32 @@ class FeatureSampler:
         return self.usable(self.values(features, shape))
 
     def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
-        """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned."""
-        out = np.zeros((self.t.size, len(features)))
-        shape = shape or {}
-        composed = [i for i, f in enumerate(features) if f.factors]
-        if composed:
-            out[:, composed] = self._products([features[i] for i in composed], shape)
-        plain = [i for i, f in enumerate(features) if not f.factors]
-        own = [i for i in plain if not features[i].reads_model]
-        rest = [i for i in plain if features[i].reads_model]
-        for group, alone in ((own, True), (rest, False)):
-            if group:
-                out[:, group] = self._values([features[i] for i in group], shape, alone)
-        return out
+        """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned.
 
-    def _products(self, features: Sequence[Feature], shape: dict[str, float]) -> np.ndarray:
-        """Values of composed features: each distinct factor (at its shape values) evaluated once, cached."""
+        A composed feature (``factors``) is the product of its factors' values.  Every value is
+        cached by its expression with the shape values as numbers, so the libraries, evaluated
+        again at the same shapes (by the screen, the regression and the choice of form), are
+        computed once."""
+        shape = shape or {}
+
+        def numeric(f: Feature) -> Feature:
+            src = f.source({sp.name: shape.get(sp.name, sp.value) for sp in f.shape})
+            return Feature(f.name, src, f.unit, f.group, f.channels)
+
+        rows = [[numeric(part) for part in f.factors] if f.factors else [numeric(f)] for f in features]
         cache = self._factor_cache
         if len(cache) > MAX_CACHED_FACTORS:
             cache.clear()
-        wanted: dict[str, Feature] = {}
-        keys = []
-        for f in features:
-            row = []
-            for part in f.factors:
-                src = part.source({sp.name: shape.get(sp.name, sp.value) for sp in part.shape})
-                row.append(src)
-                if src not in cache and src not in wanted:
-                    wanted[src] = Feature(f"factor{len(cache) + len(wanted)}", src, part.unit, "factor", ())
-            keys.append(row)
-        todo = list(wanted.values())
-        if todo:
-            vals = self.values(todo)
-            cache.update({f.expr: vals[:, i] for i, f in enumerate(todo)})
+        todo = [Feature(f"value{i}", src, "1", "value", ()) for i, src in
+                enumerate(dict.fromkeys(g.expr for row in rows for g in row if g.expr not in cache))]
+        for group in ([g for g in todo if not g.reads_model], [g for g in todo if g.reads_model]):
+            if group:
+                vals = self._values(group, {}, alone=not group[0].reads_model)
+                cache.update({g.expr: vals[:, i] for i, g in enumerate(group)})
         out = np.ones((self.t.size, len(features)))
-        for j, row in enumerate(keys):
-            for src in row:
-                out[:, j] *= cache[src]
+        for j, row in enumerate(rows):
+            for g in row:
+                out[:, j] *= cache[g.expr]
         return out
 
     def _values(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:

@@ -199,6 +199,10 @@ def choose_form(reading: FeatureSampler, heat: FeatureSampler, term: Sequence[Fe
     return FormChoice(kind, term_err, sensor_err, empty)
 
 
+#: answers a :class:`ResponseSampler` keeps before it forgets them all
+MAX_CACHED_RESPONSES = 2000
+
+
 class ResponseSampler:
     """The tread form seen in the reading: heat features through the tread's linearised answer.
 
@@ -215,13 +219,26 @@ class ResponseSampler:
         self.heat, self.reading = heat, reading
         self.target, self.absorbed, self.laps = reading.target, reading.absorbed, reading.laps
         self.base, self.tel, self.corner, self.ok, self.t = heat.base, heat.tel, heat.corner, heat.ok, heat.t
+        self._cache: dict[tuple, np.ndarray] = {}
 
     def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
         """The heat features at every sample of the fit laps [W] (as :meth:`FeatureSampler.values`)."""
         return self.heat.values(features, shape)
 
     def evaluate(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
-        return self.reading.usable(tread_response(self.heat, self.heat.values(features, shape)))
+        """The reading's answer to each heat feature (usable rows), cached by feature and shape values."""
+        shape = shape or {}
+        keys = [(f.expr, tuple(float(shape.get(sp.name, sp.value)) for sp in f.shape)) for f in features]
+        if len(self._cache) > MAX_CACHED_RESPONSES:
+            self._cache.clear()
+        todo = {k: f for k, f in zip(keys, features) if k not in self._cache}
+        if todo:
+            answer = self.reading.usable(tread_response(self.heat, self.heat.values(list(todo.values()), shape)))
+            self._cache.update({k: answer[:, i] for i, k in enumerate(todo)})
+        out = np.zeros((self.target.size, len(features)))
+        for j, k in enumerate(keys):
+            out[:, j] = self._cache[k]
+        return out
 
     def evaluate_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
                                ) -> tuple[np.ndarray, np.ndarray]:

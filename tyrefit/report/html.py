@@ -217,8 +217,8 @@ def _discovery_box(disc) -> str:
     coef = ", ".join(f"{_e(k)} = {v:.4g}" for k, v in disc.coefficients.items())
     held = ", ".join(str(lap) for lap in disc.holdout_laps)
     kept = ("<b>kept</b>" if disc.kept else "<b>not kept</b>")
-    use = (f"<p>Add it with <code>tyrefit fit FILE --add {_e(disc.file)}:{_e(disc.class_name)}</code></p>"
-           if disc.kept and disc.file else "")
+    adds = " ".join(f"--add {_e(disc.file)}:{_e(c)}" for c in disc.classes)
+    use = f"<p>Add it with <code>tyrefit fit FILE {adds}</code></p>" if disc.kept and disc.file else ""
     lhs = "reading = T_tread + " if disc.kind == "sensor" else "Q = "
     return (f"<div class=box><b>Discovery</b> ({_e(disc.kind)}): "
             f"<code>{lhs}{_e(disc.expression)}</code><br>{coef}<br>"

@@ -211,8 +211,8 @@ def diagnosis(con: Console, diag: dict, file: str) -> None:
         if disc is not None:
             con.print("  discovered: " + disc["text"], highlight=False, soft_wrap=True, markup=False)
             if disc["kept"] and disc["file"]:
-                con.print(f"  → add it: tyrefit fit {file} --add {disc['file']}:{disc['class']}",
-                          highlight=False, soft_wrap=True, markup=False)
+                adds = " ".join(f"--add {disc['file']}:{c}" for c in disc.get("classes") or [disc["class"]])
+                con.print(f"  → add it: tyrefit fit {file} {adds}", highlight=False, soft_wrap=True, markup=False)
     notes = [(cd.get("discovered") or {}).get("file_note") for cd in diag["corners"].values()]
     for note in dict.fromkeys(n for n in notes if n):
         con.print(f"discovery: {note}", highlight=False, soft_wrap=True, markup=False)
