@@ -25,16 +25,18 @@ CORNERS = ("FL", "FR", "RL", "RR")
 #: a discovered term must bring the held-out RMSE within this share of the noise floor
 WITHIN = 0.12
 SEED = 21
+#: library effects (the README's mystery stint's track-temperature profile, a sensor lag): the library wins
+IN_LIBRARY = ("track_temp_profile", "sensor_lag")
 
 
-def run(label: str, extra, seed: int, tmp: Path) -> list[dict]:
+def run(label: str, extra, seed: int, tmp: Path, effects=None) -> list[dict]:
     import tyrefit.io as tio
     from tyrefit.diagnostics import diagnose
     from tyrefit.fitting import fit
     from tyrefit.synth.generator import generate
 
     path = tmp / f"{label}_{seed}.mcap"
-    generate(4, seed=seed, extra_terms=extra).write(path, truth_file=False)
+    generate(4, seed=seed, extra_terms=extra, effects=effects).write(path, truth_file=False)
     tel = tio.load(path)
     t0 = time.perf_counter()
     base = fit(tel, laps=[1, 2, 3])
@@ -47,7 +49,8 @@ def run(label: str, extra, seed: int, tmp: Path) -> list[dict]:
         rows.append(dict(corner=c, verdict=cd.verdict, base=d.baseline_holdout_rmse_C if d else float("nan"),
                          hold=d.holdout_rmse_C if d else float("nan"), floor=d.noise_floor_C if d else float("nan"),
                          kept=bool(d and d.kept), law=(d.law[0] if d and d.law else "-"), kind=d.kind if d else "-",
-                         library=d.library if d else {}, seconds=seconds))
+                         library=d.library if d else {}, seconds=seconds,
+                         top=cd.candidates[0].name if cd.candidates else "-"))
     return rows
 
 
@@ -57,6 +60,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("effects", nargs="*", default=list(EFFECTS))
     ap.add_argument("--clean-seeds", type=int, default=5)
+    ap.add_argument("--no-in-library", action="store_true")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tyrefit-effects-"))
     print("| effect (family) | corner | verdict | baseline held-out °C | discovered (form) | held-out °C | "
@@ -75,6 +79,12 @@ def main() -> None:
                   f"({r['kind']}) | {r['hold']:.3f} | {r['floor']:.3f} | {'yes' if good else 'NO'} | {lib} |")
         summary.append((name, ok, rows[0]["seconds"]))
         sys.stdout.flush()
+    for name in () if args.no_in_library else IN_LIBRARY:
+        rows = run(name, [], SEED, tmp, effects={name: None})
+        for r in rows:
+            print(f"in-library {name} {r['corner']}: verdict {r['verdict']}, leading candidate {r['top']}, "
+                  f"discovered `{r['law']}` ({r['kind']}, kept {r['kept']}, held-out {r['hold']:.3f} against "
+                  f"{r['base']:.3f}, floor {r['floor']:.3f})")
     for seed in range(1, args.clean_seeds + 1):
         rows = run("clean", [], 100 + seed, tmp)
         kept = [r["corner"] for r in rows if r["kept"]]

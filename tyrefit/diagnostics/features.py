@@ -40,7 +40,7 @@ from scipy.signal import savgol_coeffs
 from scipy.sparse import csr_matrix
 
 from ..exceptions import ModelError, TyrefitError
-from ..model.model import ThermalModel
+from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameter
 from ..model.simulate import model_inputs
 from ..model.terms import Context, Convection, Deflection, Friction, Term, TrackConduction, TreadCarcass
@@ -357,6 +357,8 @@ class FeatureSampler:
         self._maps: dict[object, tuple] = {}
         #: values of the composed features' factors, by expression (shape values as numbers)
         self._factor_cache: dict[str, np.ndarray] = {}
+        #: models of feature terms, by structure (see :meth:`_built`)
+        self._builds: dict[tuple, tuple] = {}
         self.ok = ok
         self._smoother = None
         self.target = target[ok]
@@ -419,15 +421,23 @@ class FeatureSampler:
         return out
 
     def _values(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:
-        terms = [FeatureTerm(f) for f in features]
-        model = ThermalModel(terms, options=self.base.model.options) if alone else self.base.model.add(*terms)
-        built = model.build(compile=False)
+        terms, built = self._built(features, alone)
         # the values are passed on explicitly: a built model is shared by terms of the same structure
         values = {sp.name: float(shape.get(sp.name, sp.value)) for f in features for sp in f.shape}
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
         fn = self._selected(built, [built.term_names.index(term.name) for term in terms], None, X.shape[0])
         return np.asarray(fn(X.T, U.T, p, cvec)).T
+
+    def _built(self, features: Sequence[Feature], alone: bool) -> tuple[list[FeatureTerm], "BuiltModel"]:
+        """The feature terms and a model of them (``alone``) or of the baseline plus them, built once per
+        structure for this sampler (not in the process-wide build cache: discovery builds hundreds)."""
+        key = (alone, tuple((f.name, f.source(symbolic=True)) for f in features))
+        if key not in self._builds:
+            terms = [FeatureTerm(f) for f in features]
+            model = ThermalModel(terms, options=self.base.model.options) if alone else self.base.model.add(*terms)
+            self._builds[key] = (terms, BuiltModel(model, compile=False))
+        return self._builds[key]
 
     def _selected(self, built, idx: list[int], pidx: list[int] | None, n: int):
         """The flows ``idx`` of ``built`` (and, with ``pidx``, their Jacobian to those parameters) mapped over
@@ -480,11 +490,7 @@ class FeatureSampler:
     def raw_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
                           ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`evaluate_with_jacobian` at every sample of the fit laps, neither smoothed nor thinned."""
-        terms = [FeatureTerm(f) for f in features]
-        if any(f.reads_model for f in features):
-            built = self.base.model.add(*terms).build(compile=False)
-        else:
-            built = ThermalModel(terms, options=self.base.model.options).build(compile=False)
+        terms, built = self._built(features, not any(f.reads_model for f in features))
         names = [sp.name for f in features for sp in f.shape]
         values = {n: float(shape[n]) for n in names}
         U, p, cvec = self._arrays(built, values)
