@@ -14,6 +14,7 @@ import pytest
 import tyrefit.io as tio
 from tyrefit.diagnostics import diagnose
 from tyrefit.fitting import fit
+from tyrefit.report.plots import holdout_figure
 
 from .discovery_effects import EFFECTS
 
@@ -63,6 +64,10 @@ def test_effect_outside_the_library_is_discovered_to_the_noise_floor(diagnosed, 
         assert set(summary["units"]) == set(d.coefficients)
         assert summary["law"][0].startswith("reading = T_tread + " if d.kind == "sensor" else "Q = ")
         assert all(np.isfinite(v) for v in summary["coefficients"].values())
+        # the report's figure: the held-out residual before and after
+        before, after = (np.asarray(d.holdout_series[k]["residual"]) for k in ("baseline", "discovered"))
+        assert np.sqrt(np.mean(after ** 2)) < np.sqrt(np.mean(before ** 2))
+    assert holdout_figure(diag["FL"].discovered) is not None
 
 
 def test_sensor_driven_by_a_flow_is_written_as_a_sensor_that_reads_the_flow(diagnosed):

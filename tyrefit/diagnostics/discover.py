@@ -78,6 +78,8 @@ BOUND_FACTOR = 10.0
 MIN_CONTRIBUTION_SHARE = 0.05
 #: most rounds of discovery on what the kept effects leave
 MAX_ROUNDS = 3
+#: most points of the held-out series kept for the report's figure
+SERIES_POINTS = 3000
 
 
 def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:

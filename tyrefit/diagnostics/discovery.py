@@ -64,6 +64,9 @@ class Discovery:
     #: kept rounds of the other form (a sensor beside a term, or the reverse), written as classes
     #: ``<class_name>_2``, ... beside the main one
     companions: tuple[TermSpec, ...] = field(default=(), repr=False, compare=False)
+    #: the held-out laps' residuals (model - measured) without and with the effect, for the report's figure:
+    #: {"baseline": {"time": [...], "residual": [...]}, "discovered": {...}}
+    holdout_series: dict = field(default_factory=dict, repr=False, compare=False)
     #: every value of the refit (p1-p3 with the effect's), and their standard errors
     refit_values: dict[str, float] = field(default_factory=dict, repr=False, compare=False)
     refit_stderr: dict[str, float | None] = field(default_factory=dict, repr=False, compare=False)

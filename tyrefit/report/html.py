@@ -220,11 +220,13 @@ def _discovery_box(disc) -> str:
     adds = " ".join(f"--add {_e(disc.file)}:{_e(c)}" for c in disc.classes)
     use = f"<p>Add it with <code>tyrefit fit FILE {adds}</code></p>" if disc.kept and disc.file else ""
     lhs = "reading = T_tread + " if disc.kind == "sensor" else "Q = "
+    law = "<br>".join(_e(line) for line in disc.law)
     return (f"<div class=box><b>Discovery</b> ({_e(disc.kind)}): "
-            f"<code>{lhs}{_e(disc.expression)}</code><br>{coef}<br>"
+            f"<code>{lhs}{_e(disc.expression)}</code><br><code>{law}</code><br>{coef}<br>"
             f"refit RMSE {_fmt(disc.refit_rmse_C, '.3f')} °C; held-out lap(s) {_e(held)}: "
             f"{_fmt(disc.holdout_rmse_C, '.3f')} °C against {_fmt(disc.baseline_holdout_rmse_C, '.3f')} °C "
-            f"without it (noise floor {_fmt(disc.noise_floor_C, '.3f')} °C): {kept} — {_e(disc.why)}{use}</div>")
+            f"without it (noise floor {_fmt(disc.noise_floor_C, '.3f')} °C): {kept} — {_e(disc.why)}{use}"
+            f"{_img(plots.holdout_figure(disc))}</div>")
 
 
 _LOCATION_HTML = {"tread": "the <b>tread</b> balance (the residual follows the variable through the tread's lag)",

@@ -297,3 +297,20 @@ def compare_figure(corner: str, series: list[tuple[str, "object"]]) -> "Figure":
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
+
+
+def holdout_figure(disc) -> "Figure | None":
+    """The held-out laps' residual without and with a discovered effect (rolling 1 s means); None without one."""
+    series = getattr(disc, "holdout_series", None) or {}
+    if not series:
+        return None
+    import pandas as pd
+
+    labels = {"baseline": "baseline", "discovered": "with the discovered effect"}
+    frames = [(labels[k], pd.DataFrame(v)) for k, v in series.items() if v.get("time")]
+    if not frames:
+        return None
+    fig = compare_figure(disc.corner, frames)
+    fig.axes[0].set_title(f"{disc.corner}: held-out lap(s) {', '.join(map(str, disc.holdout_laps))}, before and "
+                          "after the discovered effect", fontsize=10)
+    return fig
