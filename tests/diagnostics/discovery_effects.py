@@ -83,17 +83,18 @@ class WarmConvection(Term):
 
 class FlashSensor(Sensor):
     """The IR sensor sees the flash temperature of the sliding rubber, saturating with the friction heat:
-    y = T + a tanh(Q_friction / 6 kW)."""
+    y = T + a tanh(Q_friction / 3 kW)."""
 
     name = "effect_flash_sensor"
     parameters = (Parameter("a_flash", 0.0, (0.0, 20.0), "K", "flash temperature at saturation"),)
 
     def output(self, x, signal):
-        return signal + x.p("a_flash") * ca.tanh(_friction(x) / 6000.0)
+        return signal + x.p("a_flash") * ca.tanh(_friction(x) / 3000.0)
 
 
 class SqrtFlashSensor(Sensor):
-    """The flash temperature grows as the square root of the friction heat: y = T + b (sqrt(Q_friction / 1 kW + 0.01) - 0.1)."""
+    """The flash temperature grows as the square root of the friction heat:
+    y = T + b (sqrt(Q_friction / 1 kW + 0.01) - 0.1)."""
 
     name = "effect_sqrt_flash"
     parameters = (Parameter("b_flash", 0.0, (0.0, 20.0), "K", "flash temperature at 1 kW"),)
@@ -109,7 +110,7 @@ EFFECTS = {
     "slip_speed": ("share depends on an input", [(SlipSpeedProduct(), {"k_slip_speed": 150.0})]),
     "hot_grip": ("flow depends on a tyre state", [(HotGrip(), {"k_hot_grip": 0.5})]),
     "warm_convection": ("flow depends on a tyre state", [(WarmConvection(), {"k_warm_convection": 0.4})]),
-    "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 3.0})]),
+    "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 4.0})]),
     "sqrt_flash": ("sensor driven by a flow", [(SqrtFlashSensor(), {"b_flash": 1.5})]),
     "two_heats": ("two effects on one corner", [(SpeedPartition(), {"k_speed_partition": 0.2}),
                                                 (WarmConvection(), {"k_warm_convection": 0.4})]),

@@ -2,8 +2,9 @@
 
 The effects are written in ``discovery_effects.py`` beside this file, never in tyrefit/.  Each stint:
 4 laps of the bundled generator (every lap driven differently), IR at 50 Hz with 0.5 degC noise,
-the baseline fitted on laps 1-3 of all four corners, ``diagnose`` with discovery holding lap 4 out.
-``benchmarks/bench_discover_effects.py`` runs every effect and five clean seeds.
+the baseline fitted on laps 1-3, ``diagnose`` with discovery holding lap 4 out.  The suite runs a front
+and a rear corner to keep its time; ``benchmarks/bench_discover_effects.py`` runs every effect on all
+four corners, and five clean seeds.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from tyrefit.report.plots import holdout_figure
 
 from .discovery_effects import EFFECTS
 
-CORNERS = ("FL", "FR", "RL", "RR")
+#: a front and a rear corner (the benchmark runs all four)
+CORNERS = ("FL", "RR")
 NOISE = 0.5
 #: a discovered term must bring the held-out RMSE within this share of the noise floor
 WITHIN = 0.12
@@ -37,9 +39,9 @@ def diagnosed(synth_cache, tmp_path_factory):
         if label not in out:
             path, _ = synth_cache(4, seed=seed, extra_terms=extra)
             tel = tio.load(path)
-            base = fit(tel, laps=[1, 2, 3])
-            out[label] = diagnose(tel, base, stability=False, discover=tmp_path_factory.mktemp(label),
-                                  holdout_laps=[4])
+            base = fit(tel, laps=[1, 2, 3], corners=CORNERS)
+            out[label] = diagnose(tel, base, corners=CORNERS, stability=False,
+                                  discover=tmp_path_factory.mktemp(label), holdout_laps=[4])
         return out[label]
 
     return get

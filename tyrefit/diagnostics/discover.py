@@ -216,8 +216,10 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     if name in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
         raise TyrefitError(f"the baseline already has a term or sensor {name}: discover on a baseline "
                            "without it (the new one would replace it, not add to it)")
-    lib = list(features) if features is not None else feature_library(tel.lap_length())
-    rlib = list(reading_features) if reading_features is not None else reading_library(tel.lap_length())
+    # a feature whose parameters the model has already (an earlier round's) cannot be added again
+    taken = set(base.model.default_parameters(corner).keys())
+    lib = _free(list(features) if features is not None else feature_library(tel.lap_length()), taken)
+    rlib = _free(list(reading_features) if reading_features is not None else reading_library(tel.lap_length()), taken)
     cf = _replay(tel, base, corner, fl)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
     base_hold = holdout_rmse(tel, base, cf, fl, hl)
@@ -279,9 +281,15 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
                      spec=spec, file_note=note if folder is not None else "", **common)
 
 
+def _free(features: list[Feature], taken: set[str]) -> list[Feature]:
+    """``features`` without those whose coefficient or shape values are named in ``taken``."""
+    return [f for f in features if not param_names([f]) & taken]
+
+
 def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen]) -> list[Feature]:
     """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in ``screens``)."""
-    found = screen(sampler, composed_library(sampler, form))
+    taken = set(sampler.base.model.default_parameters().keys())
+    found = screen(sampler, _free(composed_library(sampler, form), taken))
     screens[form] = found
     names = {f.name for f in lib}
     return lib + [f for f in found.kept if f.name not in names]

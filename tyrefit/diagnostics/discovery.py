@@ -119,14 +119,13 @@ class Discovery:
     def _notes(self) -> str:
         out = ""
         if self.library:
-            out += "\n  composed library: " + "; ".join(
-                f"{form} {v['generated']} generated, {v['surviving']} past the screen" for form, v in self.library.items())
+            out += "\n  composed library: " + "; ".join(f"{form} {v['generated']} generated, {v['surviving']} past "
+                                                       "the screen" for form, v in self.library.items())
         if self.runner_up:
             out += f"\n  runner-up: {self.runner_up['law']} (cross-validated error {self.runner_up['cv_error']:.4g})"
         if len(self.rounds) > 1:
-            out += "\n  rounds: " + "; ".join(
-                f"{r['round']}: {r['kind']} {'kept' if r['kept'] else 'not kept'}, held-out {r['holdout_rmse_C']:.3f} degC"
-                for r in self.rounds)
+            out += "\n  rounds: " + "; ".join(f"{r['round']}: {r['kind']} {'kept' if r['kept'] else 'not kept'}, "
+                                               f"held-out {r['holdout_rmse_C']:.3f} degC" for r in self.rounds)
         if self.estimated_inputs:
             out += (f"\n  estimated inputs (derived from the car's motion, not measured): "
                     f"{', '.join(self.estimated_inputs)}; an error there can read as missing physics")
