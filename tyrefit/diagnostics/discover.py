@@ -184,7 +184,30 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     if len(history) > 1 and out_dir is not None and result.file is not None:
         atomic_write_text(Path(result.file), module_source(named_classes(result.spec, companions, CLASS_NAME),
                                                            header(result)))
-    return result
+    if result.spec is None:
+        return result
+    with tempfile.TemporaryDirectory(prefix="tyrefit-final-") as tmp:
+        path = Path(tmp) / FILE_NAME
+        named = named_classes(result.spec, companions, CLASS_NAME)
+        atomic_write_text(path, module_source(named, header(result)))
+        model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
+        fl, hl = list(result.fit_laps), list(result.holdout_laps)
+        series = {"baseline": _holdout_residuals(tel, base, corner, fl, hl),
+                  "discovered": _holdout_residuals(tel, base.with_corner(corner, model, result.refit_values),
+                                                   corner, fl, hl)}
+    return replace(result, holdout_series=series)
+
+
+def _holdout_residuals(tel: "Telemetry", fm: FittedModel, corner: str, fit_laps: list[int],
+                       holdout_laps: list[int]) -> dict[str, list[float]]:
+    """Time and residual (model - measured) on the held-out laps, the stint replayed from the first fit lap
+    with its initial state estimated on the fit laps; at most ``SERIES_POINTS`` points."""
+    span = [lp for lp in tel.lap_numbers if min(fit_laps) <= lp <= max([*fit_laps, *holdout_laps])]
+    res = replay(fm, tel, corner, laps=span, initial="estimate", estimate_on=fit_laps).fit.residuals
+    keep = np.isin(res["lap"].to_numpy(), holdout_laps)
+    t, r = res["time"].to_numpy()[keep], res["residual"].to_numpy()[keep]
+    step = max(1, t.size // SERIES_POINTS)
+    return {"time": [float(v) for v in t[::step]], "residual": [float(v) for v in r[::step]]}
 
 
 def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
