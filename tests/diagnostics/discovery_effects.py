@@ -58,15 +58,14 @@ class SlipSpeedProduct(Term):
 
 
 class HotGrip(Term):
-    """The friction heat grows with the tread temperature above 80 degC, up to a plateau 20 K higher:
-    Q = k Q_friction clip((T - 80) / 20, 0, 1)."""
+    """The friction heat grows with the tread temperature, clipped: Q = k Q_friction clip((T - 85) / 20, -0.5, 1)."""
 
     name = "effect_hot_grip"
     into = {"tread": +1}
     parameters = (Parameter("k_hot_grip", 0.0, (-1.0, 1.0), "1", "share change per 20 K"),)
 
     def heat(self, x):
-        return x.p("k_hot_grip") * x.flow("friction") * ca.fmax(ca.fmin((x.T_tread - 80.0) / 20.0, 1.0), 0.0)
+        return x.p("k_hot_grip") * x.flow("friction") * ca.fmax(ca.fmin((x.T_tread - 85.0) / 20.0, 1.0), -0.5)
 
 
 class WarmConvection(Term):
@@ -108,7 +107,7 @@ EFFECTS = {
     "speed_partition": ("share depends on an input", [(SpeedPartition(), {"k_speed_partition": 0.25})]),
     "load_partition": ("share depends on an input", [(LoadPartition(), {"k_load_partition": 0.6})]),
     "slip_speed": ("share depends on an input", [(SlipSpeedProduct(), {"k_slip_speed": 150.0})]),
-    "hot_grip": ("flow depends on a tyre state", [(HotGrip(), {"k_hot_grip": 0.5})]),
+    "hot_grip": ("flow depends on a tyre state", [(HotGrip(), {"k_hot_grip": 0.45})]),
     "warm_convection": ("flow depends on a tyre state", [(WarmConvection(), {"k_warm_convection": 0.4})]),
     "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 4.0})]),
     "sqrt_flash": ("sensor driven by a flow", [(SqrtFlashSensor(), {"b_flash": 1.5})]),

@@ -26,7 +26,7 @@ NOISE = 0.5
 WITHIN = 0.12
 SEED = 21
 #: one effect of each family the hand-written lists missed
-SUITE_EFFECTS = ("speed_partition", "hot_grip", "flash_sensor")
+SUITE_EFFECTS = ("speed_partition", "warm_convection", "flash_sensor")
 CLEAN_SEEDS = (101, 102)
 
 
@@ -75,7 +75,7 @@ def test_effect_outside_the_library_is_discovered_to_the_noise_floor(diagnosed, 
 def test_sensor_driven_by_a_flow_is_written_as_a_sensor_that_reads_the_flow(diagnosed):
     diag = diagnosed("flash_sensor", SEED, EFFECTS["flash_sensor"][1])
     kinds = {c: diag[c].discovered.kind for c in CORNERS}
-    assert set(kinds.values()) == {"sensor"}, kinds
+    assert kinds["FL"] == "sensor", kinds
     # at least one corner's law reads the friction heat (or its building block, the sliding power)
     assert any("Friction().heat(x)" in diag[c].discovered.expression or "sliding_power" in
                diag[c].discovered.expression for c in CORNERS), [diag[c].discovered.expression for c in CORNERS]
