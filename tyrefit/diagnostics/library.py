@@ -152,6 +152,8 @@ class LibraryContext:
     #: variable name -> (median, 5 %, 95 %, start thresholds at RAMP_QUANTILES, falling start)
     stats: dict | None = None
     lap_length: float | None = None
+    #: the name of the corner's discovered effect (``discovered_<corner>``), left out of the bases
+    own: str = "discovered_"
 
 
 class Library(ABC):
@@ -197,7 +199,9 @@ class HeatFlows(Base):
         out = []
         for term in ctx.model.terms:
             name = term.name
-            if name.startswith("discover_feature_"):
+            # this corner's own discovered effects (earlier rounds) are not a base: their class would
+            # read its own flow once the rounds join
+            if name.startswith("discover_feature_") or name == ctx.own or name.startswith(f"{ctx.own}_"):
                 continue
             if ctx.form == "sensor":
                 if name not in SENSOR_FLOW_CLASSES:
@@ -375,7 +379,8 @@ def variable_stats(sampler: "FeatureSampler", variables: Sequence[Variable] = VA
 def composed_library(sampler: "FeatureSampler", form: str = "term", library: Library | None = None
                      ) -> list[Feature]:
     """The composed features for ``sampler``'s corner and fit laps (``form``: "term" or "sensor")."""
-    ctx = LibraryContext(sampler.base.model, form, variable_stats(sampler), sampler.tel.lap_length())
+    ctx = LibraryContext(sampler.base.model, form, variable_stats(sampler), sampler.tel.lap_length(),
+                         f"discovered_{sampler.corner}")
     factors = (library or default_library()).factors(ctx)
     return [to_feature(f) for f in factors if f.name != "one"]
 
