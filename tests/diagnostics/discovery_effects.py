@@ -109,7 +109,7 @@ EFFECTS = {
     "slip_speed": ("share depends on an input", [(SlipSpeedProduct(), {"k_slip_speed": 150.0})]),
     "hot_grip": ("flow depends on a tyre state", [(HotGrip(), {"k_hot_grip": 0.45})]),
     "warm_convection": ("flow depends on a tyre state", [(WarmConvection(), {"k_warm_convection": 0.4})]),
-    "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 8.0})]),
+    "flash_sensor": ("sensor driven by a flow", [(FlashSensor(), {"a_flash": 4.0})]),
     "sqrt_flash": ("sensor driven by a flow", [(SqrtFlashSensor(), {"b_flash": 1.5})]),
     "two_heats": ("two effects on one corner", [(SpeedPartition(), {"k_speed_partition": 0.2}),
                                                 (WarmConvection(), {"k_warm_convection": 0.4})]),

@@ -26,7 +26,7 @@ NOISE = 0.5
 WITHIN = 0.12
 SEED = 21
 #: one effect of each family the hand-written lists missed
-SUITE_EFFECTS = ("speed_partition", "warm_convection", "flash_sensor")
+SUITE_EFFECTS = ("speed_partition", "warm_convection", "sqrt_flash")
 CLEAN_SEEDS = (101, 102)
 
 
@@ -73,10 +73,10 @@ def test_effect_outside_the_library_is_discovered_to_the_noise_floor(diagnosed, 
 
 
 def test_sensor_driven_by_a_flow_is_written_as_a_sensor_that_reads_the_flow(diagnosed):
-    diag = diagnosed("flash_sensor", SEED, EFFECTS["flash_sensor"][1])
+    diag = diagnosed("sqrt_flash", SEED, EFFECTS["sqrt_flash"][1])
     kinds = {c: diag[c].discovered.kind for c in CORNERS}
-    # the front's flash temperature is written as a sensor (the rear's, weaker, may be approximated by a heat)
-    assert kinds["FL"] == "sensor", kinds
+    # the flash temperature is written as a sensor
+    assert set(kinds.values()) == {"sensor"}, kinds
     d = diag["FL"].discovered
     assert d.summary()["classes"][0] == "DiscoveredFL"
 
