@@ -26,7 +26,7 @@ NOISE = 0.5
 WITHIN = 0.12
 SEED = 21
 #: one effect of each family the hand-written lists missed
-SUITE_EFFECTS = ("speed_partition", "warm_convection", "sqrt_flash")
+SUITE_EFFECTS = ("speed_partition", "hot_grip", "sqrt_flash")
 CLEAN_SEEDS = (101, 102)
 
 
