@@ -189,7 +189,9 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     with tempfile.TemporaryDirectory(prefix="tyrefit-final-") as tmp:
         path = Path(tmp) / FILE_NAME
         named = named_classes(result.spec, companions, CLASS_NAME)
-        atomic_write_text(path, module_source(named, header(result)))
+        # a header of its own: a module is loaded once per content, and the written file must stay the
+        # one its classes come from
+        atomic_write_text(path, module_source(named, f"held-out series of corner {corner}"))
         model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
         fl, hl = list(result.fit_laps), list(result.holdout_laps)
         series = {"baseline": _holdout_residuals(tel, base, corner, fl, hl),
