@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -47,11 +47,14 @@ from ..model.sensor import Sensor
 from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .discovered_file import FILE_NAME, term_file
-from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, coefficient_unit, expression,
-                                module_source, term_source)
+from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, expression, module_source,
+                                printed, term_source)
+from .discovery import Discovery
 from .features import Feature, FeatureSampler, feature_library
-from .reading import FormChoice, choose_form, reading_library, reading_sampler
-from .sparse import physical_coefficients, prune, refine_shapes, sparse_regression
+from .library import Screen, composed_library, screen
+from .reading import FormChoice, ResponseSampler, choose_form, reading_library, reading_sampler
+from .rounds import header, merged, named as named_classes, param_names, revalued, round_summary, with_shape
+from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN, noise_floor
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,74 +76,10 @@ JACOBIAN_TOL = 1e-3
 BOUND_FACTOR = 10.0
 #: a feature whose refitted heat is below this share of the largest one's (RMS) is dropped
 MIN_CONTRIBUTION_SHARE = 0.05
-
-
-@dataclass(frozen=True)
-class Discovery:
-    """What :func:`discover` found for one corner (``summary()`` is its JSON block)."""
-
-    corner: str
-    #: the heat flow (``kind="term"``) or the reading's offset (``kind="sensor"``) with named
-    #: coefficients, e.g. ``k_load_sq * ((x.q("fz_pos") / 1000.0) ** 2)``
-    expression: str
-    class_name: str
-    file: str | None
-    #: the selected features' names (library names)
-    features: tuple[str, ...]
-    #: channels the selected features read
-    channels: tuple[str, ...]
-    #: coefficients and shape values after the refit, by parameter name
-    coefficients: dict[str, float]
-    #: coefficients from the sparse regression (the refit's start)
-    regression_coefficients: dict[str, float]
-    refit_rmse_C: float
-    holdout_rmse_C: float
-    baseline_rmse_C: float
-    baseline_holdout_rmse_C: float
-    noise_floor_C: float
-    kept: bool
-    why: str
-    cv_error_W: float = math.nan
-    cv_error_empty_W: float = math.nan
-    fit_laps: tuple[int, ...] = ()
-    holdout_laps: tuple[int, ...] = ()
-    #: features the regression chose that the refit left with a negligible share of the heat
-    dropped: tuple[str, ...] = ()
-    #: "term" (a tread heat) or "sensor" (an offset of the reading): the form written
-    kind: str = "term"
-    #: lap-wise cross-validated error of each form on what the reading misses [degC]:
-    #: {"term": ..., "sensor": ..., "none": ...} (the lower of term and sensor is the form written)
-    form_cv_error_C: dict[str, float] = field(default_factory=dict)
-    #: what the class is written from (None when nothing was refitted)
-    spec: TermSpec | None = field(default=None, repr=False, compare=False)
-    #: when the folder had a ``discovered.py`` already: that it was kept, and where the term went instead
-    file_note: str = ""
-
-    def describe(self) -> str:
-        """Plain text: the expression, its named coefficients and the held-out verdict."""
-        if not self.features:
-            return f"corner {self.corner}: nothing discovered ({self.why})"
-        units = {}
-        if self.spec is not None:
-            for f in self.spec.features:
-                units[coefficient_name(f)] = coefficient_unit(f, self.spec.kind)
-                units.update({sp.name: sp.unit for sp in f.shape})
-        values = ", ".join(f"{k} = {v:.6g} {units.get(k, '')}".rstrip() for k, v in self.coefficients.items())
-        verdict = "kept" if self.kept else "NOT kept"
-        lhs = "reading = T_tread + " if self.kind == "sensor" else "Q_discovered = "
-        return (f"corner {self.corner}: {lhs}{self.expression}\n  {values}\n"
-                f"  refit RMSE {self.refit_rmse_C:.3f} degC (baseline {self.baseline_rmse_C:.3f}), held-out "
-                f"{self.holdout_rmse_C:.3f} degC (baseline {self.baseline_holdout_rmse_C:.3f}, noise floor "
-                f"{self.noise_floor_C:.3f}): {verdict}: {self.why}")
-
-    def summary(self) -> dict:
-        return {"kind": self.kind, "expression": self.expression, "file": self.file, "class": self.class_name,
-                "refit_rmse_C": self.refit_rmse_C, "holdout_rmse_C": self.holdout_rmse_C,
-                "baseline_holdout_rmse_C": self.baseline_holdout_rmse_C, "noise_floor_C": self.noise_floor_C,
-                "kept": self.kept, "why": self.why, "features": list(self.features),
-                "coefficients": dict(self.coefficients), "fit_laps": list(self.fit_laps),
-                "holdout_laps": list(self.holdout_laps), "form_cv_error_C": dict(self.form_cv_error_C),
-                "file_note": self.file_note}
+#: most rounds of discovery on what the kept effects leave
+MAX_ROUNDS = 3
+#: most points of the held-out series kept for the report's figure
+SERIES_POINTS = 3000
 
 
 def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:
@@ -197,8 +136,89 @@ def _base(params: FittedModel | FitResult, corner: str) -> FittedModel:
 def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
              fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
              max_terms: int = 3, features: Sequence[Feature] | None = None,
-             reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE) -> Discovery:
+             reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE,
+             compose: bool = True, rounds: int = MAX_ROUNDS) -> Discovery:
     """Discover what ``corner``'s model misses (a tread heat or a sensor effect), refit it, judge it on held-out laps.
+
+    When a kept effect leaves a structured residual (held-out RMSE more than ``FLOOR_MARGIN`` above
+    the noise floor), discovery runs again on the baseline with the effect, up to ``rounds`` rounds;
+    a round is kept only when it passes the same held-out rule against the previous round, and a
+    kept round of the same form joins the written class (one class, the features of every kept
+    round, all refitted together in the last round).  ``rounds`` lists every round.
+    """
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+        raise TyrefitError(f"rounds {rounds!r}: give a whole number of at least 1")
+    kw = dict(fit_laps=fit_laps, holdout_laps=holdout_laps, max_terms=max_terms, features=features,
+              reading_features=reading_features, min_cv_share=min_cv_share, compose=compose)
+    result = _discover_round(tel, params, corner, out_dir=out_dir, **kw)
+    history = [round_summary(1, result)]
+    base = _base(params, corner)
+    import tempfile
+
+    companions: list[TermSpec] = []
+    with tempfile.TemporaryDirectory(prefix="tyrefit-rounds-") as tmp:
+        for r in range(2, rounds + 1):
+            if not (result.kept and result.spec is not None and result.holdout_rmse_C > (1.0 + FLOOR_MARGIN)
+                    * result.noise_floor_C):
+                break
+            path = Path(tmp) / f"round{r}.py"
+            named = named_classes(result.spec, companions, CLASS_NAME)
+            atomic_write_text(path, module_source(named, f"discovery round {r - 1}"))
+            model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
+            nxt = _discover_round(tel, base.with_corner(corner, model, result.refit_values), corner, out_dir=None,
+                                  name=f"discovered_{corner}_{r}", **kw)
+            history.append(round_summary(r, nxt))
+            taken = set().union(*(param_names(sp.features) for sp, _ in named))
+            if not nxt.kept or nxt.spec is None or taken & param_names(nxt.spec.features):
+                break
+            companions = [revalued(sp, nxt.refit_values) for sp in companions]
+            if nxt.kind == result.kind:
+                result = merged(result, nxt, r)
+            else:
+                companions.append(nxt.spec)
+                result = merged(result, nxt, r, join=False)
+    result = replace(result, rounds=tuple(history), companions=tuple(companions))
+    if companions or len(history) > 1:
+        result = replace(result, coefficients={**result.coefficients, **{
+            k: result.refit_values[k] for sp in companions for k in sp.values}})
+    if len(history) > 1 and out_dir is not None and result.file is not None:
+        atomic_write_text(Path(result.file), module_source(named_classes(result.spec, companions, CLASS_NAME),
+                                                           header(result)))
+    if result.spec is None:
+        return result
+    with tempfile.TemporaryDirectory(prefix="tyrefit-final-") as tmp:
+        path = Path(tmp) / FILE_NAME
+        named = named_classes(result.spec, companions, CLASS_NAME)
+        # a header of its own: a module is loaded once per content, and the written file must stay the
+        # one its classes come from
+        atomic_write_text(path, module_source(named, f"held-out series of corner {corner}"))
+        model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
+        fl, hl = list(result.fit_laps), list(result.holdout_laps)
+        series = {"baseline": _holdout_residuals(tel, base, corner, fl, hl),
+                  "discovered": _holdout_residuals(tel, base.with_corner(corner, model, result.refit_values),
+                                                   corner, fl, hl)}
+    return replace(result, holdout_series=series)
+
+
+def _holdout_residuals(tel: "Telemetry", fm: FittedModel, corner: str, fit_laps: list[int],
+                       holdout_laps: list[int]) -> dict[str, list[float]]:
+    """Time and residual (model - measured) on the held-out laps, the stint replayed from the first fit lap
+    with its initial state estimated on the fit laps; at most ``SERIES_POINTS`` points."""
+    span = [lp for lp in tel.lap_numbers if min(fit_laps) <= lp <= max([*fit_laps, *holdout_laps])]
+    res = replay(fm, tel, corner, laps=span, initial="estimate", estimate_on=fit_laps).fit.residuals
+    keep = np.isin(res["lap"].to_numpy(), holdout_laps)
+    t, r = res["time"].to_numpy()[keep], res["residual"].to_numpy()[keep]
+    step = max(1, t.size // SERIES_POINTS)
+    return {"time": [float(v) for v in t[::step]], "residual": [float(v) for v in r[::step]]}
+
+
+def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
+                    fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
+                    max_terms: int = 3, features: Sequence[Feature] | None = None,
+                    reading_features: Sequence[Feature] | None = None, min_cv_share: float = MIN_CV_SHARE,
+                    compose: bool = True, name: str | None = None) -> Discovery:
+    """One round of :func:`discover`: the effect (named ``name``, default ``discovered_<corner>``) found
+    on ``params``, refitted and judged.
 
     ``params``: the fitted baseline (a :class:`~tyrefit.fitting.FittedModel`, as a parameter file
     loads, or a fit result).  ``out_dir``: the folder that
@@ -208,7 +228,8 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     :func:`~.reading.reading_library`; empty: no sensor form).  ``min_cv_share``: the share of
     the missing heat's (the missed reading's) variance a form's regression must explain in
     lap-wise cross-validation before it is proposed (0: always propose the best support and
-    let the held-out laps decide).
+    let the held-out laps decide).  ``compose``: add the composed library of :mod:`.library` (bases
+    times modulations, screened lap-wise) to both libraries.
     """
     if isinstance(max_terms, bool) or not isinstance(max_terms, int) or max_terms < 1:
         raise TyrefitError(f"max_terms {max_terms!r}: give a whole number of at least 1")
@@ -216,20 +237,30 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
         raise TyrefitError(f"min_cv_share {min_cv_share!r}: give a share from 0 to below 1")
     fl, hl = _check_laps(tel, fit_laps, holdout_laps)
     base = _base(params, corner)
-    if f"discovered_{corner}" in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
-        raise TyrefitError(f"the baseline already has a term or sensor discovered_{corner}: discover on a baseline "
+    name = name or f"discovered_{corner}"
+    if name in [*base.model.term_names, *(s.name for s in base.model.sensors)]:
+        raise TyrefitError(f"the baseline already has a term or sensor {name}: discover on a baseline "
                            "without it (the new one would replace it, not add to it)")
-    lib = list(features) if features is not None else feature_library(tel.lap_length())
-    rlib = list(reading_features) if reading_features is not None else reading_library(tel.lap_length())
+    # a feature whose parameters the model has already (an earlier round's) cannot be added again
+    taken = set(base.model.default_parameters(corner).keys())
+    lib = _free(list(features) if features is not None else feature_library(tel.lap_length()), taken)
+    rlib = _free(list(reading_features) if reading_features is not None else reading_library(tel.lap_length()), taken)
     cf = _replay(tel, base, corner, fl)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
     base_hold = holdout_rmse(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
+    screens: dict[str, Screen] = {}
+    runners: dict[str, tuple[list[Feature], float]] = {}
     kind, chosen, smp, choice, cv_err, cv_empty = _propose(tel, base, corner, fl, sampler, lib, rlib, max_terms,
-                                                           min_cv_share)
+                                                           min_cv_share, screens if compose else None, runners)
+    runner, runner_err = runners.get(kind, ([], math.nan))
     common = dict(corner=corner, class_name=CLASS_NAME, baseline_rmse_C=cf.rmse, baseline_holdout_rmse_C=base_hold,
                   noise_floor_C=floor, cv_error_W=cv_err, cv_error_empty_W=cv_empty, fit_laps=tuple(fl),
-                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {})
+                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {},
+                  library={k: {"generated": v.generated, "surviving": v.surviving} for k, v in screens.items()},
+                  runner_up={"features": [f.name for f in runner], "law": " + ".join(printed(f) for f in runner),
+                             "cv_error": runner_err} if runner else {},
+                  estimated_inputs=tuple(sorted(tel.meta.derived)))
     if not chosen:
         what = "the missing heat or the missed reading" if rlib else "the missing heat"
         return Discovery(expression="", file=None, features=(), channels=(), coefficients={},
@@ -248,8 +279,8 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     dropped: list[str] = []
     with _TermFile(folder) as (path, note):
         bounds = _bounds(chosen, [start[coefficient_name(f)] for f in chosen])
-        atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind))
-        values, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
+        atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind, name=name))
+        values, stderr, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
                                                      fl, hl)
         share = _contribution_shares(smp, chosen, values)
         small = [f for f, sh in zip(chosen, share) if sh < MIN_CONTRIBUTION_SHARE]
@@ -257,12 +288,12 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
             # a feature the refit leaves with a negligible share of the effect is dropped; the others
             # keep their refitted values, replayed without it
             dropped = [f.name for f in small]
-            chosen = [_with_shape(f, values) for f in chosen if f not in small]
+            chosen = [with_shape(f, values) for f in chosen if f not in small]
             start = {k: values[k] for f in chosen for k in [coefficient_name(f), *(sp.name for sp in f.shape)]}
             bounds = {coefficient_name(f): bounds[coefficient_name(f)] for f in chosen}
-            atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind))
+            atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind, name=name))
             refit_rmse, hold = _replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values, fl, hl)
-        spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind)
+        spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind, name)
         if folder is not None:
             atomic_write_text(path, module_source([(spec, CLASS_NAME)], header))
     kept, why = _judge(converged, base_hold, hold, floor)
@@ -270,27 +301,54 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     return Discovery(expression=expression(chosen), file=str(path) if folder is not None else None,
                      features=tuple(f.name for f in chosen), channels=channels,
                      coefficients={k: values[k] for k in start}, regression_coefficients=regression,
+                     stderr={k: stderr.get(k) for k in start}, refit_values=dict(values), refit_stderr=dict(stderr),
                      refit_rmse_C=refit_rmse, holdout_rmse_C=hold, kept=kept, why=why, dropped=tuple(dropped),
                      spec=spec, file_note=note if folder is not None else "", **common)
 
 
+def _free(features: list[Feature], taken: set[str]) -> list[Feature]:
+    """``features`` without those whose coefficient or shape values are named in ``taken``."""
+    return [f for f in features if not param_names([f]) & taken]
+
+
+def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen]) -> list[Feature]:
+    """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in ``screens``)."""
+    taken = set(sampler.base.model.default_parameters().keys())
+    found = screen(sampler, _free(composed_library(sampler, form), taken))
+    screens[form] = found
+    names = {f.name for f in lib}
+    return lib + [f for f in found.kept if f.name not in names]
+
+
 def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int], sampler: FeatureSampler,
-             lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float
+             lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float,
+             screens: dict[str, Screen] | None = None, notes: dict | None = None
              ) -> tuple[str, list[Feature], FeatureSampler, FormChoice | None, float, float]:
     """The form to write, its features (shapes refined), its sampler, the comparison of the forms
     (None without a sensor library) and the tread regression's cross-validated errors [W].
+    ``screens`` receives the screens of the composed sensor library, ``notes`` each form's runner-up.
 
     The shapes are refined only for a form that may win (:meth:`~.reading.FormChoice.contenders`);
     when a form refined alone falls behind the other, the other is refined too and they are
     compared again.
     """
-    heat, cv_err, cv_empty = _support(sampler, lib, max_terms, min_cv_share)
-    if not rlib:
-        heat, cv_err = _refine(sampler, heat, cv_err)
-        return "term", heat, sampler, None, cv_err, cv_empty
     reading = reading_sampler(sampler, _reading_jacobian(tel, base, corner, fit_laps))
-    found = {"term": heat, "sensor": _support(reading, rlib, max_terms, min_cv_share)[0]}
-    samplers = {"term": sampler, "sensor": reading}
+    response = ResponseSampler(sampler, reading)
+    if screens is not None:
+        lib = _screened(response, lib, "term", screens)
+    heat, cv_err, cv_empty, runner = _support(response, lib, max_terms, min_cv_share)
+    if notes is not None:
+        notes["term"] = runner
+    if not rlib:
+        heat, cv_err = _refine(response, heat, cv_err)
+        return "term", heat, response, None, cv_err, cv_empty
+    if screens is not None:
+        rlib = _screened(reading, rlib, "sensor", screens)
+    sensor, _, _, runner = _support(reading, rlib, max_terms, min_cv_share)
+    if notes is not None:
+        notes["sensor"] = runner
+    found = {"term": heat, "sensor": sensor}
+    samplers = {"term": response, "sensor": reading}
     choice = choose_form(reading, sampler, found["term"], found["sensor"])
     todo, refined = set(choice.contenders()), set()
     while todo:
@@ -304,11 +362,13 @@ def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[in
 
 
 def _support(sampler: FeatureSampler, lib: Sequence[Feature], max_terms: int, min_cv_share: float
-             ) -> tuple[list[Feature], float, float]:
+             ) -> tuple[list[Feature], float, float, tuple[list[Feature], float]]:
     """The features the sparse regression of ``sampler``'s target chooses from ``lib``, its lap-wise
-    cross-validated error and that of the empty model (in the target's unit)."""
-    support, _, cv_err, cv_empty = sparse_regression(sampler.data(lib), max_terms, min_cv_share)
-    return [lib[j] for j in support], cv_err, cv_empty
+    cross-validated error, that of the empty model (in the target's unit) and the runner-up (its
+    features and error)."""
+    choice = sparse_choice(sampler.data(lib), max_terms, min_cv_share)
+    runner = ([lib[j] for j in choice.runner_up], choice.runner_up_error)
+    return [lib[j] for j in choice.support], choice.cv_error, choice.cv_error_empty, runner
 
 
 def _refine(sampler: FeatureSampler, chosen: list[Feature], cv_err: float) -> tuple[list[Feature], float]:
@@ -319,7 +379,7 @@ def _refine(sampler: FeatureSampler, chosen: list[Feature], cv_err: float) -> tu
     shape = refine_shapes(sampler, chosen)
     keep, cv_err = prune(sampler.data(chosen, shape))
     # the shapes of the features kept stay as refined together: the refit moves them on
-    return [_with_shape(chosen[j], shape) for j in keep], cv_err
+    return [with_shape(chosen[j], shape) for j in keep], cv_err
 
 
 def _reading_jacobian(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int]) -> np.ndarray:
@@ -350,16 +410,19 @@ def _judge(converged: bool, base_hold: float, hold: float, floor: float) -> tupl
 
 
 def _refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, start: dict[str, float],
-           fit_laps: list[int], holdout_laps: list[int]) -> tuple[dict[str, float], float, float, bool]:
-    """Refit the baseline's free parameters with the discovered term (or sensor); its values, RMSEs, convergence."""
+           fit_laps: list[int], holdout_laps: list[int]
+           ) -> tuple[dict[str, float], dict[str, float | None], float, float, bool]:
+    """Refit the baseline's free parameters with the discovered term (or sensor); its values, their standard
+    errors, the RMSEs and convergence."""
     fixed = base.held(corner)
     model = base.model.add(term).build()
     res = fit(tel, model=model, corners=[corner], laps=fit_laps,
               options=FitOptions(fix=fixed, start={**base.values(corner), **start}, estimate_tread0=True, gaps=base.gaps,
                                  tol=REFIT_TOL, threads=1))[corner]
     values = {n: e.value for n, e in res.params.items()}
+    stderr = {n: e.stderr for n, e in res.params.items()}
     hold = holdout_rmse(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
-    return values, res.rmse, hold, res.converged
+    return values, stderr, res.rmse, hold, res.converged
 
 
 def _replay_values(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, values: dict[str, float],
@@ -377,14 +440,6 @@ def _contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], v
     rms = [abs(values[coefficient_name(f)]) * float(np.sqrt(np.mean(Phi[:, i] ** 2))) for i, f in enumerate(features)]
     top = max(rms) if rms else 0.0
     return [r / top if top > 0 else 0.0 for r in rms]
-
-
-def _with_shape(feature: Feature, shape: dict[str, float]) -> Feature:
-    """``feature`` with its shape parameters starting at the values in ``shape``."""
-    if not feature.shape:
-        return feature
-    new = tuple(sp.with_(value=float(np.clip(shape.get(sp.name, sp.value), *sp.bounds))) for sp in feature.shape)
-    return replace(feature, shape=new)
 
 
 class _TermFile:
@@ -444,11 +499,12 @@ def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners:
     named = [(c, d, f"{CLASS_NAME}{c}") for c, d in found.items() if d.spec is not None]
     if not named:
         return found
+    classes = [pair for _, d, name in named for pair in named_classes(d.spec, d.companions, name)]
     path, note = term_file(folder)
     header = (f"Discovered by tyrefit (sparse regressions of the missing tread heat and of the missed reading), "
               f"corners {', '.join(c for c, _, _ in named)}, fit laps {sorted(fit_laps)}, "
               f"held-out laps {sorted(holdout_laps)}.")
-    atomic_write_text(path, module_source([(d.spec, name) for _, d, name in named], header))
+    atomic_write_text(path, module_source(classes, header))
     for c, d, name in named:
         resolve(f"{path}:{name}")
         found[c] = replace(d, file=str(path), class_name=name, file_note=note)

@@ -36,12 +36,14 @@ from typing import TYPE_CHECKING, ClassVar, Sequence
 import casadi as ca
 
 import numpy as np
+from scipy.signal import savgol_coeffs
+from scipy.sparse import csr_matrix
 
 from ..exceptions import ModelError, TyrefitError
-from ..model.model import ThermalModel
+from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameter
 from ..model.simulate import model_inputs
-from ..model.terms import Context, Term
+from ..model.terms import Context, Convection, Deflection, Friction, Term, TrackConduction, TreadCarcass
 from .heat import missing_heat, smooth, smoothing_window
 from .sparse import RegressionData
 
@@ -76,6 +78,8 @@ MIN_SAMPLES = 200
 ABSORB_STEP = 1e-6
 #: the smoothed series are used every this many seconds [s] (the filter window is 0.5 s)
 DECIMATE_S = 0.1
+#: factor values the sampler keeps before it forgets them all
+MAX_CACHED_FACTORS = 400
 #: samples further apart than this many median steps start a new segment (filters restart)
 SEGMENT_GAP = 5.0
 
@@ -97,6 +101,16 @@ class Feature:
     channels: tuple[str, ...]
     shape: tuple[Parameter, ...] = ()
     note: str = ""
+    #: the printed law, e.g. ``Q_friction * (u - 45 m/s)`` (empty: the expression)
+    symbol: str = ""
+    #: the features whose product this one is (:mod:`.library`); evaluated apart and multiplied
+    factors: tuple["Feature", ...] = ()
+
+    @property
+    def reads_model(self) -> bool:
+        """Whether the expression reads the model's parameters or flows (beyond its own shape values)."""
+        src = self.source()
+        return "x.p(" in src or "x.flow(" in src or ".heat(x)" in src
 
     def source(self, values: dict[str, float] | None = None, symbolic: bool = False) -> str:
         """The expression with shape placeholders as numbers (``values`` or the start) or ``x.p(...)``."""
@@ -112,8 +126,10 @@ class Feature:
         return _PLACEHOLDER.sub(sub, self.expr)
 
 
-#: the names an expression may use besides ``x``
-EXPR_GLOBALS = {"ca": ca, "__builtins__": {}}
+#: the names an expression may use besides ``x`` (the paper's terms: a sensor's feature computes a flow
+#: as its term's heat, a sensor's Context having no ``x.flow``)
+EXPR_GLOBALS = {"ca": ca, "__builtins__": {}, "Friction": Friction, "Convection": Convection,
+                "TrackConduction": TrackConduction, "TreadCarcass": TreadCarcass, "Deflection": Deflection}
 
 
 def evaluate(expr: str, x: Context) -> ca.SX:
@@ -339,7 +355,12 @@ class FeatureSampler:
             ok[seg[np.arange(seg.size) % every != 0]] = False
         #: mapped flow functions by built model (the model is held so its id stays unique)
         self._maps: dict[object, tuple] = {}
+        #: values of the composed features' factors, by expression (shape values as numbers)
+        self._factor_cache: dict[str, np.ndarray] = {}
+        #: models of feature terms, by structure (see :meth:`_built`)
+        self._builds: dict[tuple, tuple] = {}
         self.ok = ok
+        self._smoother = None
         self.target = target[ok]
         self.absorbed = D[ok]
         self.laps = res["lap"].to_numpy()[ok]
@@ -371,37 +392,85 @@ class FeatureSampler:
         return self.usable(self.values(features, shape))
 
     def values(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> np.ndarray:
-        """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned."""
-        out = np.zeros((self.t.size, len(features)))
-        own = [i for i, f in enumerate(features) if "x.p(" not in f.source()]
-        rest = [i for i in range(len(features)) if i not in own]
-        for group, alone in ((own, True), (rest, False)):
+        """Feature values at every sample of the fit laps (samples x features), neither smoothed nor thinned.
+
+        A composed feature (``factors``) is the product of its factors' values.  Every value is
+        cached by its expression with the shape values as numbers, so the libraries, evaluated
+        again at the same shapes (by the screen, the regression and the choice of form), are
+        computed once."""
+        shape = shape or {}
+
+        def numeric(f: Feature) -> Feature:
+            src = f.source({sp.name: shape.get(sp.name, sp.value) for sp in f.shape})
+            return Feature(f.name, src, f.unit, f.group, f.channels)
+
+        rows = [[numeric(part) for part in f.factors] if f.factors else [numeric(f)] for f in features]
+        cache = self._factor_cache
+        if len(cache) > MAX_CACHED_FACTORS:
+            cache.clear()
+        todo = [Feature(f"value{i}", src, "1", "value", ()) for i, src in
+                enumerate(dict.fromkeys(g.expr for row in rows for g in row if g.expr not in cache))]
+        for group in ([g for g in todo if not g.reads_model], [g for g in todo if g.reads_model]):
             if group:
-                out[:, group] = self._values([features[i] for i in group], shape or {}, alone)
+                vals = self._values(group, {}, alone=not group[0].reads_model)
+                cache.update({g.expr: vals[:, i] for i, g in enumerate(group)})
+        out = np.ones((self.t.size, len(features)))
+        for j, row in enumerate(rows):
+            for g in row:
+                out[:, j] *= cache[g.expr]
         return out
 
     def _values(self, features: Sequence[Feature], shape: dict[str, float], alone: bool) -> np.ndarray:
-        terms = [FeatureTerm(f) for f in features]
-        model = ThermalModel(terms, options=self.base.model.options) if alone else self.base.model.add(*terms)
-        built = model.build(compile=False)
+        terms, built = self._built(features, alone)
         # the values are passed on explicitly: a built model is shared by terms of the same structure
         values = {sp.name: float(shape.get(sp.name, sp.value)) for f in features for sp in f.shape}
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
-        if id(built) not in self._maps:
-            self._maps[id(built)] = (built, built.flows.map(X.shape[0]))
-        Q = np.asarray(self._maps[id(built)][1](X.T, U.T, p, cvec)).T
-        return Q[:, [built.term_names.index(term.name) for term in terms]]
+        fn = self._selected(built, [built.term_names.index(term.name) for term in terms], None, X.shape[0])
+        return np.asarray(fn(X.T, U.T, p, cvec)).T
+
+    def _built(self, features: Sequence[Feature], alone: bool) -> tuple[list[FeatureTerm], "BuiltModel"]:
+        """The feature terms and a model of them (``alone``) or of the baseline plus them, built once per
+        structure for this sampler (not in the process-wide build cache: discovery builds hundreds)."""
+        key = (alone, tuple((f.name, f.source(symbolic=True)) for f in features))
+        if key not in self._builds:
+            terms = [FeatureTerm(f) for f in features]
+            model = ThermalModel(terms, options=self.base.model.options) if alone else self.base.model.add(*terms)
+            self._builds[key] = (terms, BuiltModel(model, compile=False))
+        return self._builds[key]
+
+    def _selected(self, built, idx: list[int], pidx: list[int] | None, n: int):
+        """The flows ``idx`` of ``built`` (and, with ``pidx``, their Jacobian to those parameters) mapped over
+        ``n`` samples: only what is asked for is computed and converted."""
+        key = (id(built), tuple(idx), None if pidx is None else tuple(pidx), n)
+        if key not in self._maps:
+            sym = [ca.SX.sym(name, built.flows.size1_in(i)) for i, name in enumerate(("x", "u", "p", "c"))]
+            Q = built.flows(*sym)[idx]
+            outs = [Q] if pidx is None else [Q, ca.jacobian(Q, sym[2])[:, pidx]]
+            self._maps[key] = (built, ca.Function("selected_flows", sym, outs).map(n))
+        return self._maps[key][1]
 
     def usable(self, v: np.ndarray) -> np.ndarray:
-        """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0."""
-        out = self.smooth(v)[self.ok]
+        """``v`` (samples x k) smoothed alike the target, on the usable rows, non-finite values as 0.
+
+        Usable rows lie a half window inside their segment, where the Savitzky-Golay filter is one
+        fixed dot product: a sparse matrix of those rows gives the same numbers as :meth:`smooth`
+        without smoothing the rows left out."""
+        if self._smoother is None:
+            half = self.win // 2
+            rows = np.flatnonzero(self.ok)
+            coef = savgol_coeffs(self.win, 2, use="dot")
+            cols = rows[:, None] + np.arange(-half, half + 1)[None, :]
+            self._smoother = csr_matrix((np.tile(coef, rows.size), (np.repeat(np.arange(rows.size), coef.size),
+                                                                     cols.ravel())), shape=(rows.size, self.t.size))
+        out = self._smoother @ np.asarray(v, dtype=float)
         return np.where(np.isfinite(out), out, 0.0)
 
     def with_target(self, target: np.ndarray, absorbed: np.ndarray, tread: np.ndarray) -> "FeatureSampler":
         """This sampler with another target and absorbed directions (every sample of the fit laps,
         smoothed here) and features evaluated along another tread temperature."""
         view = copy.copy(self)
+        view._factor_cache = {}
         view.tread = np.asarray(tread, dtype=float)
         view.target = self.usable(np.asarray(target, dtype=float)[:, None])[:, 0]
         view.absorbed = self.usable(np.asarray(absorbed, dtype=float).reshape(self.t.size, -1))
@@ -414,23 +483,23 @@ class FeatureSampler:
         Returns ``Phi`` (rows x features) and ``dPhi`` (rows x features x shape values, in the
         order of the features' ``shape``), from the built model's flows and their exact Jacobian.
         """
-        terms = [FeatureTerm(f) for f in features]
-        built = ThermalModel(terms, options=self.base.model.options).build(compile=False)
+        Q, J = self.raw_with_jacobian(features, shape)
+        n, k, m = J.shape
+        return self.usable(Q), self.usable(J.reshape(n, -1)).reshape(-1, k, m)
+
+    def raw_with_jacobian(self, features: Sequence[Feature], shape: dict[str, float]
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`evaluate_with_jacobian` at every sample of the fit laps, neither smoothed nor thinned."""
+        terms, built = self._built(features, not any(f.reads_model for f in features))
         names = [sp.name for f in features for sp in f.shape]
         values = {n: float(shape[n]) for n in names}
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
-        key = ("jac", id(built))
-        if key not in self._maps:
-            fj = built.flows.factory("flows_jac", ["x", "u", "p", "c"], ["Q", "jac:Q:p"])
-            self._maps[key] = (built, fj.map(X.shape[0]))
-        Q, J = self._maps[key][1](X.T, U.T, p, cvec)
-        n, nt, npar = X.shape[0], len(built.term_names), len(built.param_names)
+        n = X.shape[0]
         idx = [built.term_names.index(term.name) for term in terms]
         pidx = [built.param_names.index(m) for m in names]
-        Q = np.asarray(Q).T[:, idx]
-        J = np.asarray(J).reshape(nt, n, npar)[idx][:, :, pidx].transpose(1, 0, 2)
-        return self.usable(Q), self.usable(J.reshape(n, -1)).reshape(-1, len(idx), len(pidx))
+        Q, J = self._selected(built, idx, pidx, n)(X.T, U.T, p, cvec)
+        return np.asarray(Q).T, np.asarray(J).reshape(len(idx), n, len(pidx)).transpose(1, 0, 2)
 
     def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:
         return RegressionData(self.evaluate(features, shape), self.target, self.laps, self.absorbed)
