@@ -216,9 +216,9 @@ def _unit_factor(given: str, expected: str, where: str) -> float:
     try:
         g = ureg.parse_units(norm.get(given, given).replace("^", "**")) if given not in ("1", "") else ureg.dimensionless
         e = ureg.parse_units(norm.get(expected, expected).replace("^", "**")) if expected not in ("1", "") else ureg.dimensionless
-    except Exception:
+    except Exception:  # pint raises several unrelated types (TokenError, TypeError, AssertionError, ...)
         raise ParamsFileError(f"{where}: unknown unit {given!r}; expected {expected!r}") from None
     try:
         return float(ureg.Quantity(1.0, g).to(e).magnitude)
-    except Exception:
+    except Exception:  # pint: DimensionalityError, or an overflow of the factor
         raise ParamsFileError(f"{where}: unit {given!r} cannot be converted to {expected!r}") from None
