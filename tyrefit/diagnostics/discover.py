@@ -33,7 +33,6 @@ than ``FLOOR_MARGIN``; ``why`` says which test decided.
 from __future__ import annotations
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
@@ -56,6 +55,7 @@ from .reading import FormChoice, ResponseSampler, choose_form, reading_library, 
 from .rounds import header, merged, named as named_classes, param_names, revalued, round_summary, with_shape
 from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN, noise_floor
+from .workers import default_workers, map_corners
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
@@ -465,11 +465,11 @@ class _TermFile:
 
 def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners: Sequence[str], *,
                      fit_laps: Sequence[int], holdout_laps: Sequence[int], out_dir: str | Path | None = None,
-                     max_terms: int = 3, threads: int = 1) -> dict[str, Discovery]:
+                     max_terms: int = 3, workers: int | None = None) -> dict[str, Discovery]:
     """:func:`discover` for several corners, one ``discovered.py`` for all of them.
 
-    ``threads``: corners run at once; 1 (the default) is faster on two cores, where
-    the refits' linear algebra and the CasADi evaluations contend for the same cores.
+    ``workers``: corners run at once, each in a process of its own (:mod:`.workers`); default one
+    per core, at most one per corner; 1 runs them here in turn.  The results do not depend on it.
 
     With ``out_dir``, ``DIR/discovered.py`` holds a class ``Discovered<C>`` (``DiscoveredFL``,
     ...; a ``Term`` or a ``Sensor``, see ``kind``) for every corner whose regression found an
@@ -481,18 +481,12 @@ def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners:
     wanted = [c for c in corners if c in tel.corners]
     if not wanted:
         raise TyrefitError(f"none of the corners {list(corners)} is usable in the recording")
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-        raise TyrefitError(f"threads {threads!r}: give a whole number of at least 1")
-    n = min(len(wanted), threads)
+    _check_laps(tel, fit_laps, holdout_laps)
 
     def one(c: str) -> Discovery:
         return discover(tel, params, c, fit_laps=fit_laps, holdout_laps=holdout_laps, max_terms=max_terms)
 
-    if n > 1:
-        with ThreadPoolExecutor(n) as pool:
-            found = dict(zip(wanted, pool.map(one, wanted)))
-    else:
-        found = {c: one(c) for c in wanted}
+    found = map_corners(one, wanted, default_workers(len(wanted)) if workers is None else workers)
     if out_dir is None:
         return found
     folder = output_folder(out_dir, "discovery folder")
