@@ -7,7 +7,8 @@ hidden in a 4-lap stint of the bundled generator (every lap driven differently, 
 0.5 degC noise); the baseline is fitted on laps 1-3 of all four corners and ``diagnose`` runs with
 discovery, lap 4 held out.  Prints, per effect and corner: the verdict, the baseline's held-out RMSE,
 the discovered law, its held-out RMSE against the noise floor (acceptance: within 12 %) and the
-composed library's counts; then the clean seeds (acceptance: nothing kept, verdict clean).
+composed library's counts; a corner counts when the baseline's held-out RMSE is at least 1.5 times the
+floor (the effect matters there) and the discovered term's is within 12 % of it; then the clean seeds (acceptance: nothing kept, verdict clean).
 """
 
 from __future__ import annotations
@@ -24,19 +25,21 @@ sys.path.insert(0, str(ROOT))
 CORNERS = ("FL", "FR", "RL", "RR")
 #: a discovered term must bring the held-out RMSE within this share of the noise floor
 WITHIN = 0.12
+#: an effect matters on a corner when the baseline's held-out RMSE is at least this many times the floor
+STRONG = 1.5
 SEED = 21
 #: library effects (the README's mystery stint's track-temperature profile, a sensor lag): the library wins
 IN_LIBRARY = ("track_temp_profile", "sensor_lag")
 
 
-def run(label: str, extra, seed: int, tmp: Path, effects=None) -> list[dict]:
+def run(label: str, extra, seed: int, tmp: Path, effects=None, **generator) -> list[dict]:
     import tyrefit.io as tio
     from tyrefit.diagnostics import diagnose
     from tyrefit.fitting import fit
     from tyrefit.synth.generator import generate
 
     path = tmp / f"{label}_{seed}.mcap"
-    generate(4, seed=seed, extra_terms=extra, effects=effects).write(path, truth_file=False)
+    generate(4, seed=seed, extra_terms=extra, effects=effects, **generator).write(path, truth_file=False)
     tel = tio.load(path)
     t0 = time.perf_counter()
     base = fit(tel, laps=[1, 2, 3])
@@ -55,7 +58,7 @@ def run(label: str, extra, seed: int, tmp: Path, effects=None) -> list[dict]:
 
 
 def main() -> None:
-    from tests.diagnostics.discovery_effects import EFFECTS
+    from tests.diagnostics.discovery_effects import EFFECTS, GENERATOR
 
     ap = argparse.ArgumentParser()
     ap.add_argument("effects", nargs="*", default=list(EFFECTS))
@@ -63,19 +66,21 @@ def main() -> None:
     ap.add_argument("--no-in-library", action="store_true")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="tyrefit-effects-"))
-    print("| effect (family) | corner | verdict | baseline held-out °C | discovered (form) | held-out °C | "
+    print("| effect (family) | corner | verdict | baseline held-out °C (× floor) | discovered (form) | held-out °C | "
           "floor °C | within 12 % | library generated/screened |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     summary = []
     for name in args.effects:
         family, extra = EFFECTS[name]
-        rows = run(name, extra, SEED, tmp)
+        rows = run(name, extra, SEED, tmp, **GENERATOR.get(name, {}))
         ok = 0
         for r in rows:
-            good = r["kept"] and r["hold"] <= (1 + WITHIN) * r["floor"] and r["verdict"] != "clean"
+            strong = r["base"] >= STRONG * r["floor"]
+            good = strong and r["kept"] and r["hold"] <= (1 + WITHIN) * r["floor"] and r["verdict"] != "clean"
             ok += good
             lib = "; ".join(f"{k} {v['generated']}/{v['surviving']}" for k, v in r["library"].items())
-            print(f"| {name} ({family}) | {r['corner']} | {r['verdict']} | {r['base']:.3f} | `{r['law']}` "
+            print(f"| {name} ({family}) | {r['corner']} | {r['verdict']} | {r['base']:.3f} "
+                  f"({r['base'] / r['floor']:.2f}x{'' if strong else ', weak'}) | `{r['law']}` "
                   f"({r['kind']}) | {r['hold']:.3f} | {r['floor']:.3f} | {'yes' if good else 'NO'} | {lib} |")
         summary.append((name, ok, rows[0]["seconds"]))
         sys.stdout.flush()
@@ -92,7 +97,8 @@ def main() -> None:
         print(f"clean seed {100 + seed}: verdicts {verdicts}, kept on {kept or 'no corner'}, "
               f"fit + diagnose {rows[0]['seconds']:.1f} s")
     for name, ok, sec in summary:
-        print(f"{name}: {ok}/4 corners within {100 * WITHIN:.0f} % of the floor (fit + diagnose {sec:.1f} s)")
+        print(f"{name}: {ok}/4 corners strong (>= {STRONG:g} x floor) and within {100 * WITHIN:.0f} % of the floor "
+              f"(fit + diagnose {sec:.1f} s)")
 
 
 if __name__ == "__main__":

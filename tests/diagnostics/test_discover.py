@@ -8,6 +8,7 @@ tread sensor noise is 0.5 degC; a discovered term that is right brings the held-
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import casadi as ca
@@ -23,7 +24,7 @@ from tyrefit.diagnostics.features import Feature, FeatureTerm, feature_library
 from tyrefit.diagnostics.reading import reading_library
 from tyrefit.diagnostics.sparse import stlsq
 from tyrefit.exceptions import TyrefitError
-from tyrefit.fitting import fit
+from tyrefit.fitting import FitOptions, fit
 from tyrefit.model import Parameter, Sensor, Term, ThermalModel
 from tyrefit.model.effects import resolve
 from tyrefit.model.simulate import model_inputs
@@ -311,9 +312,12 @@ def test_tread_response_is_the_tread_lag_and_the_form_margin():
                            carcass_capacity=1e4, segs=[np.arange(t.size)])
     dT = tread_response(fake, np.full((t.size, 1), 100.0))[:, 0]
     np.testing.assert_allclose(dT, 100.0 / G * (1.0 - np.exp(-G * t / mc)), atol=1e-9)
-    assert FormChoice("sensor", 2.2 * FORM_MARGIN, 2.0, 5.0).contenders() == ("sensor",)
-    assert FormChoice("term", 1.0, 1.2 * FORM_MARGIN, 5.0).contenders() == ("term",)
-    assert FormChoice("term", 1.0, 0.9 * FORM_MARGIN, 5.0).contenders() == ("term", "sensor")
+    assert FormChoice("sensor", {"term": 2.2 * FORM_MARGIN, "sensor": 2.0}, 5.0).contenders() == ("sensor",)
+    assert FormChoice("term", {"term": 1.0, "sensor": 1.2 * FORM_MARGIN}, 5.0).contenders() == ("term",)
+    assert FormChoice("term", {"term": 1.0, "sensor": 0.9 * FORM_MARGIN}, 5.0).contenders() == ("term", "sensor")
+    three = FormChoice("carcass", {"term": 1.4 * FORM_MARGIN, "carcass": 1.0, "sensor": 0.9 * FORM_MARGIN}, 5.0)
+    assert three.contenders() == ("carcass", "sensor")
+    assert three.summary() == {"term": 1.4 * FORM_MARGIN, "carcass": 1.0, "sensor": 0.9 * FORM_MARGIN, "none": 5.0}
 
 
 def test_stlsq_recovers_a_sparse_law():
@@ -390,3 +394,61 @@ def test_held_out_laps_that_leave_none_to_fit_are_named():
                                            r"complete laps before the first held-out one; the recording's complete "
                                            r"laps: 1, 2, 3\); hold out fewer or later laps, e\.g\. --holdout-laps 3"):
         discovery_laps(tel, [1, 2, 3])
+
+
+class RunawayHeat(Term):
+    """A tread heat that grows exponentially with the tread temperature: at k = 1e4 W the model leaves
+    its range within a second (non-finite temperatures), at k = 0 it is the baseline."""
+
+    name = "test_runaway_heat"
+    into = {"tread": +1}
+    parameters = (Parameter("k_runaway", 0.0, (-1e6, 1e6), "W", "strength"),)
+
+    def heat(self, x):
+        return x.p("k_runaway") * ca.exp(x.T_tread / 2.0)
+
+
+def test_a_refit_whose_start_leaves_the_model_range_starts_again_smaller(synth_cache):
+    from tyrefit.diagnostics.judge import START_SCALES, refit
+    from tyrefit.exceptions import FitSetupError
+
+    _, tel, base = _stint(synth_cache, [])
+    fm = base.fitted
+    start = {"k_runaway": 1e4}
+    with pytest.raises(FitSetupError, match="non-finite temperatures at the starting values"):
+        fit(tel, model=fm.model.add(RunawayHeat()).build(), corners=[CORNER], laps=FIT_LAPS,
+            options=FitOptions(fix=fm.held(CORNER), start={**fm.values(CORNER), **start}, estimate_tread0=True))
+    assert START_SCALES[-1] == 0.0
+    values, _, rmse, hold, _ = refit(tel, fm, CORNER, RunawayHeat(), start, FIT_LAPS, HOLDOUT, {"k_runaway"})
+    # from a start of 0 the solver keeps the heat small and the fit near the baseline's, instead of failing
+    assert abs(values["k_runaway"]) * math.exp(120.0 / 2.0) < 1e3
+    assert rmse < 1.1 * base[CORNER].rmse
+    assert math.isfinite(hold)
+
+
+def test_forms_that_explain_the_reading_equally_well_go_to_the_simpler():
+    """choose_form: a later form (carcass, then sensor) wins only when its cross-validated error is FORM_TIE
+    below the form chosen before it; the errors are those of a least-squares fit of each form's feature."""
+    from types import SimpleNamespace
+
+    from tyrefit.diagnostics.reading import FORM_TIE, choose_form
+    from tyrefit.diagnostics.sparse import RegressionData
+
+    rng = np.random.default_rng(4)
+    n = 3000
+    laps = np.repeat([1, 2, 3], n // 3)
+    signal = np.sin(np.linspace(0.0, 40.0, n))
+    target = signal + rng.normal(0.0, 0.1, n)
+    reading = SimpleNamespace(target=target, laps=laps, absorbed=np.zeros((n, 0)))
+
+    def form(noise: float):
+        column = (signal + rng.normal(0.0, noise, n))[:, None] if noise >= 0 else np.zeros((n, 1))
+        return SimpleNamespace(data=lambda feats: RegressionData(column, target, laps, np.zeros((n, 0)))), ["f"]
+
+    near = choose_form(reading, {"term": form(0.02), "carcass": form(0.0), "sensor": form(0.5)})
+    assert near.errors["carcass"] < near.errors["term"] < (1 + FORM_TIE) * near.errors["carcass"]
+    assert near.kind == "term"
+    far = choose_form(reading, {"term": form(0.3), "carcass": form(0.0), "sensor": form(0.5)})
+    assert far.errors["carcass"] < (1 - FORM_TIE) * far.errors["term"]
+    assert far.kind == "carcass"
+    assert far.errors["sensor"] > far.errors["term"] and far.cv_error_empty_C > far.errors["sensor"]

@@ -17,7 +17,7 @@ from tyrefit.diagnostics import diagnose
 from tyrefit.fitting import fit
 from tyrefit.report.plots import holdout_figure
 
-from .discovery_effects import EFFECTS
+from .discovery_effects import EFFECTS, GENERATOR
 
 #: a front and a rear corner (the benchmark runs all four)
 CORNERS = ("FL", "RR")
@@ -25,8 +25,8 @@ NOISE = 0.5
 #: a discovered term must bring the held-out RMSE within this share of the noise floor
 WITHIN = 0.12
 SEED = 21
-#: one effect of each family the hand-written lists missed
-SUITE_EFFECTS = ("speed_partition", "hot_grip", "sqrt_flash")
+#: one effect of each family the hand-written lists missed, and the carcass-side one
+SUITE_EFFECTS = ("speed_partition", "worn_conduction", "sqrt_flash", "carcass_flex")
 CLEAN_SEEDS = (101, 102)
 
 
@@ -37,7 +37,7 @@ def diagnosed(synth_cache, tmp_path_factory):
 
     def get(label: str, seed: int, extra):
         if label not in out:
-            path, _ = synth_cache(4, seed=seed, extra_terms=extra)
+            path, _ = synth_cache(4, seed=seed, extra_terms=extra, **GENERATOR.get(label, {}))
             tel = tio.load(path)
             base = fit(tel, laps=[1, 2, 3], corners=CORNERS)
             out[label] = diagnose(tel, base, corners=CORNERS, stability=False,
@@ -64,7 +64,7 @@ def test_effect_outside_the_library_is_discovered_to_the_noise_floor(diagnosed, 
         assert lib["generated"] > lib["surviving"] > 0, d.library
         summary = d.summary()
         assert set(summary["units"]) == set(d.coefficients)
-        assert summary["law"][0].startswith("reading = T_tread + " if d.kind == "sensor" else "Q = ")
+        assert summary["law"][0].startswith(d.law_lhs)
         assert all(np.isfinite(v) for v in summary["coefficients"].values())
         # the report's figure: the held-out residual before and after
         before, after = (np.asarray(d.holdout_series[k]["residual"]) for k in ("baseline", "discovered"))
@@ -79,6 +79,21 @@ def test_sensor_driven_by_a_flow_is_written_as_a_sensor_that_reads_the_flow(diag
     assert set(kinds.values()) == {"sensor"}, kinds
     d = diag["FL"].discovered
     assert d.summary()["classes"][0] == "DiscoveredFL"
+
+
+def test_a_carcass_heat_with_the_carcass_measured_is_written_into_the_carcass(diagnosed):
+    from tyrefit.model.effects import resolve
+
+    diag = diagnosed("carcass_flex", SEED, EFFECTS["carcass_flex"][1])
+    for c in CORNERS:
+        d = diag[c].discovered
+        assert d.kind == "carcass", (c, d.form_cv_error_C)
+        # in the reading's space the carcass form beats a tread heat and a sensor offset
+        errors = d.form_cv_error_C
+        assert errors["carcass"] < min(errors["term"], errors["sensor"]) < errors["none"]
+        assert d.law[0].startswith("Q_carcass = ")
+        term = resolve(f"{d.file}:{d.class_name}")
+        assert term.into == {"carcass": +1}
 
 
 @pytest.mark.parametrize("seed", CLEAN_SEEDS)

@@ -15,6 +15,7 @@ from tyrefit.diagnostics.library import (VARIABLES, Constant, Factor, HeatFlows,
                                          Quantities, Ramps, Unity, composed_library, default_library, screen,
                                          unit_of)
 from tyrefit.diagnostics.reading import tread_response
+from tyrefit.exceptions import TyrefitError
 from tyrefit.fitting import fit, replay
 from tyrefit.model import ThermalModel
 from tyrefit.model.parameters import Parameter
@@ -89,7 +90,7 @@ def test_screen_keeps_the_feature_that_explains_the_target(synth_cache):
     assert all(a >= b for a, b in zip(found.scores, found.scores[1:]))
 
 
-def _sequential(fake, Q):
+def _sequential(fake, Q, into="tread"):
     """The linearised tread/carcass answer, one sample after the other (the reference)."""
     G, mc, gc, mcc = fake.conductance, fake.heat_capacity, fake.carcass_conductance, fake.carcass_capacity
     out = np.zeros_like(Q)
@@ -99,17 +100,31 @@ def _sequential(fake, Q):
         dT = np.zeros(Q.shape[1])
         dC = np.zeros(Q.shape[1])
         for j, i in enumerate(seg):
-            dT = decay[j] * dT + (1.0 - decay[j]) * (Q[i] + gc * dC) / G[i]
-            dC = dC + h[j] * gc * (dT - dC) / mcc
+            dT = decay[j] * dT + (1.0 - decay[j]) * (Q[i] * (into == "tread") + gc * dC) / G[i]
+            dC = dC + h[j] * (gc * (dT - dC) + Q[i] * (into == "carcass")) / mcc
             out[i] = dT
     return out
 
 
+@pytest.mark.parametrize("into", ["tread", "carcass"])
 @pytest.mark.parametrize("columns", [1, 7, 130])
-def test_blockwise_tread_response_is_the_sequential_recursion(columns):
+def test_blockwise_tread_response_is_the_sequential_recursion(columns, into):
     t = np.arange(0.0, 60.0, 0.02)
     fake = SimpleNamespace(t=t, conductance=50.0 + 10.0 * np.sin(t / 7.0), heat_capacity=150.0,
                            carcass_conductance=30.0, carcass_capacity=4000.0,
                            segs=[np.arange(0, 1000), np.arange(1000, 1003), np.arange(1003, t.size)])
     Q = np.random.default_rng(0).normal(size=(t.size, columns)).cumsum(axis=0)
-    np.testing.assert_allclose(tread_response(fake, Q), _sequential(fake, Q), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(tread_response(fake, Q, into), _sequential(fake, Q, into), rtol=1e-10, atol=1e-10)
+
+
+def test_a_steady_carcass_heat_warms_the_tread_by_q_over_the_conductance_to_air_and_track():
+    """Steady state of m_t c_t dT' = -G dT + G_c dC, m_c c_c dC' = G_c (dT - dC) + Q: dT = Q / (G - G_c)."""
+    t = np.arange(0.0, 4000.0, 0.05)
+    G, gc = 80.0, 30.0
+    fake = SimpleNamespace(t=t, conductance=np.full(t.size, G), heat_capacity=150.0, carcass_conductance=gc,
+                           carcass_capacity=4000.0, segs=[np.arange(t.size)])
+    dT = tread_response(fake, np.full((t.size, 1), 250.0), "carcass")[:, 0]
+    assert dT[0] == 0.0
+    np.testing.assert_allclose(dT[-1], 250.0 / (G - gc), rtol=1e-3)
+    with pytest.raises(TyrefitError, match=r"^a heat enters the tread or the carcass, not 'rim'$"):
+        tread_response(fake, np.zeros((t.size, 1)), "rim")

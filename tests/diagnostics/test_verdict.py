@@ -15,7 +15,7 @@ import tyrefit.io as tio
 from tyrefit.cli import main
 from tyrefit.outputs import jsonable as _jsonable
 from tyrefit.diagnostics import diagnose
-from tyrefit.diagnostics.verdict import noise_floor
+from tyrefit.fitting.noise import noise_floor
 from tyrefit.fitting import fit
 from tyrefit.model import Parameter, Sensor, Term
 from tyrefit.synth.generator import SensorSpec

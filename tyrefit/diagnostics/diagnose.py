@@ -29,6 +29,7 @@ from scipy import stats as _st
 
 from ..exceptions import TyrefitError
 from ..fitting import CornerFit, FitOptions, FitResult, FittedModel, fit, replay
+from ..fitting.noise import noise_floor
 from ..io.schema import CORNERS
 from ..model.sensor import Sensor
 from ..model.terms import Term
@@ -37,7 +38,7 @@ from .heat import missing_heat, smooth, smoothing_window
 from .candidates import Candidate, library, plausible_steps, score_tests, sensitivities
 from .input_candidates import input_candidates, marked, with_input_reading
 from .regimes import EMPTY, RegimeAnalysis, flows_and_quantities, regimes as _regimes
-from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide, noise_floor
+from .verdict import CLEAN, FLOOR_MARGIN, MEANINGFUL_SHARE, WITHIN_BOUNDS, Verdict, decide
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry

@@ -40,21 +40,22 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from ..exceptions import TyrefitError
-from ..fitting import CornerFit, FitOptions, FitResult, FittedModel, fit, replay
+from ..fitting import FitOptions, FitResult, FittedModel, fit
+from ..fitting.noise import noise_floor
 from ..model.effects import resolve
-from ..model.sensor import Sensor
-from ..model.terms import Term
 from ..outputs import atomic_write_text, output_folder
 from .discovered_file import FILE_NAME, term_file
-from .discovered_source import (CLASS_NAME, TermSpec, class_source, coefficient_name, expression, module_source,
+from .discovered_source import (CLASS_NAME, TARGET, TermSpec, class_source, coefficient_name, expression, module_source,
                                 printed, term_source)
 from .discovery import Discovery
+from .judge import (bounds_for, contribution_shares, holdout_residuals, holdout_rmse, judge, refit,
+                    replay_laps, replay_values)
 from .features import Feature, FeatureSampler, feature_library
 from .library import Screen, composed_library, screen
 from .reading import FormChoice, ResponseSampler, choose_form, reading_library, reading_sampler
 from .rounds import header, merged, named as named_classes, param_names, revalued, round_summary, with_shape
 from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
-from .verdict import FLOOR_MARGIN, noise_floor
+from .verdict import FLOOR_MARGIN
 from .workers import default_workers, map_corners
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -63,50 +64,15 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["CLASS_NAME", "FILE_NAME", "Discovery", "TermSpec", "class_source", "discover", "discover_corners",
            "expression", "holdout_rmse", "module_source", "term_source"]
 
-#: a discovered term is kept when it lowers the held-out RMSE by at least this share
-MIN_HOLDOUT_GAIN = 0.05
 #: the regression must explain this share of the missing heat's variance (lap-wise cross-validated)
 #: before a term is written and refitted
 MIN_CV_SHARE = 0.01
-#: solver tolerance of the refit (the discovered term is a proposal: ``tyrefit fit --add`` refits it)
-REFIT_TOL = 1e-6
 #: solver tolerance of the refit that gives the reading's sensitivities (only their span is used)
 JACOBIAN_TOL = 1e-3
-#: a coefficient's bounds in the written term: this many times its estimate either side
-BOUND_FACTOR = 10.0
 #: a feature whose refitted heat is below this share of the largest one's (RMS) is dropped
 MIN_CONTRIBUTION_SHARE = 0.05
 #: most rounds of discovery on what the kept effects leave
 MAX_ROUNDS = 3
-#: most points of the held-out series kept for the report's figure
-SERIES_POINTS = 3000
-
-
-def _bounds(features: Sequence[Feature], coef: np.ndarray) -> dict[str, tuple[float, float]]:
-    out = {}
-    for f, c in zip(features, coef):
-        half = BOUND_FACTOR * max(abs(float(c)), 1e-12)
-        out[coefficient_name(f)] = (-half, half)
-    return out
-
-
-# ----------------------------------------------------------------- held-out replay
-def _replay(tel: "Telemetry", fm: FittedModel, corner: str, laps: Sequence[int]) -> CornerFit:
-    """The fitted model over ``laps``, its initial state estimated on them."""
-    return replay(fm, tel, corner, laps=laps, initial="estimate", estimate_on=laps).fit
-
-
-def holdout_rmse(tel: "Telemetry", fm: FittedModel, cf: CornerFit, fit_laps: Sequence[int],
-                 holdout_laps: Sequence[int]) -> float:
-    """RMSE on the held-out laps with every parameter of ``fm`` and the initial state of ``cf`` held.
-
-    The stint is simulated from the start of the first fit lap through the last
-    held-out lap, so the held-out laps start from the state the model carries there.
-    """
-    first = min(fit_laps)
-    span = [lp for lp in tel.lap_numbers if first <= lp <= max([*fit_laps, *holdout_laps])]
-    rmse = replay(fm, tel, cf.corner, laps=span, initial=dict(cf.initial_states[0])).rmse_on(holdout_laps)
-    return math.nan if rmse is None else rmse
 
 
 # ----------------------------------------------------------------- main
@@ -194,22 +160,10 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
         atomic_write_text(path, module_source(named, f"held-out series of corner {corner}"))
         model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
         fl, hl = list(result.fit_laps), list(result.holdout_laps)
-        series = {"baseline": _holdout_residuals(tel, base, corner, fl, hl),
-                  "discovered": _holdout_residuals(tel, base.with_corner(corner, model, result.refit_values),
+        series = {"baseline": holdout_residuals(tel, base, corner, fl, hl),
+                  "discovered": holdout_residuals(tel, base.with_corner(corner, model, result.refit_values),
                                                    corner, fl, hl)}
     return replace(result, holdout_series=series)
-
-
-def _holdout_residuals(tel: "Telemetry", fm: FittedModel, corner: str, fit_laps: list[int],
-                       holdout_laps: list[int]) -> dict[str, list[float]]:
-    """Time and residual (model - measured) on the held-out laps, the stint replayed from the first fit lap
-    with its initial state estimated on the fit laps; at most ``SERIES_POINTS`` points."""
-    span = [lp for lp in tel.lap_numbers if min(fit_laps) <= lp <= max([*fit_laps, *holdout_laps])]
-    res = replay(fm, tel, corner, laps=span, initial="estimate", estimate_on=fit_laps).fit.residuals
-    keep = np.isin(res["lap"].to_numpy(), holdout_laps)
-    t, r = res["time"].to_numpy()[keep], res["residual"].to_numpy()[keep]
-    step = max(1, t.size // SERIES_POINTS)
-    return {"time": [float(v) for v in t[::step]], "residual": [float(v) for v in r[::step]]}
 
 
 def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
@@ -245,7 +199,7 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     taken = set(base.model.default_parameters(corner).keys())
     lib = _free(list(features) if features is not None else feature_library(tel.lap_length()), taken)
     rlib = _free(list(reading_features) if reading_features is not None else reading_library(tel.lap_length()), taken)
-    cf = _replay(tel, base, corner, fl)
+    cf = replay_laps(tel, base, corner, fl)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
     base_hold = holdout_rmse(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
@@ -256,7 +210,7 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     runner, runner_err = runners.get(kind, ([], math.nan))
     common = dict(corner=corner, class_name=CLASS_NAME, baseline_rmse_C=cf.rmse, baseline_holdout_rmse_C=base_hold,
                   noise_floor_C=floor, cv_error_W=cv_err, cv_error_empty_W=cv_empty, fit_laps=tuple(fl),
-                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary() if choice else {},
+                  holdout_laps=tuple(hl), kind=kind, form_cv_error_C=choice.summary(),
                   library={k: {"generated": v.generated, "surviving": v.surviving} for k, v in screens.items()},
                   runner_up={"features": [f.name for f in runner], "law": " + ".join(printed(f) for f in runner),
                              "cv_error": runner_err} if runner else {},
@@ -272,17 +226,16 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     for f in chosen:
         start.update({sp.name: sp.value for sp in f.shape})
     regression = dict(start)
-    what = "the missed sensor reading" if kind == "sensor" else "the missing tread heat"
-    header = (f"Discovered by tyrefit (sparse regression of {what}), corner {corner}, fit laps {fl}, "
+    header = (f"Discovered by tyrefit (sparse regression of {TARGET[kind]}), corner {corner}, fit laps {fl}, "
               f"held-out laps {hl}.")
     folder = output_folder(out_dir, "discovery folder") if out_dir is not None else None
     dropped: list[str] = []
     with _TermFile(folder) as (path, note):
-        bounds = _bounds(chosen, [start[coefficient_name(f)] for f in chosen])
+        bounds = bounds_for(chosen, [start[coefficient_name(f)] for f in chosen])
         atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind, name=name))
-        values, stderr, refit_rmse, hold, converged = _refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), start,
-                                                     fl, hl)
-        share = _contribution_shares(smp, chosen, values)
+        values, stderr, refit_rmse, hold, converged = refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"),
+                                                             start, fl, hl, {coefficient_name(f) for f in chosen})
+        share = contribution_shares(smp, chosen, values)
         small = [f for f, sh in zip(chosen, share) if sh < MIN_CONTRIBUTION_SHARE]
         if small and len(small) < len(chosen):
             # a feature the refit leaves with a negligible share of the effect is dropped; the others
@@ -292,11 +245,11 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
             start = {k: values[k] for f in chosen for k in [coefficient_name(f), *(sp.name for sp in f.shape)]}
             bounds = {coefficient_name(f): bounds[coefficient_name(f)] for f in chosen}
             atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind, name=name))
-            refit_rmse, hold = _replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values, fl, hl)
+            refit_rmse, hold = replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values, fl, hl)
         spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind, name)
         if folder is not None:
             atomic_write_text(path, module_source([(spec, CLASS_NAME)], header))
-    kept, why = _judge(converged, base_hold, hold, floor)
+    kept, why = judge(converged, base_hold, hold, floor)
     channels = tuple(sorted({ch for f in chosen for ch in f.channels}))
     return Discovery(expression=expression(chosen), file=str(path) if folder is not None else None,
                      features=tuple(f.name for f in chosen), channels=channels,
@@ -311,11 +264,13 @@ def _free(features: list[Feature], taken: set[str]) -> list[Feature]:
     return [f for f in features if not param_names([f]) & taken]
 
 
-def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen]) -> list[Feature]:
-    """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in ``screens``)."""
+def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen],
+              key: str | None = None) -> list[Feature]:
+    """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in
+    ``screens[key]``, ``key`` the form's name by default)."""
     taken = set(sampler.base.model.default_parameters().keys())
     found = screen(sampler, _free(composed_library(sampler, form), taken))
-    screens[form] = found
+    screens[key or form] = found
     names = {f.name for f in lib}
     return lib + [f for f in found.kept if f.name not in names]
 
@@ -323,42 +278,47 @@ def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: d
 def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[int], sampler: FeatureSampler,
              lib: list[Feature], rlib: list[Feature], max_terms: int, min_cv_share: float,
              screens: dict[str, Screen] | None = None, notes: dict | None = None
-             ) -> tuple[str, list[Feature], FeatureSampler, FormChoice | None, float, float]:
-    """The form to write, its features (shapes refined), its sampler, the comparison of the forms
-    (None without a sensor library) and the tread regression's cross-validated errors [W].
-    ``screens`` receives the screens of the composed sensor library, ``notes`` each form's runner-up.
+             ) -> tuple[str, list[Feature], FeatureSampler, FormChoice, float, float]:
+    """The form to write, its features (shapes refined), its sampler, the comparison of the forms and
+    the heat regression's cross-validated errors (of the form written, or the tread's; and the empty
+    model's) [degC].  ``screens`` receives the screens of the composed libraries, ``notes`` each form's
+    runner-up.
 
-    The shapes are refined only for a form that may win (:meth:`~.reading.FormChoice.contenders`);
-    when a form refined alone falls behind the other, the other is refined too and they are
-    compared again.
+    Every form is regressed in the reading's space: a tread heat and a carcass heat through the
+    tread's linearised answer (:func:`~.reading.tread_response`), a sensor offset as it is.  The
+    shapes are refined only for a form that may win (:meth:`~.reading.FormChoice.contenders`); when a
+    form refined alone falls behind another, that one is refined too and they are compared again.
     """
     reading = reading_sampler(sampler, _reading_jacobian(tel, base, corner, fit_laps))
-    response = ResponseSampler(sampler, reading)
-    if screens is not None:
-        lib = _screened(response, lib, "term", screens)
-    heat, cv_err, cv_empty, runner = _support(response, lib, max_terms, min_cv_share)
-    if notes is not None:
-        notes["term"] = runner
-    if not rlib:
-        heat, cv_err = _refine(response, heat, cv_err)
-        return "term", heat, response, None, cv_err, cv_empty
-    if screens is not None:
-        rlib = _screened(reading, rlib, "sensor", screens)
-    sensor, _, _, runner = _support(reading, rlib, max_terms, min_cv_share)
-    if notes is not None:
-        notes["sensor"] = runner
-    found = {"term": heat, "sensor": sensor}
-    samplers = {"term": response, "sensor": reading}
-    choice = choose_form(reading, sampler, found["term"], found["sensor"])
+    samplers = {"term": ResponseSampler(sampler, reading), "carcass": ResponseSampler(sampler, reading, "carcass")}
+    libs = {"term": lib, "carcass": lib}
+    if rlib:
+        samplers["sensor"], libs["sensor"] = reading, rlib
+    found: dict[str, list[Feature]] = {}
+    errors: dict[str, float] = {}
+    cv_empty = math.nan
+    for kind, smp in samplers.items():
+        form_lib = libs[kind]
+        if screens is not None:
+            form_lib = _screened(smp, form_lib, "sensor" if kind == "sensor" else "term", screens, kind)
+        found[kind], errors[kind], empty, runner = _support(smp, form_lib, max_terms, min_cv_share)
+        cv_empty = empty if kind == "term" else cv_empty
+        if notes is not None:
+            notes[kind] = runner
+
+    def proposals() -> dict:
+        return {k: (samplers[k], found[k]) for k in samplers}
+
+    choice = choose_form(reading, proposals())
     todo, refined = set(choice.contenders()), set()
     while todo:
         for kind in sorted(todo):
-            found[kind], err = _refine(samplers[kind], found[kind], cv_err if kind == "term" else math.nan)
-            cv_err = err if kind == "term" else cv_err
+            found[kind], errors[kind] = _refine(samplers[kind], found[kind], errors[kind])
         refined |= todo
-        choice = choose_form(reading, sampler, found["term"], found["sensor"])
+        choice = choose_form(reading, proposals())
         todo = {choice.kind} - refined
-    return choice.kind, found[choice.kind], samplers[choice.kind], choice, cv_err, cv_empty
+    heat = "term" if choice.kind == "sensor" else choice.kind
+    return choice.kind, found[choice.kind], samplers[choice.kind], choice, errors[heat], cv_empty
 
 
 def _support(sampler: FeatureSampler, lib: Sequence[Feature], max_terms: int, min_cv_share: float
@@ -389,57 +349,6 @@ def _reading_jacobian(tel: "Telemetry", base: FittedModel, corner: str, fit_laps
               options=FitOptions(fix=fixed, start=base.values(corner), estimate_tread0=True, tol=JACOBIAN_TOL, gaps=base.gaps,
                                  threads=1))[corner]
     return res.jacobian[: res.n_samples]
-
-
-def _judge(converged: bool, base_hold: float, hold: float, floor: float) -> tuple[bool, str]:
-    """Whether a refitted discovery is kept, and why (the held-out laps and the noise floor decide)."""
-    gain = (base_hold - hold) / base_hold if base_hold > 0 else 0.0
-    structured = base_hold > (1.0 + FLOOR_MARGIN) * floor if math.isfinite(floor) else True
-    kept = bool(converged and gain >= MIN_HOLDOUT_GAIN and structured)
-    if not converged:
-        why = "the refit with the discovered term did not converge"
-    elif not structured:
-        why = (f"the baseline's held-out RMSE {base_hold:.3f} degC is within {100 * FLOOR_MARGIN:.0f} % of the "
-               f"noise floor {floor:.3f} degC: nothing to discover")
-    elif gain < MIN_HOLDOUT_GAIN:
-        why = (f"held-out RMSE {base_hold:.3f} -> {hold:.3f} degC ({-100 * gain:+.1f} %), less than the "
-               f"{100 * MIN_HOLDOUT_GAIN:.0f} % a kept term must gain: overfitting the fit laps")
-    else:
-        why = f"held-out RMSE {base_hold:.3f} -> {hold:.3f} degC ({-100 * gain:+.1f} %)"
-    return kept, why
-
-
-def _refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, start: dict[str, float],
-           fit_laps: list[int], holdout_laps: list[int]
-           ) -> tuple[dict[str, float], dict[str, float | None], float, float, bool]:
-    """Refit the baseline's free parameters with the discovered term (or sensor); its values, their standard
-    errors, the RMSEs and convergence."""
-    fixed = base.held(corner)
-    model = base.model.add(term).build()
-    res = fit(tel, model=model, corners=[corner], laps=fit_laps,
-              options=FitOptions(fix=fixed, start={**base.values(corner), **start}, estimate_tread0=True, gaps=base.gaps,
-                                 tol=REFIT_TOL, threads=1))[corner]
-    values = {n: e.value for n, e in res.params.items()}
-    stderr = {n: e.stderr for n, e in res.params.items()}
-    hold = holdout_rmse(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
-    return values, stderr, res.rmse, hold, res.converged
-
-
-def _replay_values(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, values: dict[str, float],
-                   fit_laps: list[int], holdout_laps: list[int]) -> tuple[float, float]:
-    """RMSE on the fit laps and on the held-out laps of the baseline plus ``term``, every value held."""
-    fm = base.with_corner(corner, base.model.add(term), values)
-    cf = _replay(tel, fm, corner, fit_laps)
-    return cf.rmse, holdout_rmse(tel, fm, cf, fit_laps, holdout_laps)
-
-
-def _contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], values: dict[str, float]
-                         ) -> list[float]:
-    """Each feature's RMS effect (refitted coefficient x feature: heat, or reading) over the largest one's."""
-    Phi = sampler.evaluate(features, values)
-    rms = [abs(values[coefficient_name(f)]) * float(np.sqrt(np.mean(Phi[:, i] ** 2))) for i, f in enumerate(features)]
-    top = max(rms) if rms else 0.0
-    return [r / top if top > 0 else 0.0 for r in rms]
 
 
 class _TermFile:

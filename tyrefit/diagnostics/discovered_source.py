@@ -1,6 +1,7 @@
 """The text of ``discovered.py``: a discovered effect written as a ready ``Term`` or ``Sensor`` class.
 
 A *term* (``kind="term"``) adds a tread heat flow, ``Q = sum_i k_i * feature_i`` [W]; a
+*carcass* term (``kind="carcass"``) adds that heat to the carcass; a
 *sensor* (``kind="sensor"``) adds an offset to the reading, ``y = T + sum_i k_i * feature_i``
 [K].  Each coefficient and each shape value (a threshold, the edges of a stretch of
 track) is one ``Parameter`` of the class, so ``tyrefit fit --add DIR/discovered.py:Name``
@@ -26,15 +27,19 @@ SENSOR_FLOW_CLASSES = {"friction": "Friction", "convection": "Convection", "trac
 #: class name of a discovered term or sensor
 CLASS_NAME = "Discovered"
 #: the forms a discovered effect is written in
-KINDS = ("term", "sensor")
+KINDS = ("term", "carcass", "sensor")
 #: the unit a coefficient multiplies its feature's unit into, by kind
-COEFFICIENT_UNIT = {"term": "W", "sensor": "K"}
+COEFFICIENT_UNIT = {"term": "W", "carcass": "W", "sensor": "K"}
+#: what the regression of each kind explains, for the written file's header
+TARGET = {"term": "the missing tread heat", "carcass": "the missing carcass heat", "sensor": "the missed sensor reading"}
+#: the left-hand side of a printed law, by kind
+LAW_LHS = {"term": "Q = ", "carcass": "Q_carcass = ", "sensor": "reading = T_tread + "}
 
 
 @dataclass(frozen=True)
 class TermSpec:
-    """What a discovered class is written from: a tread heat (``kind="term"``) or a reading offset
-    (``kind="sensor"``)."""
+    """What a discovered class is written from: a tread heat (``kind="term"``), a carcass heat
+    (``kind="carcass"``) or a reading offset (``kind="sensor"``)."""
 
     corner: str
     features: tuple[Feature, ...]
@@ -73,8 +78,7 @@ def printed(feature: Feature, values: dict[str, float] | None = None) -> str:
 
 def law(spec: "TermSpec") -> list[str]:
     """The discovered law in symbols and words, one line per coefficient and shape value, with units."""
-    lhs = "reading = T_tread + " if spec.kind == "sensor" else "Q = "
-    out = [lhs + " + ".join(f"{coefficient_name(f)} * {printed(f, spec.values)}" for f in spec.features)]
+    out = [LAW_LHS[spec.kind] + " + ".join(f"{coefficient_name(f)} * {printed(f, spec.values)}" for f in spec.features)]
     for f in spec.features:
         k = coefficient_name(f)
         out.append(f"{k} = {spec.values[k]:.4g} {coefficient_unit(f, spec.kind)}: {f.note or f.name}")
@@ -114,8 +118,9 @@ def class_source(spec: TermSpec, class_name: str = CLASS_NAME) -> str:
         head = f'class {class_name}(Sensor):\n{doc}\n    name = "{spec.term_name}"\n'
         method = f"    def output(self, x, signal):\n        return signal + ({body})\n"
     else:
-        doc = _docstring(f"Discovered tread heat of corner {spec.corner}: {summary}.", spec)
-        head = f'class {class_name}(Term):\n{doc}\n    name = "{spec.term_name}"\n    into = {{"tread": +1}}\n'
+        where = "carcass" if spec.kind == "carcass" else "tread"
+        doc = _docstring(f"Discovered {where} heat of corner {spec.corner}: {summary}.", spec)
+        head = f'class {class_name}(Term):\n{doc}\n    name = "{spec.term_name}"\n    into = {{"{where}": +1}}\n'
         method = f"    def heat(self, x):\n        return ({body})\n"
     return f"{head}    parameters = (\n{chr(10).join(params)}\n    )\n\n{method}"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .discovered_source import TermSpec, coefficient_name, coefficient_unit, law
+from .discovered_source import LAW_LHS, TermSpec, coefficient_name, coefficient_unit, law
 
 __all__ = ["Discovery"]
 
@@ -41,10 +41,10 @@ class Discovery:
     holdout_laps: tuple[int, ...] = ()
     #: features the regression chose that the refit left with a negligible share of the heat
     dropped: tuple[str, ...] = ()
-    #: "term" (a tread heat) or "sensor" (an offset of the reading): the form written
+    #: "term" (a tread heat), "carcass" (a carcass heat) or "sensor" (an offset of the reading): the form written
     kind: str = "term"
     #: lap-wise cross-validated error of each form on what the reading misses [degC]:
-    #: {"term": ..., "sensor": ..., "none": ...} (the lower of term and sensor is the form written)
+    #: {"term": ..., "carcass": ..., "sensor": ..., "none": ...} (the lowest of the forms is the one written)
     form_cv_error_C: dict[str, float] = field(default_factory=dict)
     #: what the class is written from (None when nothing was refitted)
     spec: TermSpec | None = field(default=None, repr=False, compare=False)
@@ -92,6 +92,11 @@ class Discovery:
         return units
 
     @property
+    def law_lhs(self) -> str:
+        """The left-hand side of the printed law: ``Q = ``, ``Q_carcass = `` or ``reading = T_tread + ``."""
+        return LAW_LHS[self.kind]
+
+    @property
     def law(self) -> list[str]:
         """The law in symbols and words with the refitted values and units (:func:`~.discovered_source.law`)."""
         return [line for spec in self.specs for line in law(spec)]
@@ -109,7 +114,7 @@ class Discovery:
 
         values = ", ".join(one(k, v) for k, v in self.coefficients.items())
         verdict = "kept" if self.kept else "NOT kept"
-        lhs = "reading = T_tread + " if self.kind == "sensor" else "Q_discovered = "
+        lhs = {"sensor": "reading = T_tread + ", "carcass": "Q_carcass = "}.get(self.kind, "Q_discovered = ")
         words = f"\n  law: {self.law[0]}" if self.law else ""
         return (f"corner {self.corner}: {lhs}{self.expression}{words}\n  {values}\n"
                 f"  refit RMSE {self.refit_rmse_C:.3f} degC (baseline {self.baseline_rmse_C:.3f}), held-out "

@@ -40,6 +40,11 @@ READING_ALPHA_THRESHOLDS = (0.05, 0.1)
 #: at the library's shapes, a form whose cross-validated error is more than this many times the other's
 #: cannot win: its shapes are not refined (see ``FormChoice.contenders``)
 FORM_MARGIN = 1.5
+#: forms whose cross-validated errors differ by less than this share explain the reading equally well: the
+#: simpler wins, in the order tread heat, carcass heat (the tread heat seen through the carcass), sensor
+FORM_TIE = 0.05
+#: where a heat form's heat enters the balance, and the phrase for it
+HEAT_FORMS = {"tread": "the tread", "carcass": "the carcass"}
 
 _SPEED = 'x.u("speed")'
 
@@ -97,13 +102,14 @@ def reading_sampler(sampler: FeatureSampler, jacobian: np.ndarray) -> FeatureSam
     return sampler.with_target(sampler.missed_reading, J, sampler.modelled)
 
 
-def tread_response(sampler: FeatureSampler, Q: np.ndarray) -> np.ndarray:
-    """The modelled tread's answer [K] to extra tread heats ``Q`` (samples x k) [W].
+def tread_response(sampler: FeatureSampler, Q: np.ndarray, into: str = "tread") -> np.ndarray:
+    """The modelled tread's answer [K] to extra heats ``Q`` (samples x k) [W] into the tread or the carcass.
 
-    The tread/carcass balance linearised along the replay: ``m_t c_t dT' = Q - G dT + G_c dC``
-    and ``m_c c_c dC' = G_c (dT - dC)``, ``G`` the tread's conductance to air, track and
-    carcass and ``G_c`` that to the carcass; the tread step is exact for ``Q`` and ``dC`` held
-    over a sample step.  Both start from 0 in every segment (the absorbed initial states
+    The tread/carcass balance linearised along the replay: ``m_t c_t dT' = Q_t - G dT + G_c dC``
+    and ``m_c c_c dC' = G_c (dT - dC) + Q_c``, ``G`` the tread's conductance to air, track and
+    carcass and ``G_c`` that to the carcass; the tread step is exact for ``Q_t`` and ``dC`` held
+    over a sample step, the carcass step explicit.  ``into``: where ``Q`` enters, "tread" (``Q_t``)
+    or "carcass" (``Q_c``).  Both start from 0 in every segment (the absorbed initial states
     take the rest).
 
     The step is ``s_j = M_j s_(j-1) + b_j q_j`` with ``s = (dT, dC)``.  It is solved block by
@@ -111,6 +117,8 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray) -> np.ndarray:
     with ``P_j = M_j ... M_1`` (well conditioned over a block), for every block and heat at once;
     the blocks are then chained.
     """
+    if into not in HEAT_FORMS:
+        raise TyrefitError(f"a heat enters {' or '.join(HEAT_FORMS.values())}, not {into!r}")
     Q = np.asarray(Q, dtype=float).reshape(sampler.t.size, -1)
     G, mc = sampler.conductance, sampler.heat_capacity
     gc, mcc = sampler.carcass_conductance, sampler.carcass_capacity
@@ -123,7 +131,7 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray) -> np.ndarray:
         M = np.empty((seg.size, 2, 2))
         M[:, 0, 0], M[:, 0, 1] = a, b * gc
         M[:, 1, 0], M[:, 1, 1] = c * a, 1.0 - c + c * b * gc
-        B = np.column_stack([b, c * b])
+        B = np.column_stack([b, c * b]) if into == "tread" else np.column_stack([np.zeros(seg.size), h / mcc])
         for lo in range(0, Q.shape[1], RESPONSE_COLUMNS):
             out[seg, lo:lo + RESPONSE_COLUMNS] = _chained(M, B, Q[seg, lo:lo + RESPONSE_COLUMNS])
     return out
@@ -164,39 +172,37 @@ def _chained(M: np.ndarray, B: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FormChoice:
-    """Which form explains the reading better in lap-wise cross-validation, and the errors [degC]."""
+    """Which form explains the reading best in lap-wise cross-validation, and each form's error [degC]."""
 
     kind: str
-    cv_error_term_C: float
-    cv_error_sensor_C: float
+    #: cross-validated error of each form proposed ("term", "carcass", "sensor") [degC]
+    errors: dict[str, float]
     cv_error_empty_C: float
 
     def summary(self) -> dict:
-        return {"term": self.cv_error_term_C, "sensor": self.cv_error_sensor_C, "none": self.cv_error_empty_C}
+        return {**self.errors, "none": self.cv_error_empty_C}
 
     def contenders(self, margin: float = FORM_MARGIN) -> tuple[str, ...]:
-        """The forms that may still win once their shapes are refined: the better one alone when the
-        other's error is more than ``margin`` times its own, otherwise both."""
-        errors = {"term": self.cv_error_term_C, "sensor": self.cv_error_sensor_C}
-        other = "sensor" if self.kind == "term" else "term"
-        return (self.kind,) if errors[other] > margin * errors[self.kind] else ("term", "sensor")
+        """The forms that may still win once their shapes are refined: those whose error is at most
+        ``margin`` times the best one's."""
+        best = self.errors[self.kind]
+        return tuple(k for k, e in self.errors.items() if k == self.kind or e <= margin * best)
 
 
-def choose_form(reading: FeatureSampler, heat: FeatureSampler, term: Sequence[Feature],
-                sensor: Sequence[Feature]) -> FormChoice:
-    """``"sensor"`` when the sensor form's features (``sensor``, on ``reading``) explain what the reading
-    misses better than the tread heat's (``term``, on ``heat``, through :func:`tread_response`);
-    otherwise ``"term"``.  A form without features scores the empty model's error."""
+def choose_form(reading: FeatureSampler, proposals: dict[str, tuple[object, Sequence[Feature]]]) -> FormChoice:
+    """The form whose features explain what the reading misses best: ``proposals`` maps each form to its
+    sampler in the reading's space (a :class:`ResponseSampler` for a heat, ``reading`` for the sensor)
+    and its features.  A form without features scores the empty model's error.  Forms whose errors are
+    within ``FORM_TIE`` of each other explain the reading equally well, and the earlier in ``proposals``
+    wins: a later form must be ``FORM_TIE`` better than the one chosen so far."""
     empty = cv_errors(RegressionData(np.zeros((reading.target.size, 0)), reading.target, reading.laps,
                                      reading.absorbed))[1]
-    term_err = sensor_err = empty
-    if term:
-        answer = reading.usable(tread_response(heat, heat.values(term)))
-        term_err = cv_errors(RegressionData(answer, reading.target, reading.laps, reading.absorbed))[0]
-    if sensor:
-        sensor_err = cv_errors(reading.data(sensor))[0]
-    kind = "sensor" if sensor and sensor_err < term_err else "term"
-    return FormChoice(kind, term_err, sensor_err, empty)
+    errors = {k: (cv_errors(smp.data(list(feats)))[0] if feats else empty) for k, (smp, feats) in proposals.items()}
+    kind = next(iter(errors))
+    for k, e in errors.items():
+        if e < (1.0 - FORM_TIE) * errors[kind]:
+            kind = k
+    return FormChoice(kind, errors, empty)
 
 
 #: answers a :class:`ResponseSampler` keeps before it forgets them all
@@ -215,8 +221,8 @@ class ResponseSampler:
     the tread's error, which no heat feature should explain; the reading does not.
     """
 
-    def __init__(self, heat: FeatureSampler, reading: FeatureSampler) -> None:
-        self.heat, self.reading = heat, reading
+    def __init__(self, heat: FeatureSampler, reading: FeatureSampler, into: str = "tread") -> None:
+        self.heat, self.reading, self.into = heat, reading, into
         self.target, self.absorbed, self.laps = reading.target, reading.absorbed, reading.laps
         self.base, self.tel, self.corner, self.ok, self.t = heat.base, heat.tel, heat.corner, heat.ok, heat.t
         self._cache: dict[tuple, np.ndarray] = {}
@@ -233,7 +239,8 @@ class ResponseSampler:
             self._cache.clear()
         todo = {k: f for k, f in zip(keys, features) if k not in self._cache}
         if todo:
-            answer = self.reading.usable(tread_response(self.heat, self.heat.values(list(todo.values()), shape)))
+            answer = self.reading.usable(tread_response(self.heat, self.heat.values(list(todo.values()), shape),
+                                                        self.into))
             self._cache.update({k: answer[:, i] for i, k in enumerate(todo)})
         out = np.zeros((self.target.size, len(features)))
         for j, k in enumerate(keys):
@@ -244,7 +251,7 @@ class ResponseSampler:
                                ) -> tuple[np.ndarray, np.ndarray]:
         Q, J = self.heat.raw_with_jacobian(features, shape)
         n, k, m = J.shape
-        answer = self.reading.usable(tread_response(self.heat, np.column_stack([Q, J.reshape(n, -1)])))
+        answer = self.reading.usable(tread_response(self.heat, np.column_stack([Q, J.reshape(n, -1)]), self.into))
         return answer[:, :k], answer[:, k:].reshape(-1, k, m)
 
     def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:

@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .discovered_source import TermSpec, coefficient_name, expression
+from .discovered_source import TARGET, TermSpec, coefficient_name, expression
 from .discovery import Discovery
 from .features import Feature
 
@@ -21,8 +21,7 @@ __all__ = ["header", "merged", "named", "param_names", "revalued", "round_summar
 
 
 def header(d: Discovery) -> str:
-    what = "the missed sensor reading" if d.kind == "sensor" else "the missing tread heat"
-    return (f"Discovered by tyrefit (sparse regression of {what}), corner {d.corner}, fit laps {list(d.fit_laps)}, "
+    return (f"Discovered by tyrefit (sparse regression of {TARGET[d.kind]}), corner {d.corner}, fit laps {list(d.fit_laps)}, "
             f"held-out laps {list(d.holdout_laps)}.")
 
 

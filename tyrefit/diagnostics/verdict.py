@@ -18,9 +18,6 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..fitting.noise import MAD_TO_SIGMA, MIN_DIFFERENCES, NEIGHBOUR_GAP, SECOND_DIFFERENCE_GAIN, noise_floor
 from ..model import effects as fx
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -219,7 +219,7 @@ def _discovery_box(disc) -> str:
     kept = ("<b>kept</b>" if disc.kept else "<b>not kept</b>")
     adds = " ".join(f"--add {_e(disc.file)}:{_e(c)}" for c in disc.classes)
     use = f"<p>Add it with <code>tyrefit fit FILE {adds}</code></p>" if disc.kept and disc.file else ""
-    lhs = "reading = T_tread + " if disc.kind == "sensor" else "Q = "
+    lhs = disc.law_lhs
     law = "<br>".join(_e(line) for line in disc.law)
     return (f"<div class=box><b>Discovery</b> ({_e(disc.kind)}): "
             f"<code>{lhs}{_e(disc.expression)}</code><br><code>{law}</code><br>{coef}<br>"
