@@ -419,11 +419,11 @@ def test_a_refit_whose_start_leaves_the_model_range_starts_again_smaller(synth_c
         fit(tel, model=fm.model.add(RunawayHeat()).build(), corners=[CORNER], laps=FIT_LAPS,
             options=FitOptions(fix=fm.held(CORNER), start={**fm.values(CORNER), **start}, estimate_tread0=True))
     assert START_SCALES[-1] == 0.0
-    values, _, rmse, hold, _ = refit(tel, fm, CORNER, RunawayHeat(), start, FIT_LAPS, HOLDOUT, {"k_runaway"})
+    values, _, rmse, hold, _, series = refit(tel, fm, CORNER, RunawayHeat(), start, FIT_LAPS, HOLDOUT, {"k_runaway"})
     # from a start of 0 the solver keeps the heat small and the fit near the baseline's, instead of failing
     assert abs(values["k_runaway"]) * math.exp(120.0 / 2.0) < 1e3
     assert rmse < 1.1 * base[CORNER].rmse
-    assert math.isfinite(hold)
+    assert math.isfinite(hold) and len(series["time"]) == len(series["residual"]) > 0
 
 
 def test_forms_that_explain_the_reading_equally_well_go_to_the_simpler():

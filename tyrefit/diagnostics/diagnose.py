@@ -372,6 +372,8 @@ def diagnose(tel: "Telemetry", params: FittedModel | FitResult, *, corners: Sequ
     by_name = {e.name: e for e in cand_effects}
     n_tests = max(1, len(cand_effects) * len(bases))
     L = tel.lap_length()
+    # discovery's workers fork now, before this process starts threads, and run while the corners are diagnosed
+    jobs = _start_discovery(tel, fm, list(bases), holdout_laps) if discover is not None else None
     # compile the shared models once, before the threads start
     cand_list = [e for e in cand_effects]
     fm.model.add(*[e for e in cand_list if e.name not in fm.model.term_names]).build().kernels
@@ -386,14 +388,19 @@ def diagnose(tel: "Telemetry", params: FittedModel | FitResult, *, corners: Sequ
 
     items = list(bases.items())
     threads = min(len(items), os.cpu_count() or 1)
-    if threads > 1:
-        with ThreadPoolExecutor(threads) as pool:
-            done = list(pool.map(one, items))
-    else:
-        done = [one(i) for i in items]
+    try:
+        if threads > 1:
+            with ThreadPoolExecutor(threads) as pool:
+                done = list(pool.map(one, items))
+        else:
+            done = [one(i) for i in items]
+    except BaseException:
+        if jobs is not None:
+            jobs.close()
+        raise
     out = {d.corner: d for d in done}
-    if discover is not None:
-        out = _with_discovery(tel, fm, out, discover, holdout_laps, th.candidate_alpha)
+    if jobs is not None:
+        out = _with_discovery(tel, out, discover, jobs, th.candidate_alpha)
     return Diagnosis(out, tel.meta.source, fm.source, th, n_tests)
 
 
@@ -417,18 +424,28 @@ def discovery_laps(tel: "Telemetry", holdout_laps: Sequence[int] | None = None) 
     return fit_laps, held
 
 
-def _with_discovery(tel, params, out: dict[str, CornerDiagnosis], folder, holdout_laps, alpha):
-    """Discovery on the corners whose error no input candidate explains (a heat term written for an
-    input error would be wrong physics); the others say so and which inputs were estimated."""
+def _start_discovery(tel, fm: FittedModel, corners: list[str], holdout_laps):
+    """Discovery of every corner started in worker processes (:func:`~.discover.start_discovery`)."""
+    from .discover import start_discovery
+
+    fit_laps, held = discovery_laps(tel, holdout_laps)
+    return start_discovery(tel, fm, corners, fit_laps=fit_laps, holdout_laps=held)
+
+
+def _with_discovery(tel, out: dict[str, CornerDiagnosis], folder, jobs, alpha):
+    """The discoveries of the corners whose error no input candidate explains (a heat term written for
+    an input error would be wrong physics); the others say so and which inputs were estimated, and
+    what discovery found there is dropped, never written."""
     from dataclasses import replace
 
-    from .discover import discover_corners
+    from .discover import write_discoveries
 
     by_input = {c for c, cd in out.items() if cd.candidates and cd.candidates[0].kind == "input"
                 and cd.candidates[0].p_value_corrected < alpha}
-    fit_laps, held = discovery_laps(tel, holdout_laps)
-    rest = [c for c in out if c not in by_input]
-    found = discover_corners(tel, params, rest, fit_laps=fit_laps, holdout_laps=held, out_dir=folder) if rest else {}
+    everything = jobs.results()
+    first = next(iter(everything.values()))
+    found = write_discoveries({c: d for c, d in everything.items() if c not in by_input}, folder,
+                              first.fit_laps, first.holdout_laps)
     estimated = ", ".join(sorted({n.rsplit("_", 1)[0] for n in tel.meta.derived})) or "none"
     skipped = {c: replace(out[c], advice=[*out[c].advice, f"discovery skipped: {out[c].candidates[0].name}, an "
                                           f"input candidate, explains the error (estimated inputs: {estimated})"])

@@ -48,7 +48,7 @@ from .discovered_file import FILE_NAME, term_file
 from .discovered_source import (CLASS_NAME, TARGET, TermSpec, class_source, coefficient_name, expression, module_source,
                                 printed, term_source)
 from .discovery import Discovery
-from .judge import (bounds_for, contribution_shares, holdout_residuals, holdout_rmse, judge, refit,
+from .judge import (bounds_for, contribution_shares, holdout, holdout_rmse, judge, refit,
                     replay_laps, replay_values)
 from .features import Feature, FeatureSampler, feature_library
 from .library import Screen, composed_library, screen
@@ -56,7 +56,7 @@ from .reading import FormChoice, ResponseSampler, choose_form, reading_library, 
 from .rounds import header, merged, named as named_classes, param_names, revalued, round_summary, with_shape
 from .sparse import physical_coefficients, prune, refine_shapes, sparse_choice
 from .verdict import FLOOR_MARGIN
-from .workers import default_workers, map_corners
+from .workers import CornerJobs, default_workers
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
@@ -150,20 +150,7 @@ def discover(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
     if len(history) > 1 and out_dir is not None and result.file is not None:
         atomic_write_text(Path(result.file), module_source(named_classes(result.spec, companions, CLASS_NAME),
                                                            header(result)))
-    if result.spec is None:
-        return result
-    with tempfile.TemporaryDirectory(prefix="tyrefit-final-") as tmp:
-        path = Path(tmp) / FILE_NAME
-        named = named_classes(result.spec, companions, CLASS_NAME)
-        # a header of its own: a module is loaded once per content, and the written file must stay the
-        # one its classes come from
-        atomic_write_text(path, module_source(named, f"held-out series of corner {corner}"))
-        model = base.model.add(*[resolve(f"{path}:{n}") for _, n in named])
-        fl, hl = list(result.fit_laps), list(result.holdout_laps)
-        series = {"baseline": holdout_residuals(tel, base, corner, fl, hl),
-                  "discovered": holdout_residuals(tel, base.with_corner(corner, model, result.refit_values),
-                                                   corner, fl, hl)}
-    return replace(result, holdout_series=series)
+    return result
 
 
 def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: str, *,
@@ -201,7 +188,7 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     rlib = _free(list(reading_features) if reading_features is not None else reading_library(tel.lap_length()), taken)
     cf = replay_laps(tel, base, corner, fl)
     floor = noise_floor(cf.residuals["residual"].to_numpy(), cf.residuals["time"].to_numpy())
-    base_hold = holdout_rmse(tel, base, cf, fl, hl)
+    base_hold, base_series = holdout(tel, base, cf, fl, hl)
     sampler = FeatureSampler(tel, base, corner, cf)
     screens: dict[str, Screen] = {}
     runners: dict[str, tuple[list[Feature], float]] = {}
@@ -233,7 +220,7 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
     with _TermFile(folder) as (path, note):
         bounds = bounds_for(chosen, [start[coefficient_name(f)] for f in chosen])
         atomic_write_text(path, term_source(corner, chosen, start, bounds, header, kind=kind, name=name))
-        values, stderr, refit_rmse, hold, converged = refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"),
+        values, stderr, refit_rmse, hold, converged, series = refit(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"),
                                                              start, fl, hl, {coefficient_name(f) for f in chosen})
         share = contribution_shares(smp, chosen, values)
         small = [f for f, sh in zip(chosen, share) if sh < MIN_CONTRIBUTION_SHARE]
@@ -245,7 +232,8 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
             start = {k: values[k] for f in chosen for k in [coefficient_name(f), *(sp.name for sp in f.shape)]}
             bounds = {coefficient_name(f): bounds[coefficient_name(f)] for f in chosen}
             atomic_write_text(path, term_source(corner, chosen, values, bounds, header, kind=kind, name=name))
-            refit_rmse, hold = replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values, fl, hl)
+            refit_rmse, hold, series = replay_values(tel, base, corner, resolve(f"{path}:{CLASS_NAME}"), values,
+                                                     fl, hl)
         spec = TermSpec(corner, tuple(chosen), {k: values[k] for k in start}, bounds, kind, name)
         if folder is not None:
             atomic_write_text(path, module_source([(spec, CLASS_NAME)], header))
@@ -256,7 +244,8 @@ def _discover_round(tel: "Telemetry", params: FittedModel | FitResult, corner: s
                      coefficients={k: values[k] for k in start}, regression_coefficients=regression,
                      stderr={k: stderr.get(k) for k in start}, refit_values=dict(values), refit_stderr=dict(stderr),
                      refit_rmse_C=refit_rmse, holdout_rmse_C=hold, kept=kept, why=why, dropped=tuple(dropped),
-                     spec=spec, file_note=note if folder is not None else "", **common)
+                     spec=spec, file_note=note if folder is not None else "",
+                     holdout_series={"baseline": base_series, "discovered": series}, **common)
 
 
 def _free(features: list[Feature], taken: set[str]) -> list[Feature]:
@@ -265,11 +254,15 @@ def _free(features: list[Feature], taken: set[str]) -> list[Feature]:
 
 
 def _screened(sampler: FeatureSampler, lib: list[Feature], form: str, screens: dict[str, Screen],
-              key: str | None = None) -> list[Feature]:
+              key: str | None = None, composed: dict[str, list[Feature]] | None = None) -> list[Feature]:
     """``lib`` and the composed features of ``form`` that pass the screen on ``sampler`` (recorded in
-    ``screens[key]``, ``key`` the form's name by default)."""
-    taken = set(sampler.base.model.default_parameters().keys())
-    found = screen(sampler, _free(composed_library(sampler, form), taken))
+    ``screens[key]``, ``key`` the form's name by default; ``composed`` keeps each form's library for the
+    next call)."""
+    composed = {} if composed is None else composed
+    if form not in composed:
+        taken = set(sampler.base.model.default_parameters().keys())
+        composed[form] = _free(composed_library(sampler, form), taken)
+    found = screen(sampler, composed[form])
     screens[key or form] = found
     names = {f.name for f in lib}
     return lib + [f for f in found.kept if f.name not in names]
@@ -297,10 +290,11 @@ def _propose(tel: "Telemetry", base: FittedModel, corner: str, fit_laps: list[in
     found: dict[str, list[Feature]] = {}
     errors: dict[str, float] = {}
     cv_empty = math.nan
+    composed: dict[str, list[Feature]] = {}
     for kind, smp in samplers.items():
         form_lib = libs[kind]
         if screens is not None:
-            form_lib = _screened(smp, form_lib, "sensor" if kind == "sensor" else "term", screens, kind)
+            form_lib = _screened(smp, form_lib, "sensor" if kind == "sensor" else "term", screens, kind, composed)
         found[kind], errors[kind], empty, runner = _support(smp, form_lib, max_terms, min_cv_share)
         cv_empty = empty if kind == "term" else cv_empty
         if notes is not None:
@@ -387,6 +381,16 @@ def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners:
     term then goes to the next free ``discovered-N.py`` and ``file_note`` says so
     (:func:`~.discovered_file.term_file`).
     """
+    jobs = start_discovery(tel, params, corners, fit_laps=fit_laps, holdout_laps=holdout_laps, max_terms=max_terms,
+                           workers=workers)
+    return write_discoveries(jobs.results(), out_dir, fit_laps, holdout_laps)
+
+
+def start_discovery(tel: "Telemetry", params: FittedModel | FitResult, corners: Sequence[str], *,
+                    fit_laps: Sequence[int], holdout_laps: Sequence[int], max_terms: int = 3,
+                    workers: int | None = None) -> CornerJobs:
+    """:func:`discover` of ``corners`` started in worker processes (:class:`~.workers.CornerJobs`): the
+    caller may go on and collect them later (``jobs.results()``, then :func:`write_discoveries`)."""
     wanted = [c for c in corners if c in tel.corners]
     if not wanted:
         raise TyrefitError(f"none of the corners {list(corners)} is usable in the recording")
@@ -395,7 +399,13 @@ def discover_corners(tel: "Telemetry", params: FittedModel | FitResult, corners:
     def one(c: str) -> Discovery:
         return discover(tel, params, c, fit_laps=fit_laps, holdout_laps=holdout_laps, max_terms=max_terms)
 
-    found = map_corners(one, wanted, default_workers(len(wanted)) if workers is None else workers)
+    return CornerJobs(one, wanted, default_workers(len(wanted)) if workers is None else workers)
+
+
+def write_discoveries(found: dict[str, Discovery], out_dir: str | Path | None, fit_laps: Sequence[int],
+                      holdout_laps: Sequence[int]) -> dict[str, Discovery]:
+    """``found`` written to one ``discovered.py`` in ``out_dir`` (see :func:`discover_corners`), each
+    Discovery naming its file and class; ``found`` unchanged without ``out_dir``."""
     if out_dir is None:
         return found
     folder = output_folder(out_dir, "discovery folder")

@@ -44,6 +44,7 @@ from ..model.model import BuiltModel, ThermalModel
 from ..model.parameters import Parameter
 from ..model.simulate import model_inputs
 from ..model.terms import Context, Convection, Deflection, Friction, Term, TrackConduction, TreadCarcass
+from .dense import call, dense_function
 from .heat import missing_heat, smooth, smoothing_window
 from .sparse import RegressionData
 
@@ -427,7 +428,7 @@ class FeatureSampler:
         U, p, cvec = self._arrays(built, values)
         X = self._states(built)
         fn = self._selected(built, [built.term_names.index(term.name) for term in terms], None, X.shape[0])
-        return np.asarray(fn(X.T, U.T, p, cvec)).T
+        return call(fn, X.T, U.T, p, cvec)[0].T
 
     def _built(self, features: Sequence[Feature], alone: bool) -> tuple[list[FeatureTerm], "BuiltModel"]:
         """The feature terms and a model of them (``alone``) or of the baseline plus them, built once per
@@ -447,7 +448,7 @@ class FeatureSampler:
             sym = [ca.SX.sym(name, built.flows.size1_in(i)) for i, name in enumerate(("x", "u", "p", "c"))]
             Q = built.flows(*sym)[idx]
             outs = [Q] if pidx is None else [Q, ca.jacobian(Q, sym[2])[:, pidx]]
-            self._maps[key] = (built, ca.Function("selected_flows", sym, outs).map(n))
+            self._maps[key] = (built, dense_function("selected_flows", sym, outs, n))
         return self._maps[key][1]
 
     def usable(self, v: np.ndarray) -> np.ndarray:
@@ -498,8 +499,8 @@ class FeatureSampler:
         n = X.shape[0]
         idx = [built.term_names.index(term.name) for term in terms]
         pidx = [built.param_names.index(m) for m in names]
-        Q, J = self._selected(built, idx, pidx, n)(X.T, U.T, p, cvec)
-        return np.asarray(Q).T, np.asarray(J).reshape(len(idx), n, len(pidx)).transpose(1, 0, 2)
+        Q, J = call(self._selected(built, idx, pidx, n), X.T, U.T, p, cvec)
+        return Q.T, J.reshape(len(idx), n, len(pidx)).transpose(1, 0, 2)
 
     def data(self, features: Sequence[Feature], shape: dict[str, float] | None = None) -> RegressionData:
         return RegressionData(self.evaluate(features, shape), self.target, self.laps, self.absorbed)

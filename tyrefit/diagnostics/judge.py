@@ -24,7 +24,7 @@ from .verdict import FLOOR_MARGIN
 if TYPE_CHECKING:  # pragma: no cover
     from ..io.telemetry import Telemetry
 
-__all__ = ["MIN_HOLDOUT_GAIN", "bounds_for", "contribution_shares", "holdout_residuals", "holdout_rmse", "judge",
+__all__ = ["MIN_HOLDOUT_GAIN", "bounds_for", "contribution_shares", "holdout", "holdout_rmse", "judge",
            "refit", "replay_laps", "replay_values"]
 
 #: a discovered term is kept when it lowers the held-out RMSE by at least this share
@@ -53,30 +53,31 @@ def replay_laps(tel: "Telemetry", fm: FittedModel, corner: str, laps: Sequence[i
     return replay(fm, tel, corner, laps=laps, initial="estimate", estimate_on=laps).fit
 
 
-def holdout_rmse(tel: "Telemetry", fm: FittedModel, cf: CornerFit, fit_laps: Sequence[int],
-                 holdout_laps: Sequence[int]) -> float:
-    """RMSE on the held-out laps with every parameter of ``fm`` and the initial state of ``cf`` held.
+def holdout(tel: "Telemetry", fm: FittedModel, cf: CornerFit, fit_laps: Sequence[int],
+            holdout_laps: Sequence[int]) -> tuple[float, dict[str, list[float]]]:
+    """RMSE on the held-out laps with every parameter of ``fm`` and the initial state of ``cf`` held, and
+    the held-out laps' residual (model - measured) against time, at most ``SERIES_POINTS`` points (the
+    report's figure of the same replay).
 
     The stint is simulated from the start of the first fit lap through the last
     held-out lap, so the held-out laps start from the state the model carries there.
     """
     first = min(fit_laps)
     span = [lp for lp in tel.lap_numbers if first <= lp <= max([*fit_laps, *holdout_laps])]
-    rmse = replay(fm, tel, cf.corner, laps=span, initial=dict(cf.initial_states[0])).rmse_on(holdout_laps)
-    return math.nan if rmse is None else rmse
-
-
-def holdout_residuals(tel: "Telemetry", fm: FittedModel, corner: str, fit_laps: list[int],
-                       holdout_laps: list[int]) -> dict[str, list[float]]:
-    """Time and residual (model - measured) on the held-out laps, the stint replayed from the first fit lap
-    with its initial state estimated on the fit laps; at most ``SERIES_POINTS`` points."""
-    span = [lp for lp in tel.lap_numbers if min(fit_laps) <= lp <= max([*fit_laps, *holdout_laps])]
-    res = replay(fm, tel, corner, laps=span, initial="estimate", estimate_on=fit_laps).fit.residuals
-    keep = np.isin(res["lap"].to_numpy(), holdout_laps)
+    rep = replay(fm, tel, cf.corner, laps=span, initial=dict(cf.initial_states[0]))
+    rmse = rep.rmse_on(holdout_laps)
+    res = rep.fit.residuals
+    keep = np.isin(res["lap"].to_numpy(), list(holdout_laps))
     t, r = res["time"].to_numpy()[keep], res["residual"].to_numpy()[keep]
     step = max(1, t.size // SERIES_POINTS)
-    return {"time": [float(v) for v in t[::step]], "residual": [float(v) for v in r[::step]]}
+    series = {"time": [float(v) for v in t[::step]], "residual": [float(v) for v in r[::step]]}
+    return (math.nan if rmse is None else rmse), series
 
+
+def holdout_rmse(tel: "Telemetry", fm: FittedModel, cf: CornerFit, fit_laps: Sequence[int],
+                 holdout_laps: Sequence[int]) -> float:
+    """The held-out RMSE of :func:`holdout`."""
+    return holdout(tel, fm, cf, fit_laps, holdout_laps)[0]
 
 
 def judge(converged: bool, base_hold: float, hold: float, floor: float) -> tuple[bool, str]:
@@ -99,10 +100,10 @@ def judge(converged: bool, base_hold: float, hold: float, floor: float) -> tuple
 
 def refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, start: dict[str, float],
           fit_laps: list[int], holdout_laps: list[int], coefficients: set[str]
-          ) -> tuple[dict[str, float], dict[str, float | None], float, float, bool]:
+          ) -> tuple[dict[str, float], dict[str, float | None], float, float, bool, dict]:
     """Refit the baseline's free parameters with the discovered term (or sensor); its values, their standard
-    errors, the RMSEs and convergence (False, with the start's values and NaN RMSEs, when the model leaves
-    its range from every start).  ``coefficients``: the names in ``start`` that scale the term."""
+    errors, the RMSEs, convergence and the held-out residual series (:func:`holdout`); not converged, with
+    the start's values, NaN RMSEs and no series, when the model leaves its range from every start.  ``coefficients``: the names in ``start`` that scale the term."""
     fixed = base.held(corner)
     model = base.model.add(term).build()
     for scale in START_SCALES:
@@ -116,19 +117,20 @@ def refit(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor,
             # the regression's coefficients may drive the nonlinear model out of its range (a heat that
             # feeds back through the tread temperature); a smaller start lets the solver find them
             if scale == START_SCALES[-1]:
-                return dict(start), {}, math.nan, math.nan, False
+                return dict(start), {}, math.nan, math.nan, False, {}
     values = {n: e.value for n, e in res.params.items()}
     stderr = {n: e.stderr for n, e in res.params.items()}
-    hold = holdout_rmse(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
-    return values, stderr, res.rmse, hold, res.converged
+    hold, series = holdout(tel, base.with_corner(corner, model.model, values), res, fit_laps, holdout_laps)
+    return values, stderr, res.rmse, hold, res.converged, series
 
 
 def replay_values(tel: "Telemetry", base: FittedModel, corner: str, term: Term | Sensor, values: dict[str, float],
-                   fit_laps: list[int], holdout_laps: list[int]) -> tuple[float, float]:
-    """RMSE on the fit laps and on the held-out laps of the baseline plus ``term``, every value held."""
+                   fit_laps: list[int], holdout_laps: list[int]) -> tuple[float, float, dict]:
+    """RMSE on the fit laps and on the held-out laps of the baseline plus ``term``, every value held, and the
+    held-out residual series (:func:`holdout`)."""
     fm = base.with_corner(corner, base.model.add(term), values)
     cf = replay_laps(tel, fm, corner, fit_laps)
-    return cf.rmse, holdout_rmse(tel, fm, cf, fit_laps, holdout_laps)
+    return (cf.rmse, *holdout(tel, fm, cf, fit_laps, holdout_laps))
 
 
 def contribution_shares(sampler: FeatureSampler, features: Sequence[Feature], values: dict[str, float]

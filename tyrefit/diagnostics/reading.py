@@ -120,9 +120,27 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray, into: str = "tread") 
     if into not in HEAT_FORMS:
         raise TyrefitError(f"a heat enters {' or '.join(HEAT_FORMS.values())}, not {into!r}")
     Q = np.asarray(Q, dtype=float).reshape(sampler.t.size, -1)
+    out = np.zeros_like(Q)
+    for seg, plan in zip(sampler.segs, _plans(sampler, into)):
+        for lo in range(0, Q.shape[1], RESPONSE_COLUMNS):
+            out[seg, lo:lo + RESPONSE_COLUMNS] = _chained(plan, Q[seg, lo:lo + RESPONSE_COLUMNS])
+    return out
+
+
+#: steps per block of :func:`tread_response`, and heats answered at once
+RESPONSE_BLOCK = 256
+RESPONSE_COLUMNS = 128
+
+
+def _plans(sampler: FeatureSampler, into: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per segment, the block products ``P_j`` and the weights ``P_j^-1 b_j`` of :func:`tread_response`:
+    they depend on the replay only, not on the heats, so a sampler computes them once per ``into``."""
+    cache = vars(sampler).setdefault("_response_plans", {})
+    if into in cache:
+        return cache[into]
     G, mc = sampler.conductance, sampler.heat_capacity
     gc, mcc = sampler.carcass_conductance, sampler.carcass_capacity
-    out = np.zeros_like(Q)
+    plans = []
     for seg in sampler.segs:
         h = np.diff(sampler.t[seg], prepend=sampler.t[seg[0]])
         a = np.exp(-G[seg] * h / mc)
@@ -132,31 +150,27 @@ def tread_response(sampler: FeatureSampler, Q: np.ndarray, into: str = "tread") 
         M[:, 0, 0], M[:, 0, 1] = a, b * gc
         M[:, 1, 0], M[:, 1, 1] = c * a, 1.0 - c + c * b * gc
         B = np.column_stack([b, c * b]) if into == "tread" else np.column_stack([np.zeros(seg.size), h / mcc])
-        for lo in range(0, Q.shape[1], RESPONSE_COLUMNS):
-            out[seg, lo:lo + RESPONSE_COLUMNS] = _chained(M, B, Q[seg, lo:lo + RESPONSE_COLUMNS])
-    return out
+        L = RESPONSE_BLOCK
+        nb = -(-seg.size // L)
+        pad = nb * L - seg.size
+        Mb = np.concatenate([M, np.broadcast_to(np.eye(2), (pad, 2, 2))]).reshape(nb, L, 2, 2)
+        Bb = np.concatenate([B, np.zeros((pad, 2))]).reshape(nb, L, 2)
+        P = np.empty_like(Mb)
+        P[:, 0] = Mb[:, 0]
+        for j in range(1, L):
+            P[:, j] = Mb[:, j] @ P[:, j - 1]
+        plans.append((P, np.linalg.solve(P, Bb[..., None])[..., 0]))
+    cache[into] = plans
+    return plans
 
 
-#: steps per block of :func:`tread_response`, and heats answered at once
-RESPONSE_BLOCK = 64
-RESPONSE_COLUMNS = 128
-
-
-def _chained(M: np.ndarray, B: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """dT of ``s_j = M_j s_(j-1) + B_j q_j`` from ``s = 0`` (``M``: n x 2 x 2, ``B``: n x 2, ``q``: n x k)."""
+def _chained(plan: tuple[np.ndarray, np.ndarray], q: np.ndarray) -> np.ndarray:
+    """dT of ``s_j = M_j s_(j-1) + B_j q_j`` from ``s = 0`` (``plan``: :func:`_plans`' for the segment,
+    ``q``: n x k)."""
+    P, W = plan
     n, k = q.shape
-    L = RESPONSE_BLOCK
-    nb = -(-n // L)
-    pad = nb * L - n
-    eye = np.broadcast_to(np.eye(2), (pad, 2, 2))
-    Mb = np.concatenate([M, eye]).reshape(nb, L, 2, 2)
-    Bb = np.concatenate([B, np.zeros((pad, 2))]).reshape(nb, L, 2)
-    qb = np.concatenate([q, np.zeros((pad, k))]).reshape(nb, L, k)
-    P = np.empty_like(Mb)
-    P[:, 0] = Mb[:, 0]
-    for j in range(1, L):
-        P[:, j] = Mb[:, j] @ P[:, j - 1]
-    W = np.linalg.solve(P, Bb[..., None])[..., 0]
+    nb, L = P.shape[:2]
+    qb = np.concatenate([q, np.zeros((nb * L - n, k))]).reshape(nb, L, k)
     C0 = np.cumsum(W[:, :, 0, None] * qb, axis=1)
     C1 = np.cumsum(W[:, :, 1, None] * qb, axis=1)
     # s_j = P_j (s_0 + C_j): chain the blocks' start states

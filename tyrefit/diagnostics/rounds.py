@@ -50,7 +50,9 @@ def merged(first: Discovery, nxt: Discovery, r: int, join: bool = True) -> Disco
                    stderr={k: nxt.refit_stderr.get(k) for k in [*keys, *nxt.spec.values]},
                    refit_rmse_C=nxt.refit_rmse_C, holdout_rmse_C=nxt.holdout_rmse_C,
                    why=f"{nxt.why} in round {r} (before: {first.why})", spec=spec, refit_values=nxt.refit_values,
-                   refit_stderr=nxt.refit_stderr, dropped=first.dropped + nxt.dropped)
+                   refit_stderr=nxt.refit_stderr, dropped=first.dropped + nxt.dropped,
+                   holdout_series={"baseline": first.holdout_series.get("baseline", {}),
+                                   "discovered": nxt.holdout_series.get("discovered", {})})
 
 
 def named(main: TermSpec, companions: Sequence[TermSpec], class_name: str) -> list[tuple[TermSpec, str]]:

@@ -24,7 +24,7 @@ from threadpoolctl import threadpool_limits
 
 from ..exceptions import TyrefitError
 
-__all__ = ["default_workers", "map_corners"]
+__all__ = ["CornerJobs", "default_workers", "map_corners"]
 
 T = TypeVar("T")
 
@@ -51,32 +51,55 @@ def _run(key: int, corner: str):
         return _JOBS[key](corner)
 
 
-def map_corners(fn: Callable[[str], T], corners: Sequence[str], workers: int) -> dict[str, T]:
-    """``{corner: fn(corner)}``, ``workers`` corners at a time in forked processes (1: here, in turn).
+class CornerJobs:
+    """Corners started in forked worker processes at once; :meth:`results` waits for them.
 
-    An error of ``fn`` in a worker is raised here as it was raised there.  When a worker dies (killed,
-    out of memory), the corners it did not return are run here, in turn.
+    The workers fork when the jobs start, so they see the parent as it is then: start them before
+    the parent starts threads of its own, and the parent may go on working while they run.  With one
+    worker (or no fork) nothing starts until :meth:`results`, which runs the corners here, in turn.
+    An error of ``fn`` in a worker is raised by :meth:`results` as it was raised there.  When a worker
+    dies (killed, out of memory), the corners it did not return are run here, in turn.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise TyrefitError(f"workers {workers!r}: give a whole number of at least 1")
-    corners = list(corners)
-    n = min(workers, len(corners))
-    done: dict[str, T] = {}
-    if n > 1 and can_fork():
-        key = id(fn)
-        _JOBS[key] = fn
+
+    def __init__(self, fn: Callable[[str], T], corners: Sequence[str], workers: int) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise TyrefitError(f"workers {workers!r}: give a whole number of at least 1")
+        self.fn, self.corners = fn, list(corners)
+        self._pool = None
+        self._futures: dict[str, object] = {}
+        n = min(workers, len(self.corners))
+        if n > 1 and can_fork():
+            self._key = id(self)
+            _JOBS[self._key] = fn
+            self._pool = ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork"))
+            self._futures = {c: self._pool.submit(_run, self._key, c) for c in self.corners}
+
+    def results(self) -> dict[str, T]:
+        """``{corner: fn(corner)}`` in the order of the corners."""
+        done: dict[str, T] = {}
         try:
-            with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("fork")) as pool:
-                futures = {c: pool.submit(_run, key, c) for c in corners}
-                for c, fut in futures.items():
-                    try:
-                        done[c] = fut.result()
-                    except BrokenProcessPool:
-                        break
+            for c, fut in self._futures.items():
+                try:
+                    done[c] = fut.result()
+                except BrokenProcessPool:
+                    break
         finally:
-            _JOBS.pop(key, None)
-    with threadpool_limits(limits=1, user_api="blas"):
-        for c in corners:
-            if c not in done:
-                done[c] = fn(c)
-    return {c: done[c] for c in corners}
+            self.close()
+        with threadpool_limits(limits=1, user_api="blas"):
+            for c in self.corners:
+                if c not in done:
+                    done[c] = self.fn(c)
+        return {c: done[c] for c in self.corners}
+
+    def close(self) -> None:
+        """Stop the workers (a corner still running is waited for, one not started is dropped)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+            _JOBS.pop(self._key, None)
+
+
+def map_corners(fn: Callable[[str], T], corners: Sequence[str], workers: int) -> dict[str, T]:
+    """``{corner: fn(corner)}``, ``workers`` corners at a time in forked processes (1: here, in turn);
+    see :class:`CornerJobs`."""
+    return CornerJobs(fn, corners, workers).results()
